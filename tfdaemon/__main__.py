@@ -1,0 +1,3 @@
+from tfdaemon.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,220 @@
+"""Physical and observer parameters as frozen dataclasses, in SI units.
+
+Every quantity carries its unit in its name or in its docstring. Nothing here
+does I/O; :mod:`tfdaemon.config` builds these from YAML.
+
+References are to Li, Wang, Shan, Zhou, "Design of Tire Fault Observer Based on
+Estimation of Tire/Road Friction Conditions" (``../shared/reference``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+GRAVITY_M_S2 = 9.8
+"""The paper's gravity constant (Section 4 uses 9.8, not 9.80665)."""
+
+
+@dataclass(frozen=True)
+class TireParams:
+    """Lumped LuGre tire/road friction parameters, eqs. (1)-(2) and Table 1.
+
+    Attributes:
+        sigma0_per_m: rubber longitudinal stiffness sigma_0 [1/m].
+        sigma1_s_per_m: rubber longitudinal damping sigma_1 [s/m].
+        sigma2_s_per_m: viscous relative damping sigma_2 [s/m].
+        mu_c: normalised Coulomb friction [-].
+        mu_s: normalised static friction [-].
+        vs_m_s: Stribeck relative velocity v_s [m/s].
+    """
+
+    sigma0_per_m: float
+    sigma1_s_per_m: float
+    sigma2_s_per_m: float
+    mu_c: float
+    mu_s: float
+    vs_m_s: float
+
+    def __post_init__(self) -> None:
+        problems = []
+        for name in ("sigma0_per_m", "sigma1_s_per_m", "vs_m_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                problems.append(f"{name} must be > 0, got {v!r}")
+        if not (math.isfinite(self.sigma2_s_per_m) and self.sigma2_s_per_m >= 0):
+            problems.append(f"sigma2_s_per_m must be >= 0, got {self.sigma2_s_per_m!r}")
+        # Remark 1 (i): 1 >= mu_s >= g(vr) >= mu_c >= 0, and g > 0 is needed for phi.
+        if not (0 < self.mu_c <= self.mu_s <= 1):
+            problems.append(
+                f"need 0 < mu_c <= mu_s <= 1 (Remark 1), got mu_c={self.mu_c!r}, mu_s={self.mu_s!r}"
+            )
+        if problems:
+            raise ValueError("; ".join(problems))
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """Quarter-car / wheel parameters used by eqs. (4)-(8).
+
+    Attributes:
+        mass_kg: vehicle mass m [kg]; each wheel carries Fn = m*g/4.
+        wheel_radius_m: rolling radius r [m].
+        wheel_inertia_kg_m2: wheel (plus driveline share) inertia J [kg m^2].
+        sigma_v: rolling-resistance coefficient sigma_v [s/m], as in eq. (4)
+            (``m vdot = 4F - sigma_v m g v``).
+    """
+
+    mass_kg: float
+    wheel_radius_m: float
+    wheel_inertia_kg_m2: float
+    sigma_v: float = 0.0
+
+    def __post_init__(self) -> None:
+        problems = []
+        for name in ("mass_kg", "wheel_radius_m", "wheel_inertia_kg_m2"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                problems.append(f"{name} must be > 0, got {v!r}")
+        if not (math.isfinite(self.sigma_v) and self.sigma_v >= 0):
+            problems.append(f"sigma_v must be >= 0, got {self.sigma_v!r}")
+        if problems:
+            raise ValueError("; ".join(problems))
+
+    @property
+    def normal_force_n(self) -> float:
+        """Fn = m g / 4 [N], the load on one wheel."""
+        return self.mass_kg * GRAVITY_M_S2 / 4.0
+
+    @property
+    def alpha_m_s2(self) -> float:
+        """alpha = g (1 + m r^2 / (4 J)) [m/s^2], eq. (8)."""
+        r = self.wheel_radius_m
+        return GRAVITY_M_S2 * (1.0 + self.mass_kg * r * r / (4.0 * self.wheel_inertia_kg_m2))
+
+
+@dataclass(frozen=True)
+class ThetaBand:
+    """The normal band of theta and its disturbance model, eq. (3) and rule 2.
+
+    Attributes:
+        theta_bar: expected theta (theta-bar) [-].
+        dtheta_max: half-width of the normal band, |theta - theta_bar| <= dtheta_max [-].
+        tau_per_s: bound on the disturbance |eps| = |theta_dot| <= tau [1/s].
+        theta_e_max: bound on the estimation error |theta_e|max used by Theorem 1 [-].
+    """
+
+    theta_bar: float
+    dtheta_max: float
+    tau_per_s: float
+    theta_e_max: float
+
+    def __post_init__(self) -> None:
+        for name in ("theta_bar", "dtheta_max", "tau_per_s", "theta_e_max"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be > 0, got {v!r}")
+
+    @property
+    def low(self) -> float:
+        return self.theta_bar - self.dtheta_max
+
+    @property
+    def high(self) -> float:
+        return self.theta_bar + self.dtheta_max
+
+
+@dataclass(frozen=True)
+class ObserverGains:
+    """Gains of the adaptive observer (11)-(13).
+
+    Attributes:
+        L: observer feedback, 3 entries (eq. 11 uses ``-L (y - y_hat)``) [per eq. 11 units].
+        gamma1: adaptation gain of eq. (12) [-].
+        k_sgn: gain k of the switching term ``k B sgn(y - y_hat)`` [-]. The paper sets
+            k = max 2 theta_max |phi|; see :func:`tfdaemon.core.observer.k_from_bound`.
+        boundary_layer_rad_s: width of the boundary layer that replaces sgn(ye) by
+            sat(ye / width); 0 keeps the exact (set-valued, implicitly discretised) sgn.
+        theta_min, theta_max: projection bounds for theta_hat.
+        max_substep_s: the largest integration sub-step; a sample interval is split
+            into ceil(dt / max_substep_s) equal sub-steps.
+    """
+
+    L: tuple[float, float, float]
+    gamma1: float
+    k_sgn: float
+    theta_min: float
+    theta_max: float
+    boundary_layer_rad_s: float = 0.0
+    max_substep_s: float = 0.005
+
+    def __post_init__(self) -> None:
+        if len(self.L) != 3 or not all(math.isfinite(v) for v in self.L):
+            raise ValueError(f"L must be 3 finite numbers, got {self.L!r}")
+        if not (math.isfinite(self.gamma1) and self.gamma1 > 0):
+            raise ValueError(f"gamma1 must be > 0, got {self.gamma1!r}")
+        if not (math.isfinite(self.k_sgn) and self.k_sgn >= 0):
+            raise ValueError(f"k_sgn must be >= 0, got {self.k_sgn!r}")
+        if not (0 < self.theta_min < self.theta_max and math.isfinite(self.theta_max)):
+            raise ValueError(
+                f"need 0 < theta_min < theta_max, got {self.theta_min!r}, {self.theta_max!r}"
+            )
+        if not (math.isfinite(self.boundary_layer_rad_s) and self.boundary_layer_rad_s >= 0):
+            raise ValueError(f"boundary_layer_rad_s must be >= 0, got {self.boundary_layer_rad_s!r}")
+        if not (math.isfinite(self.max_substep_s) and 0 < self.max_substep_s <= 0.1):
+            raise ValueError(f"max_substep_s must be in (0, 0.1], got {self.max_substep_s!r}")
+
+
+@dataclass(frozen=True)
+class ModelParams:
+    """Everything that fixes the state-space model (9)-(10) of one wheel."""
+
+    tire: TireParams
+    vehicle: VehicleParams
+    name: str = field(default="custom", compare=False)
+
+
+# --------------------------------------------------------------------------
+# Named parameter sets
+# --------------------------------------------------------------------------
+
+#: Table 1 as printed (Triangle Tire Corp. identification).
+TABLE1_TIRE = TireParams(
+    sigma0_per_m=25.0, sigma1_s_per_m=5.0, sigma2_s_per_m=0.1, mu_c=0.5, mu_s=0.9, vs_m_s=12.5
+)
+
+#: The LuGre set that reproduces the matrices printed in Section 4 (paper-notes.md):
+#: sigma0 = 20, sigma1 = 5, sigma1 + sigma2 = 5.2, g sigma_v = 4.9, r = 0.25 m.
+PAPER_SECTION4 = ModelParams(
+    tire=TireParams(
+        sigma0_per_m=20.0, sigma1_s_per_m=5.0, sigma2_s_per_m=0.2, mu_c=0.5, mu_s=0.9, vs_m_s=12.5
+    ),
+    vehicle=VehicleParams(
+        mass_kg=5.0, wheel_radius_m=0.25, wheel_inertia_kg_m2=0.25, sigma_v=0.5
+    ),
+    name="paper-section4",
+)
+
+#: Canudas-de-Wit LuGre tire set (paper-notes.md) for a passenger car.
+CANUDAS_DE_WIT_TIRE = TireParams(
+    sigma0_per_m=40.0,
+    sigma1_s_per_m=4.9487,
+    sigma2_s_per_m=0.0018,
+    mu_c=0.5,
+    mu_s=0.9,
+    vs_m_s=12.5,
+)
+
+#: A realistic passenger car: 1600 kg, r = 0.3 m, J = 1 kg m^2. sigma_v = 0.0005 s/m is
+#: rolling resistance of about 0.012 g at 25 m/s; it also moves the model's second zero
+#: from 0 to -g sigma_v = -0.0049, which Theorem 1's LMI needs (a zero on the axis is infeasible).
+PASSENGER_CAR = ModelParams(
+    tire=CANUDAS_DE_WIT_TIRE,
+    vehicle=VehicleParams(
+        mass_kg=1600.0, wheel_radius_m=0.3, wheel_inertia_kg_m2=1.0, sigma_v=0.0005
+    ),
+    name="passenger-car",
+)
+
+#: The paper's theta band and disturbance bounds (Section 4).
+PAPER_BAND = ThetaBand(theta_bar=2.5, dtheta_max=2.0, tau_per_s=0.1, theta_e_max=0.2)
