@@ -1,0 +1,45 @@
+"""Plain value types that cross the boundary between the edges and the core."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+WHEELS: tuple[str, ...] = ("FL", "FR", "RL", "RR")
+"""Wheel order everywhere: index 0..3."""
+
+
+@dataclass(frozen=True, slots=True)
+class WheelInputs:
+    """What one decoded CAN frame tells the engine.
+
+    Attributes:
+        t_s: the frame's timestamp [s] (monotonic source: kernel timestamp or log time).
+        omega_rad_s: per wheel (FL, FR, RL, RR) the wheel angular speed [rad/s], or
+            None where this frame carries no speed for that wheel.
+        torque_nm: per wheel the brake torque on the wheel [N m] (positive brakes,
+            negative drives), or None where this frame carries no torque for it.
+    """
+
+    t_s: float
+    omega_rad_s: tuple[float | None, float | None, float | None, float | None]
+    torque_nm: tuple[float | None, float | None, float | None, float | None]
+
+
+class WheelState(enum.IntEnum):
+    """Per-wheel state. The integer values are the alarm frame's VAL_ table."""
+
+    INIT = 0  # no sample yet
+    OK = 1
+    UNOBSERVABLE = 2  # no excitation: theta_hat is not being judged by rule 2
+    STALE = 3  # no recent wheel-speed samples
+    JUMP_FAULT = 4  # rule 1: |y - y_hat| > threshold
+    SHIFT_FAULT = 5  # rule 2: |theta_hat - theta_bar| > dtheta_max
+
+
+class Rule(enum.IntEnum):
+    """Which fault rule fired (alarm frame VAL_ table)."""
+
+    NONE = 0
+    JUMP = 1
+    SHIFT = 2
