@@ -218,3 +218,45 @@ PASSENGER_CAR = ModelParams(
 
 #: The paper's theta band and disturbance bounds (Section 4).
 PAPER_BAND = ThetaBand(theta_bar=2.5, dtheta_max=2.0, tau_per_s=0.1, theta_e_max=0.2)
+
+
+@dataclass(frozen=True)
+class RuleParams:
+    """Fault rules 1 and 2 with debounce, latching, excitation gating and staleness.
+
+    Attributes:
+        residual_threshold_rad_s: rule 1 fires while |y - y_hat| exceeds this [rad/s]
+            (Theorem 1 gives (2/r) dbar; a calibrated value is usually smaller).
+        jump_trigger_samples: N consecutive rule-1 violations raise JUMP_FAULT.
+        shift_trigger_samples: N consecutive rule-2 violations raise SHIFT_FAULT.
+        clear_samples: M consecutive clean samples clear a (non-latched) fault.
+        latch: a raised fault stays raised until reset (persisted across restarts).
+        excitation_min_slip_m_s: the wheel counts as excited while the observer's
+            relative velocity |x3_hat| = |v_hat - r omega| is at least this [m/s].
+        excitation_hold_s: rule 2 keeps judging theta_hat for this long after the
+            last excited sample; after that the wheel is UNOBSERVABLE [s].
+        stale_timeout_s: no wheel-speed sample for this long makes the wheel STALE [s].
+    """
+
+    residual_threshold_rad_s: float
+    jump_trigger_samples: int = 3
+    shift_trigger_samples: int = 10
+    clear_samples: int = 100
+    latch: bool = False
+    excitation_min_slip_m_s: float = 0.05
+    excitation_hold_s: float = 0.5
+    stale_timeout_s: float = 0.1
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.residual_threshold_rad_s) and self.residual_threshold_rad_s > 0):
+            raise ValueError(
+                f"residual_threshold_rad_s must be > 0, got {self.residual_threshold_rad_s!r}"
+            )
+        for name in ("jump_trigger_samples", "shift_trigger_samples", "clear_samples"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and v >= 1):
+                raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
+        for name in ("excitation_min_slip_m_s", "excitation_hold_s", "stale_timeout_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be >= 0, got {v!r}")
