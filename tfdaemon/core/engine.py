@@ -1,0 +1,268 @@
+"""The engine: four wheel observers and their fault rules. No clock, no I/O.
+
+``Engine.on_inputs(WheelInputs)`` takes one decoded frame, ``Engine.tick(now_s)``
+checks staleness; both return the :class:`FaultEvent` list of state changes.
+The daemon, the demo and replay all drive this same object; only the source
+of ``WheelInputs`` and the sinks of the events differ.
+
+Time handling (``t_s`` is the frame timestamp, from one monotonic source):
+
+* ``dt = t - t_last`` of that wheel's previous speed sample drives the observer.
+* ``dt == 0`` (a repeated timestamp): the sample is counted as ``time_repeat``
+  and ignored, so a duplicated frame cannot count twice towards a debounce.
+* ``dt < 0`` by less than ``resync_gap_s`` (reordering): counted as
+  ``time_backwards`` and ignored.
+* ``|dt| > resync_gap_s`` (a gap forwards, e.g. hours, or the time base jumped
+  backwards): the observer's x_hat restarts from the measurement, theta_hat and
+  the alarms are kept, and that sample's residual is not judged
+  (``time_resync``).
+
+Torque is held from its latest frame (zero-order hold); until the first torque
+sample of a wheel it is 0 N m.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass
+from typing import Any
+
+from .observer import ObserverModel, WheelObserver
+from .params import RuleParams, ThetaBand
+from .rules import WheelRules
+from .types import WHEELS, Rule, WheelInputs, WheelState
+
+
+@dataclass(frozen=True, slots=True)
+class FaultEvent:
+    """A wheel changed state.
+
+    Attributes:
+        t_s: the timestamp of the sample (or tick) that changed it [s].
+        wheel: index 0..3 (see :data:`WHEELS`).
+        old, new: the states before and after.
+        rule: the rule that raised the alarm when ``new`` is a fault, else NONE.
+        theta_hat, residual_rad_s: the wheel's estimate and residual at that moment.
+    """
+
+    t_s: float
+    wheel: int
+    old: WheelState
+    new: WheelState
+    rule: Rule
+    theta_hat: float
+    residual_rad_s: float
+
+    @property
+    def wheel_name(self) -> str:
+        return WHEELS[self.wheel]
+
+
+@dataclass(frozen=True, slots=True)
+class WheelSnapshot:
+    state: WheelState
+    rule: Rule
+    theta_hat: float
+    residual_rad_s: float
+    slip_m_s: float
+    samples: int
+    last_sample_s: float | None
+
+
+class Engine:
+    """Per-wheel observers plus rules 1 and 2.
+
+    Args:
+        model: the discretised observer (gains included).
+        band: theta_bar, dtheta_max and the disturbance bounds.
+        rules: thresholds, debounce, latching, gating, staleness.
+        theta0: the initial theta_hat (default theta_bar); a restored state wins.
+        resync_gap_s: a sample gap longer than this restarts x_hat (see module doc).
+    """
+
+    def __init__(
+        self,
+        model: ObserverModel,
+        band: ThetaBand,
+        rules: RuleParams,
+        *,
+        theta0: float | None = None,
+        resync_gap_s: float = 0.5,
+    ) -> None:
+        self.model = model
+        self.band = band
+        self.rule_params = rules
+        self.theta0 = band.theta_bar if theta0 is None else theta0
+        self.resync_gap_s = resync_gap_s
+        self.observers: list[WheelObserver | None] = [None] * len(WHEELS)
+        self.rules = [WheelRules(rules, band) for _ in WHEELS]
+        self.torque_nm = [0.0] * len(WHEELS)
+        self.t_last: list[float | None] = [None] * len(WHEELS)
+        self.samples = [0] * len(WHEELS)
+        self.alarms: Counter[tuple[int, Rule]] = Counter()
+        self.anomalies: Counter[str] = Counter()
+        self._state = [WheelState.INIT] * len(WHEELS)
+        self._theta_restored: list[float | None] = [None] * len(WHEELS)
+
+    # -- inputs --------------------------------------------------------------
+
+    def on_inputs(self, inp: WheelInputs) -> list[FaultEvent]:
+        """Feed one decoded frame; returns the state changes it caused."""
+        t = inp.t_s
+        if not math.isfinite(t):
+            self.anomalies["time_invalid"] += 1
+            return []
+        for i, tq in enumerate(inp.torque_nm):
+            if tq is not None:
+                if math.isfinite(tq):
+                    self.torque_nm[i] = tq
+                else:
+                    self.anomalies["torque_invalid"] += 1
+        events: list[FaultEvent] = []
+        for i, om in enumerate(inp.omega_rad_s):
+            if om is None:
+                continue
+            if not math.isfinite(om):
+                self.anomalies["speed_invalid"] += 1
+                continue
+            ev = self._speed_sample(i, t, om)
+            if ev is not None:
+                events.append(ev)
+        return events
+
+    def _speed_sample(self, i: int, t: float, omega: float) -> FaultEvent | None:
+        obs = self.observers[i]
+        judge = True
+        if obs is None:
+            theta = self._theta_restored[i]
+            obs = WheelObserver(self.model, self.theta0 if theta is None else theta, omega)
+            self.observers[i] = obs
+            judge = False
+            residual = 0.0
+        else:
+            t_prev = self.t_last[i]
+            assert t_prev is not None
+            dt = t - t_prev
+            if abs(dt) > self.resync_gap_s:
+                self.anomalies["time_resync"] += 1
+                obs.resync(omega)
+                judge = False
+                residual = 0.0
+            elif dt == 0.0:
+                self.anomalies["time_repeat"] += 1
+                return None
+            elif dt < 0.0:
+                self.anomalies["time_backwards"] += 1
+                return None
+            else:
+                residual = obs.step(dt, omega, self.torque_nm[i])
+        self.t_last[i] = t
+        self.samples[i] += 1
+        upd = self.rules[i].update(
+            t, residual, obs.theta_hat, obs.x3_m_s, judge_residual=judge
+        )
+        for rule in upd.raised:
+            self.alarms[(i, rule)] += 1
+        return self._transition(i, t, upd.state)
+
+    def tick(self, now_s: float) -> list[FaultEvent]:
+        """Check staleness at ``now_s`` (same time base as the samples)."""
+        events = []
+        for i, r in enumerate(self.rules):
+            ev = self._transition(i, now_s, r.check_stale(now_s))
+            if ev is not None:
+                events.append(ev)
+        return events
+
+    def _transition(self, i: int, t: float, new: WheelState) -> FaultEvent | None:
+        old = self._state[i]
+        if new == old:
+            return None
+        self._state[i] = new
+        obs = self.observers[i]
+        rule = self.rules[i].active_rule()
+        return FaultEvent(
+            t_s=t,
+            wheel=i,
+            old=old,
+            new=new,
+            rule=rule if new in (WheelState.JUMP_FAULT, WheelState.SHIFT_FAULT) else Rule.NONE,
+            theta_hat=obs.theta_hat if obs is not None else self.theta0,
+            residual_rad_s=obs.residual_rad_s if obs is not None else 0.0,
+        )
+
+    # -- views ---------------------------------------------------------------
+
+    def snapshot(self, i: int) -> WheelSnapshot:
+        obs = self.observers[i]
+        r = self.rules[i]
+        return WheelSnapshot(
+            state=self._state[i],
+            rule=r.active_rule(),
+            theta_hat=obs.theta_hat if obs is not None else (self._theta_restored[i] or self.theta0),
+            residual_rad_s=obs.residual_rad_s if obs is not None else 0.0,
+            slip_m_s=obs.x3_m_s if obs is not None else 0.0,
+            samples=self.samples[i],
+            last_sample_s=self.t_last[i],
+        )
+
+    @property
+    def states(self) -> list[WheelState]:
+        return list(self._state)
+
+    def reset_alarms(self, wheel: int | None = None) -> None:
+        """Clear alarms (latched included) on one wheel or all."""
+        for i, r in enumerate(self.rules):
+            if wheel is None or wheel == i:
+                r.reset()
+
+    # -- persistence (plain data; the edge writes it atomically) ---------------
+
+    def export_state(self) -> dict[str, Any]:
+        """Learned state worth keeping across restarts: theta_hat and raised alarms."""
+        wheels = {}
+        for i, name in enumerate(WHEELS):
+            snap = self.snapshot(i)
+            r = self.rules[i]
+            wheels[name] = {
+                "theta_hat": snap.theta_hat,
+                "jump_active": r.jump_active,
+                "shift_active": r.shift_active,
+                "alarms_jump": self.alarms[(i, Rule.JUMP)],
+                "alarms_shift": self.alarms[(i, Rule.SHIFT)],
+            }
+        return {"version": 1, "theta_bar": self.band.theta_bar, "wheels": wheels}
+
+    def restore_state(self, data: dict[str, Any]) -> list[str]:
+        """Restore :meth:`export_state` output; returns problems found (ignored parts).
+
+        Only latched alarms are restored as raised: a non-latched alarm must be
+        confirmed again by new samples.
+        """
+        problems: list[str] = []
+        if not isinstance(data, dict) or data.get("version") != 1:
+            return ["state: unknown format or version; ignored"]
+        wheels = data.get("wheels")
+        if not isinstance(wheels, dict):
+            return ["state.wheels: missing; ignored"]
+        for i, name in enumerate(WHEELS):
+            w = wheels.get(name)
+            if not isinstance(w, dict):
+                problems.append(f"state.wheels.{name}: missing")
+                continue
+            th = w.get("theta_hat")
+            if isinstance(th, (int, float)) and math.isfinite(th):
+                self._theta_restored[i] = min(max(float(th), self.model.theta_min), self.model.theta_max)
+            else:
+                problems.append(f"state.wheels.{name}.theta_hat: not a finite number")
+            for rule, key in ((Rule.JUMP, "alarms_jump"), (Rule.SHIFT, "alarms_shift")):
+                n = w.get(key, 0)
+                if isinstance(n, int) and n >= 0:
+                    self.alarms[(i, rule)] = n
+            if self.rule_params.latch:
+                r = self.rules[i]
+                r.jump_active = bool(w.get("jump_active", False))
+                r.shift_active = bool(w.get("shift_active", False))
+                self._state[i] = r.state(0.0) if (r.jump_active or r.shift_active) else self._state[i]
+        return problems

@@ -1,0 +1,405 @@
+r"""The adaptive tire/road observer, eqs. (11)-(13), discretised.
+
+Continuous form (Section 3)
+---------------------------
+.. math::
+
+    \dot{\hat x} = A\hat x + B\hat\theta\varphi(\hat x) - L(y-\hat y)
+                   + kB\,\mathrm{sgn}(y-\hat y) + E u_T \tag{11}
+
+    \dot{\hat\theta} = \gamma_1\,\varphi(\hat x)\,(y-\hat y) \tag{12}
+
+    \hat y = C\hat x \tag{13}
+
+with ``u_T = r T / J`` (T the brake torque [N m]) and ``y = omega`` [rad/s].
+
+Why a plain explicit scheme fails
+---------------------------------
+Three time scales are far faster than an ABS frame period (10-20 ms):
+
+* the linear part: for a passenger car A has an eigenvalue near -1790 1/s;
+* the bristles: ``dx1/dt`` contains ``-sigma0 theta |x3|/g(x3) x1``, a decay rate
+  that grows with slip (about 3000 1/s at 10 m/s of slip on snow);
+* the adaptation loop (12): with gamma1 = 20000 its rate is about
+  ``gamma1 * phi^2 * C B`` (``C B`` = 5800 1/s for the car), 1e8 1/s at
+  ``phi = 1``. Explicit Euler at 1 ms diverges within tens of milliseconds.
+
+The scheme used here
+--------------------
+The augmented state ``xi = [x1, x2, x3, theta_hat]`` is advanced with a
+*linearly implicit (Rosenbrock-) Euler* step of size ``h``:
+
+.. math::
+
+    (I - hJ)\,\Delta = h\,\bigl(f(\xi_k) + k\,[B;0]\,s\bigr), \qquad
+    \xi_{k+1} = \xi_k + \Delta
+
+where ``J = df/dxi`` is the exact Jacobian of (11)-(12) without the switching
+term, evaluated at ``xi_k``. For a linear system this is backward Euler: it is
+L-stable, so every fast mode above is damped for any ``h`` instead of blowing up.
+It costs one 4x4 solve per sub-step, done by block elimination of theta_hat
+(``J_theta,theta = 0``) and Cramer's rule on the 3x3 Schur complement, so the
+same branch-free code runs on Python floats (one wheel) and numpy arrays (a
+batch of wheels).
+
+The switching term ``k B sgn(y - y_hat)`` is discretised *implicitly*
+(Acary & Brogliato, 2010): ``s`` is the value of ``sgn`` at the new output error.
+Because ``Delta`` is affine in ``s``, the new error is ``ye' = a - s b`` with
+``a = ye - C Delta_0`` and ``b = C Delta_1``, and the set-valued equation
+``s in sgn(ye')`` has the closed-form solution ``s = clip(a / b, -1, 1)``:
+the sliding mode holds ``ye' = 0`` exactly, without the chattering an explicit
+sgn gives at a 10 ms period. With a boundary layer of width ``eps`` (sgn
+replaced by ``sat(ye / eps)``) the solution is ``s = clip(a / (b + eps), -1, 1)``;
+``eps = 0`` is the exact sgn.
+
+After each sub-step theta_hat is projected onto ``[theta_min, theta_max]``
+(parameter projection), and the states onto the physically admissible box
+``|x1| <= X1_MAX``, ``|x2|, |x3| <= V_MAX_M_S`` (the true ``|x1| = sigma0 |z|``
+never exceeds ``mu_s / theta``). This keeps the estimate bounded and finite for
+every input in the physical range and every ``dt`` (see the property tests).
+
+Sample intervals come from timestamps: ``dt`` is split into
+``n = ceil(dt / max_substep_s)`` equal sub-steps, with the measurement ``y`` and
+input ``u`` held over the interval (zero-order hold of the newest sample).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .model import StateSpace
+from .params import ObserverGains
+
+V_MAX_M_S = 150.0
+"""Bound on |v_hat| and |vr_hat| [m/s] (540 km/h): the admissible box of x2, x3."""
+
+X1_MAX_FACTOR = 2.0
+"""|x1_hat| <= X1_MAX_FACTOR * mu_s / theta_min: twice the physical bristle bound."""
+
+
+@dataclass(frozen=True)
+class ObserverModel:
+    """Everything one observer step needs, as plain floats (fast scalar code).
+
+    Built by :meth:`from_design`. ``a_ij`` are the entries of A, ``b_i`` of B,
+    ``c2, c3`` of C (``c1 = 0``), ``l_i`` of L, all in the units of eqs. (9)-(11).
+    """
+
+    a11: float
+    a12: float
+    a13: float
+    a21: float
+    a22: float
+    a23: float
+    a31: float
+    a32: float
+    a33: float
+    b1: float
+    b2: float
+    b3: float
+    c2: float
+    c3: float
+    l1: float
+    l2: float
+    l3: float
+    u_per_torque: float
+    mu_c: float
+    dmu: float  # mu_s - mu_c
+    inv_vs: float  # 1 / v_s
+    gamma1: float
+    k_sgn: float
+    eps_bl: float
+    theta_min: float
+    theta_max: float
+    x1_max: float
+    max_substep_s: float
+    r_m: float
+    adapt_min_slip_m_s: float = 0.0
+
+    @classmethod
+    def from_design(cls, ss: StateSpace, gains: ObserverGains) -> ObserverModel:
+        A, B, C = ss.A, ss.B, ss.C
+        if abs(C[0]) > 0:
+            raise ValueError("C must have C[0] = 0 (y = (x2 - x3) / r)")
+        t = ss.tire
+        return cls(
+            *(float(v) for v in A.ravel()),
+            *(float(v) for v in B),
+            float(C[1]),
+            float(C[2]),
+            *(float(v) for v in gains.L),
+            u_per_torque=float(ss.u_per_torque),
+            mu_c=t.mu_c,
+            dmu=t.mu_s - t.mu_c,
+            inv_vs=1.0 / t.vs_m_s,
+            gamma1=gains.gamma1,
+            k_sgn=gains.k_sgn,
+            eps_bl=gains.boundary_layer_rad_s,
+            theta_min=gains.theta_min,
+            theta_max=gains.theta_max,
+            x1_max=X1_MAX_FACTOR * t.mu_s / gains.theta_min,
+            max_substep_s=gains.max_substep_s,
+            r_m=ss.r_m,
+        )
+
+
+def k_from_bound(theta_max: float, phi_max: float) -> float:
+    """The paper's switching gain k = max 2 theta_max |phi| for a bound on |phi|."""
+    return 2.0 * theta_max * phi_max
+
+
+# -- the kernel ---------------------------------------------------------------
+#
+# ``_substep`` is written once, branch-free, with arithmetic operators only and
+# the few elementwise functions passed in through ``ops``: the same code runs on
+# Python floats (the daemon, ~1 us per operation beats numpy on 3-vectors) and on
+# numpy arrays of any shape (fleet replay, thousands of wheels at once).
+
+
+@dataclass(frozen=True)
+class _Ops:
+    exp: Callable[[Any], Any]
+    sqrt: Callable[[Any], Any]
+    clip: Callable[[Any, Any, Any], Any]
+    sign: Callable[[Any], Any]
+    maximum: Callable[[Any, Any], Any]
+    where: Callable[[Any, Any, Any], Any]
+
+
+def _clip_scalar(v: float, lo: float, hi: float) -> float:
+    return lo if v < lo else (hi if v > hi else v)
+
+
+def _sign_scalar(v: float) -> float:
+    return 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
+
+
+def _where_scalar(c: bool, a: float, b: float) -> float:
+    return a if c else b
+
+
+SCALAR_OPS = _Ops(
+    exp=math.exp,
+    sqrt=math.sqrt,
+    clip=_clip_scalar,
+    sign=_sign_scalar,
+    maximum=max,
+    where=_where_scalar,
+)
+ARRAY_OPS = _Ops(
+    exp=np.exp, sqrt=np.sqrt, clip=np.clip, sign=np.sign, maximum=np.maximum, where=np.where
+)
+
+_TINY = 1e-300
+
+
+def _substep(
+    m: ObserverModel,
+    ops: _Ops,
+    x1: Any,
+    x2: Any,
+    x3: Any,
+    th: Any,
+    y: Any,
+    u: Any,
+    h: Any,
+) -> tuple[Any, Any, Any, Any, Any]:
+    """One linearly implicit Euler sub-step of (11)-(12); returns (x1, x2, x3, th, ye).
+
+    ``u`` is u_T = r T / J [m/s^2], ``y`` the measured omega [rad/s], ``h`` [s].
+    ``ye`` is the output error y - C x_hat at the end of the sub-step [rad/s].
+    """
+    ax3 = abs(x3)
+    q = ops.sqrt(ax3 * m.inv_vs)
+    e = ops.exp(-q)
+    g = m.mu_c + m.dmu * e  # g(x3), eq. (1)
+    inv_g = 1.0 / g
+    fv = ax3 * inv_g  # f(x3) = |x3| / g(x3)
+    # f'(x3) = sgn(x3) [1/g + (mu_s - mu_c) e^{-q} q / (2 g^2)],  q = sqrt(|x3|/vs)
+    dfv = ops.sign(x3) * (inv_g + m.dmu * e * q * 0.5 * inv_g * inv_g)
+    ph = fv * x1  # phi(x_hat)
+    dph1 = fv  # dphi/dx1
+    dph3 = x1 * dfv  # dphi/dx3
+    ye = y - (m.c2 * x2 + m.c3 * x3)  # y - y_hat, eq. (13)
+
+    # f(xi) without the switching term:  A x + B th phi - L ye + E u ;  gamma1 phi ye
+    tph = th * ph
+    f1 = m.a11 * x1 + m.a12 * x2 + m.a13 * x3 + m.b1 * tph - m.l1 * ye
+    f2 = m.a21 * x1 + m.a22 * x2 + m.a23 * x3 + m.b2 * tph - m.l2 * ye
+    f3 = m.a31 * x1 + m.a32 * x2 + m.a33 * x3 + m.b3 * tph - m.l3 * ye + u
+    # Excitation dead-zone on the adaptation: theta is only learnt while the wheel slips.
+    gam = m.gamma1 * (ax3 >= m.adapt_min_slip_m_s)
+    f4 = gam * ph * ye
+
+    # Jacobian blocks.  J_xx = A + L C + th B (grad phi)^T ;  J_xth = B phi ;
+    # J_thx = gamma1 (ye grad phi - phi C)  (C = [0, c2, c3]) ;  J_thth = 0.
+    tb1, tb2, tb3 = th * m.b1, th * m.b2, th * m.b3
+    j11 = m.a11 + tb1 * dph1
+    j12 = m.a12 + m.l1 * m.c2
+    j13 = m.a13 + m.l1 * m.c3 + tb1 * dph3
+    j21 = m.a21 + tb2 * dph1
+    j22 = m.a22 + m.l2 * m.c2
+    j23 = m.a23 + m.l2 * m.c3 + tb2 * dph3
+    j31 = m.a31 + tb3 * dph1
+    j32 = m.a32 + m.l3 * m.c2
+    j33 = m.a33 + m.l3 * m.c3 + tb3 * dph3
+    w1 = gam * (ye * dph1)
+    w2 = gam * (-ph * m.c2)
+    w3 = gam * (ye * dph3 - ph * m.c3)
+
+    # Eliminate theta: M = [[I - h Jxx, -h B phi], [-h w^T, 1]].
+    # Schur complement G = I - h Jxx - h^2 phi B w^T  (3x3).
+    h2p = h * h * ph
+    g11 = 1.0 - h * j11 - h2p * m.b1 * w1
+    g12 = -h * j12 - h2p * m.b1 * w2
+    g13 = -h * j13 - h2p * m.b1 * w3
+    g21 = -h * j21 - h2p * m.b2 * w1
+    g22 = 1.0 - h * j22 - h2p * m.b2 * w2
+    g23 = -h * j23 - h2p * m.b2 * w3
+    g31 = -h * j31 - h2p * m.b3 * w1
+    g32 = -h * j32 - h2p * m.b3 * w2
+    g33 = 1.0 - h * j33 - h2p * m.b3 * w3
+    # Cofactors (adjugate) and determinant, Cramer's rule.
+    k11 = g22 * g33 - g23 * g32
+    k12 = g13 * g32 - g12 * g33
+    k13 = g12 * g23 - g13 * g22
+    k21 = g23 * g31 - g21 * g33
+    k22 = g11 * g33 - g13 * g31
+    k23 = g13 * g21 - g11 * g23
+    k31 = g21 * g32 - g22 * g31
+    k32 = g12 * g31 - g11 * g32
+    k33 = g11 * g22 - g12 * g21
+    det = g11 * k11 + g12 * k21 + g13 * k31
+    # Guard a (practically impossible) singular Schur complement.
+    inv_det = 1.0 / ops.where(abs(det) > 1e-12, det, 1e-12)
+
+    # Right-hand side without switching: h f_x + h B phi * h f4 ;  G dx0 = r0.
+    hf4 = h * f4
+    hp = h * ph
+    r1 = h * f1 + hp * m.b1 * hf4
+    r2 = h * f2 + hp * m.b2 * hf4
+    r3 = h * f3 + hp * m.b3 * hf4
+    d1 = (k11 * r1 + k12 * r2 + k13 * r3) * inv_det
+    d2 = (k21 * r1 + k22 * r2 + k23 * r3) * inv_det
+    d3 = (k31 * r1 + k32 * r2 + k33 * r3) * inv_det
+    dth = hf4 - h * (w1 * d1 + w2 * d2 + w3 * d3)
+    # Response to the switching term with s = 1:  G dx1 = h k B.
+    hk = h * m.k_sgn
+    s1 = (k11 * m.b1 + k12 * m.b2 + k13 * m.b3) * (hk * inv_det)
+    s2 = (k21 * m.b1 + k22 * m.b2 + k23 * m.b3) * (hk * inv_det)
+    s3 = (k31 * m.b1 + k32 * m.b2 + k33 * m.b3) * (hk * inv_det)
+    sth = -h * (w1 * s1 + w2 * s2 + w3 * s3)
+    # Implicit sgn: ye' = a - s b, s = sat(ye'/eps) in [-1, 1]  =>  s = clip(a / (b + eps)).
+    a = ye - (m.c2 * d2 + m.c3 * d3)
+    b = m.c2 * s2 + m.c3 * s3
+    s = ops.clip(a / ops.maximum(b + m.eps_bl, _TINY), -1.0, 1.0)
+
+    x1n = ops.clip(x1 + d1 + s * s1, -m.x1_max, m.x1_max)
+    x2n = ops.clip(x2 + d2 + s * s2, -V_MAX_M_S, V_MAX_M_S)
+    x3n = ops.clip(x3 + d3 + s * s3, -V_MAX_M_S, V_MAX_M_S)
+    thn = ops.clip(th + dth + s * sth, m.theta_min, m.theta_max)  # projection
+    yen = y - (m.c2 * x2n + m.c3 * x3n)
+    return x1n, x2n, x3n, thn, yen
+
+
+class WheelObserver:
+    """The observer of one wheel on Python floats (the daemon's path).
+
+    Attributes:
+        x1, x2_m_s, x3_m_s: x_hat = [sigma0 z_hat, v_hat, vr_hat].
+        theta_hat: the estimate of theta.
+        residual_rad_s: y - y_hat after the last step.
+    """
+
+    __slots__ = ("m", "residual_rad_s", "theta_hat", "x1", "x2_m_s", "x3_m_s")
+
+    def __init__(self, model: ObserverModel, theta0: float, omega0_rad_s: float = 0.0) -> None:
+        self.m = model
+        self.theta_hat = _clip_scalar(theta0, model.theta_min, model.theta_max)
+        self.x1 = 0.0
+        self.x2_m_s = model.r_m * omega0_rad_s
+        self.x3_m_s = 0.0
+        self.residual_rad_s = 0.0
+
+    def resync(self, omega_rad_s: float) -> None:
+        """Restart x_hat from a measurement (after a gap); theta_hat is kept."""
+        self.x1 = 0.0
+        self.x2_m_s = self.m.r_m * omega_rad_s
+        self.x3_m_s = 0.0
+        self.residual_rad_s = 0.0
+
+    def step(self, dt_s: float, omega_rad_s: float, torque_nm: float) -> float:
+        """Advance by ``dt_s`` to a sample (omega, T); returns the residual y - y_hat [rad/s].
+
+        ``dt_s <= 0`` (a repeated timestamp) only refreshes the residual.
+        """
+        m = self.m
+        x1, x2, x3, th = self.x1, self.x2_m_s, self.x3_m_s, self.theta_hat
+        u = m.u_per_torque * torque_nm
+        if not dt_s > 0.0:
+            self.residual_rad_s = omega_rad_s - (m.c2 * x2 + m.c3 * x3)
+            return self.residual_rad_s
+        n = math.ceil(dt_s / m.max_substep_s - 1e-9)
+        h = dt_s / n
+        ye = 0.0
+        for _ in range(n):
+            x1, x2, x3, th, ye = _substep(m, SCALAR_OPS, x1, x2, x3, th, omega_rad_s, u, h)
+        self.x1, self.x2_m_s, self.x3_m_s, self.theta_hat = x1, x2, x3, th
+        self.residual_rad_s = ye
+        return ye
+
+    @property
+    def phi(self) -> float:
+        """phi(x_hat), the regressor of theta: zero when the wheel does not slip."""
+        m = self.m
+        ax3 = abs(self.x3_m_s)
+        g = m.mu_c + m.dmu * math.exp(-math.sqrt(ax3 * m.inv_vs))
+        return ax3 / g * self.x1
+
+
+class BatchObserver:
+    """The same observer over N wheels at once on numpy arrays (fleet replay).
+
+    All wheels share one :class:`ObserverModel`; each has its own ``dt``.
+    Arrays have shape (N,).
+    """
+
+    def __init__(self, model: ObserverModel, theta0: Any, omega0_rad_s: Any) -> None:
+        self.m = model
+        omega0 = np.asarray(omega0_rad_s, dtype=float)
+        self.theta_hat = np.clip(
+            np.broadcast_to(np.asarray(theta0, dtype=float), omega0.shape).copy(),
+            model.theta_min,
+            model.theta_max,
+        )
+        self.x1 = np.zeros_like(omega0)
+        self.x2_m_s = model.r_m * omega0
+        self.x3_m_s = np.zeros_like(omega0)
+        self.residual_rad_s = np.zeros_like(omega0)
+
+    def step(self, dt_s: Any, omega_rad_s: Any, torque_nm: Any, n_sub: int | None = None) -> Any:
+        """Advance every wheel by its ``dt_s`` (array or scalar); returns the residuals.
+
+        All wheels take the same number of sub-steps, ``ceil(max(dt) / max_substep_s)``
+        unless ``n_sub`` is given; wheels with ``dt <= 0`` do not move.
+        """
+        m = self.m
+        dt = np.broadcast_to(np.asarray(dt_s, dtype=float), self.x1.shape)
+        y = np.broadcast_to(np.asarray(omega_rad_s, dtype=float), self.x1.shape)
+        u = m.u_per_torque * np.broadcast_to(np.asarray(torque_nm, dtype=float), self.x1.shape)
+        if n_sub is None:
+            dmax = float(dt.max()) if dt.size else 0.0
+            n_sub = max(1, math.ceil(dmax / m.max_substep_s - 1e-9))
+        h = np.where(dt > 0.0, dt, 0.0) / n_sub
+        x1, x2, x3, th = self.x1, self.x2_m_s, self.x3_m_s, self.theta_hat
+        ye = y - (m.c2 * x2 + m.c3 * x3)
+        for _ in range(n_sub):
+            x1, x2, x3, th, ye = _substep(m, ARRAY_OPS, x1, x2, x3, th, y, u, h)
+        self.x1, self.x2_m_s, self.x3_m_s, self.theta_hat = x1, x2, x3, th
+        self.residual_rad_s = ye
+        return ye

@@ -1,0 +1,174 @@
+"""Fault rules 1 and 2 (Section 3, after Theorem 1) with debounce, latching and gating.
+
+Rule 1 (jump faults):  alarm if ``|y - y_hat| > (2/r) dbar`` (or a calibrated threshold).
+Rule 2 (shift faults): alarm if ``|theta_hat - theta_bar| > dtheta_max``.
+
+What the paper leaves open, and what is done here:
+
+* **Debounce.** A rule raises its alarm after N consecutive violating samples
+  (``jump_trigger_samples``, ``shift_trigger_samples``) and clears it after M
+  consecutive clean samples (``clear_samples``), so one noisy sample neither
+  raises nor clears an alarm.
+* **Latching.** With ``latch`` a raised alarm stays until :meth:`WheelRules.reset`.
+* **Excitation gating.** theta is unobservable while the wheel does not slip
+  (``phi -> 0`` as ``vr -> 0``): theta_hat then keeps its last value and says
+  nothing about the road. Rule 2 judges theta_hat only while the wheel is excited
+  (``|vr_hat| >= excitation_min_slip_m_s``) or was within ``excitation_hold_s``;
+  otherwise the wheel is UNOBSERVABLE, its shift counters are frozen, and a
+  raised shift alarm is neither confirmed nor cleared.
+* **Staleness.** No wheel-speed sample for ``stale_timeout_s`` makes the wheel
+  STALE (not a fault); see :meth:`WheelRules.check_stale`.
+
+The state shown for a wheel, by priority: JUMP_FAULT, SHIFT_FAULT, STALE,
+UNOBSERVABLE, OK (INIT before the first sample). A fault outranks STALE because
+an alarm must stay visible while its wheel is silent.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .params import RuleParams, ThetaBand
+from .types import Rule, WheelState
+
+
+@dataclass(frozen=True, slots=True)
+class RuleUpdate:
+    """What one sample changed: the new state and which alarms were raised or cleared."""
+
+    state: WheelState
+    raised: tuple[Rule, ...]
+    cleared: tuple[Rule, ...]
+
+
+class WheelRules:
+    """The rule state machine of one wheel. Pure: time comes in as an argument."""
+
+    __slots__ = (
+        "_band",
+        "_p",
+        "jump_active",
+        "jump_clean",
+        "jump_count",
+        "last_excited_s",
+        "last_sample_s",
+        "shift_active",
+        "shift_clean",
+        "shift_count",
+        "stale",
+        "started",
+    )
+
+    def __init__(self, params: RuleParams, band: ThetaBand) -> None:
+        self._p = params
+        self._band = band
+        self.jump_active = False
+        self.shift_active = False
+        self.jump_count = 0
+        self.jump_clean = 0
+        self.shift_count = 0
+        self.shift_clean = 0
+        self.last_excited_s: float | None = None
+        self.last_sample_s: float | None = None
+        self.stale = False
+        self.started = False
+
+    @property
+    def params(self) -> RuleParams:
+        return self._p
+
+    def observable(self, t_s: float) -> bool:
+        """Whether rule 2 may judge theta_hat at ``t_s``."""
+        return self.last_excited_s is not None and (
+            t_s - self.last_excited_s <= self._p.excitation_hold_s
+        )
+
+    def state(self, t_s: float) -> WheelState:
+        if self.jump_active:
+            return WheelState.JUMP_FAULT
+        if self.shift_active:
+            return WheelState.SHIFT_FAULT
+        if not self.started:
+            return WheelState.INIT
+        if self.stale:
+            return WheelState.STALE
+        if not self.observable(t_s):
+            return WheelState.UNOBSERVABLE
+        return WheelState.OK
+
+    def update(
+        self,
+        t_s: float,
+        residual_rad_s: float,
+        theta_hat: float,
+        slip_m_s: float,
+        *,
+        judge_residual: bool = True,
+    ) -> RuleUpdate:
+        """Apply rules 1 and 2 to one wheel-speed sample.
+
+        Args:
+            t_s: sample time [s].
+            residual_rad_s: y - y_hat after the observer step [rad/s].
+            theta_hat: the observer's estimate.
+            slip_m_s: the observer's relative velocity vr_hat = x3_hat [m/s].
+            judge_residual: False on a sample right after a resynchronisation,
+                where the residual carries no information.
+        """
+        p = self._p
+        raised: list[Rule] = []
+        cleared: list[Rule] = []
+        self.started = True
+        self.stale = False
+        self.last_sample_s = t_s
+        if abs(slip_m_s) >= p.excitation_min_slip_m_s:
+            self.last_excited_s = t_s
+
+        # Rule 1: |y - y_hat| > threshold.
+        if judge_residual:
+            if abs(residual_rad_s) > p.residual_threshold_rad_s:
+                self.jump_count += 1
+                self.jump_clean = 0
+                if not self.jump_active and self.jump_count >= p.jump_trigger_samples:
+                    self.jump_active = True
+                    raised.append(Rule.JUMP)
+            else:
+                self.jump_count = 0
+                self.jump_clean += 1
+                if self.jump_active and not p.latch and self.jump_clean >= p.clear_samples:
+                    self.jump_active = False
+                    cleared.append(Rule.JUMP)
+
+        # Rule 2: |theta_hat - theta_bar| > dtheta_max, judged only with excitation.
+        if self.observable(t_s):
+            if abs(theta_hat - self._band.theta_bar) > self._band.dtheta_max:
+                self.shift_count += 1
+                self.shift_clean = 0
+                if not self.shift_active and self.shift_count >= p.shift_trigger_samples:
+                    self.shift_active = True
+                    raised.append(Rule.SHIFT)
+            else:
+                self.shift_count = 0
+                self.shift_clean += 1
+                if self.shift_active and not p.latch and self.shift_clean >= p.clear_samples:
+                    self.shift_active = False
+                    cleared.append(Rule.SHIFT)
+        return RuleUpdate(self.state(t_s), tuple(raised), tuple(cleared))
+
+    def check_stale(self, now_s: float) -> WheelState:
+        """Mark the wheel STALE when its last sample is older than ``stale_timeout_s``."""
+        if self.started and self.last_sample_s is not None:
+            self.stale = now_s - self.last_sample_s > self._p.stale_timeout_s
+        return self.state(now_s)
+
+    def reset(self) -> None:
+        """Clear every alarm (latched ones included) and the debounce counters."""
+        self.jump_active = self.shift_active = False
+        self.jump_count = self.jump_clean = self.shift_count = self.shift_clean = 0
+
+    def active_rule(self) -> Rule:
+        if self.jump_active:
+            return Rule.JUMP
+        if self.shift_active:
+            return Rule.SHIFT
+        return Rule.NONE
