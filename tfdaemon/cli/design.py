@@ -1,13 +1,185 @@
-"""``tfdaemon design``: observer gains from Theorem 1 (placeholder until design lands)."""
+"""``tfdaemon design``: observer gains from Theorem 1 (LMI design and the paper's check).
+
+* ``tfdaemon design --paper [--json]``: the paper's printed Section 4 matrices with
+  the paper's own L and P, verified (not redesigned), plus under ``"design"`` a
+  fresh LMI design for the same matrices.
+* ``tfdaemon design --model passenger-car|paper-section4|paper-printed [--json]``:
+  an LMI design for a named parameter set.
+* ``tfdaemon design -c CONFIG``: reserved for the configuration file (not wired yet;
+  the config code calls :func:`tfdaemon.core.design.design_report`).
+
+Errors are :class:`tfdaemon.errors.TfdError` (``DesignError`` for the design
+itself); :func:`tfdaemon.cli.main` prints them without a traceback.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
+from collections.abc import Callable
+from typing import Any
+
+from tfdaemon.errors import TfdError
+
+#: Model names accepted by ``--model``.
+MODEL_NAMES: tuple[str, ...] = ("passenger-car", "paper-section4", "paper-printed")
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    p = sub.add_parser("design", help="design observer gains (Theorem 1) and print them")
-    p.add_argument("--paper", action="store_true", help="use the paper's printed matrices")
-    p.add_argument("-c", "--config", help="configuration file")
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser(
+        "design",
+        help="design observer gains (Theorem 1) and print them",
+        description=(
+            "Design the observer gains L, P, gamma2 of Theorem 1 by LMI (needs "
+            "tfdaemon[design]) and print dbar and the rule-1 threshold (2/r) dbar."
+        ),
+    )
+    src = p.add_mutually_exclusive_group()
+    src.add_argument(
+        "--paper",
+        action="store_true",
+        help="the paper's printed matrices: verify its L and P, and design afresh",
+    )
+    src.add_argument("--model", choices=MODEL_NAMES, help="design for a named parameter set")
+    src.add_argument("-c", "--config", help="configuration file (not wired yet)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=lambda args: 2)
+    p.add_argument("--gamma1", type=float, default=20000.0, help="adaptation gain (default 20000)")
+    p.add_argument(
+        "--gamma2", type=float, default=1.0, help="gamma2 of (18), the normalisation (default 1)"
+    )
+    p.add_argument("--theta-bar", type=float, default=None, help="expected theta (default 2.5)")
+    p.add_argument("--dtheta-max", type=float, default=None, help="band half-width (default 2)")
+    p.add_argument("--tau", type=float, default=None, help="|theta_dot| bound [1/s] (default 0.1)")
+    p.add_argument(
+        "--theta-e-max", type=float, default=None, help="|theta_e|max of Theorem 1 (default 0.2)"
+    )
+    p.add_argument(
+        "--objective",
+        choices=("printed", "lemma"),
+        default="printed",
+        help="minimise dbar as printed in Theorem 1 (default) or as Lemma 1 gives it",
+    )
+    p.add_argument(
+        "--pole-radius",
+        type=float,
+        default=None,
+        help="bound on |eig(A+LC)| [1/s] (default 2 x the spectral radius of A; inf: none)",
+    )
+    p.set_defaults(func=run)
+
+
+def _band(args: argparse.Namespace) -> Any:
+    from tfdaemon.core.params import PAPER_BAND, ThetaBand
+
+    try:
+        return ThetaBand(
+            theta_bar=PAPER_BAND.theta_bar if args.theta_bar is None else args.theta_bar,
+            dtheta_max=PAPER_BAND.dtheta_max if args.dtheta_max is None else args.dtheta_max,
+            tau_per_s=PAPER_BAND.tau_per_s if args.tau is None else args.tau,
+            theta_e_max=PAPER_BAND.theta_e_max if args.theta_e_max is None else args.theta_e_max,
+        )
+    except ValueError as err:
+        raise TfdError(f"theta band: {err}") from err
+
+
+def _model(name: str) -> Any:
+    from tfdaemon.core import model, params
+
+    if name == "paper-printed":
+        return model.paper_printed()
+    sets = {"passenger-car": params.PASSENGER_CAR, "paper-section4": params.PAPER_SECTION4}
+    return model.state_space(sets[name])
+
+
+def _design_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    return {"gamma2": args.gamma2, "objective": args.objective, "pole_radius": args.pole_radius}
+
+
+def paper_report(args: argparse.Namespace) -> dict[str, Any]:
+    """The ``--paper`` object: the paper's L, P verified, and a fresh design under "design"."""
+    from tfdaemon.core import design, model
+
+    ss = model.paper_printed()
+    band = _band(args)
+    given = design.evaluate_gains(
+        ss, band, args.gamma1, model.PAPER_L, model.PAPER_P, gamma2=args.gamma2
+    )
+    out = design.design_report(ss, band, args.gamma1, design=given)
+    fit = design.verify_gains(ss, model.PAPER_L, model.PAPER_P, gamma2=None)
+    out["gamma2_least_squares"] = fit.gamma2
+    out["pb_residual_least_squares"] = fit.pb_residual
+    out["Q_printed"] = (-model.PAPER_MINUS_Q).tolist()
+    out["design"] = design.design_report(ss, band, args.gamma1, **_design_kwargs(args))
+    return out
+
+
+def model_report(args: argparse.Namespace) -> dict[str, Any]:
+    from tfdaemon.core import design
+
+    return design.design_report(
+        _model(args.model), _band(args), args.gamma1, **_design_kwargs(args)
+    )
+
+
+def _fmt(x: Any) -> str:
+    if x is None:
+        return "inf"
+    if isinstance(x, float):
+        return f"{x:.6g}" if math.isfinite(x) else str(x)
+    if isinstance(x, list):
+        return "[" + ", ".join(_fmt(v) for v in x) + "]"
+    return str(x)
+
+
+def _summary(rep: dict[str, Any], title: str, emit: Callable[[str], None]) -> None:
+    emit(f"{title}: model {rep['model']}")
+    emit(f"  L        = {_fmt(rep['L'])}")
+    for i, row in enumerate(rep["P"]):
+        emit(f"  {'P        =' if i == 0 else '           '} {_fmt(row)}")
+    res = _fmt(rep["pb_residual"])
+    emit(f"  gamma2   = {_fmt(rep['gamma2'])}   (P B = gamma2 C^T relative residual {res})")
+    emit(f"  eig P    = {_fmt(rep['eig_P'])}")
+    emit(f"  eig Q    = {_fmt(rep['eig_Q'])}")
+    emit("  eig A+LC = " + ", ".join(f"{_fmt(re)}{im:+.4g}j" for re, im in rep["eig_A_LC"]))
+    emit(
+        f"  dbar     = {_fmt(rep['dbar'])} (Theorem 1 as printed; Lemma 1 gives "
+        f"{_fmt(rep['dbar_lemma'])})"
+    )
+    emit(f"  rule 1   : |y - y_hat| > {_fmt(rep['residual_threshold'])} rad/s")
+    emit(f"  floor    : no gains give dbar < {_fmt(rep['dbar_floor'])} for this model and band")
+    b = rep["band"]
+    emit(
+        f"  rule 2   : |theta_hat - {_fmt(b['theta_bar'])}| > {_fmt(b['dtheta_max'])}"
+        f"   (|theta_e|max {_fmt(b['theta_e_max'])}, tau {_fmt(b['tau_per_s'])} 1/s, "
+        f"gamma1 {_fmt(rep['gamma1'])})"
+    )
+    if rep["designed"]:
+        emit(
+            f"  solved   : {rep['objective']} objective, {rep['solver']}, {rep['n_solves']} LMI "
+            f"solves in {rep['solve_time_s']:.2f} s"
+        )
+    emit("  (17)-(18): " + ("hold" if rep["ok"] else "FAIL: " + "; ".join(rep["reasons"])))
+    for note in rep["notes"]:
+        emit(f"  note: {note}")
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.config:
+        raise TfdError("config support not wired yet")
+    if args.paper:
+        rep = paper_report(args)
+    elif args.model:
+        rep = model_report(args)
+    else:
+        raise TfdError("design: choose --paper, --model NAME or -c CONFIG")
+    if args.json:
+        print(json.dumps(rep, allow_nan=False))
+        return 0
+    if args.paper:
+        _summary(rep, "Paper's L and P (verified, not redesigned)", print)
+        print()
+        _summary(rep["design"], "Fresh LMI design", print)
+    else:
+        _summary(rep, "LMI design", print)
+    return 0
