@@ -1,0 +1,225 @@
+"""The discretised observer against the continuous one, and its invariants.
+
+Reference: scipy's Radau integration of the continuous observer (11)-(12) at
+rtol 1e-9, driven by the same zero-order-held measurement and torque. The
+linearly implicit Euler scheme is first order, so the documented tolerance is
+stated per sub-step size and the error must shrink about linearly with h.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from tfdaemon.core import model as M
+from tfdaemon.core import params as P
+from tfdaemon.core.observer import BatchObserver, ObserverModel, WheelObserver
+
+# A stabilising L for the passenger car (A + LC Hurwitz; P B = gamma2 C^T holds
+# for it with gamma2 = 0.555): from a max lambda_min(Q) LMI solve, frozen here
+# so these tests do not depend on the optional solver.
+L_CAR = (98.52779907, 53.05200877, 1984.00994172)
+SS = M.state_space(P.PASSENGER_CAR)
+
+
+def make_model(
+    gamma1: float = 50.0,
+    k: float = 0.0,
+    eps: float = 0.0,
+    h: float = 0.005,
+    theta_min: float = 0.2,
+    theta_max: float = 6.0,
+) -> ObserverModel:
+    g = P.ObserverGains(
+        L=L_CAR,
+        gamma1=gamma1,
+        k_sgn=k,
+        theta_min=theta_min,
+        theta_max=theta_max,
+        boundary_layer_rad_s=eps,
+        max_substep_s=h,
+    )
+    return ObserverModel.from_design(SS, g)
+
+
+def test_l_car_is_stabilising() -> None:
+    eig = np.linalg.eigvals(SS.A + np.outer(L_CAR, SS.C))
+    assert np.all(eig.real < 0)
+
+
+def smooth_inputs(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """omega sampled from the model itself (eq. 9, theta = 1) under a smooth torque.
+
+    The brake torque 850 + 450 sin(2 pi t) N m exceeds the dry friction limit
+    (mu_s r Fn = 1058 N m), so the wheel slips and theta is excited throughout.
+    """
+    from scipy.integrate import solve_ivp
+
+    def torque_of(tt):
+        return 850.0 + 450.0 * np.sin(2.0 * np.pi * tt)
+
+    def rhs(tt, x):
+        ph = abs(x[2]) / M.stribeck_g(SS.tire, x[2]) * x[0]
+        return SS.A @ x + SS.B * 1.0 * ph + SS.E * SS.u_per_torque * torque_of(tt)
+
+    sol = solve_ivp(rhs, (t[0], t[-1]), [0.0, 25.0, 0.0], method="Radau", t_eval=t,
+                    rtol=1e-10, atol=1e-12)
+    omega = (sol.y[1] - sol.y[2]) / SS.r_m
+    return omega, torque_of(t)
+
+
+def continuous_reference(model: ObserverModel, t: np.ndarray, omega: np.ndarray,
+                         torque: np.ndarray, theta0: float) -> np.ndarray:
+    from scipy.integrate import solve_ivp
+
+    A, B, C, E = SS.A, SS.B, SS.C, SS.E
+    L = np.array(L_CAR)
+    tire = SS.tire
+
+    def held(tt: float) -> tuple[float, float]:
+        i = min(int(np.searchsorted(t, tt, side="left")), len(t) - 1)
+        return float(omega[i]), float(torque[i])
+
+    def rhs(tt: float, xi: np.ndarray) -> np.ndarray:
+        x, th = xi[:3], xi[3]
+        y, tq = held(tt)
+        ph = abs(x[2]) / M.stribeck_g(tire, x[2]) * x[0]
+        ye = y - C @ x
+        s = np.clip(ye / model.eps_bl, -1, 1) if model.eps_bl > 0 else 0.0
+        dx = A @ x + B * th * ph - L * ye + model.k_sgn * B * s + E * SS.u_per_torque * tq
+        return np.r_[dx, model.gamma1 * ph * ye]
+
+    x0 = np.array([0.0, SS.r_m * omega[0], 0.0, theta0])
+    out = [x0]
+    for k in range(1, len(t)):  # integrate sample interval by sample interval (ZOH)
+        sol = solve_ivp(rhs, (t[k - 1], t[k]), out[-1], method="Radau",
+                        rtol=1e-9, atol=1e-11)
+        out.append(sol.y[:, -1])
+    return np.array(out)
+
+
+def run_discrete(model: ObserverModel, t, omega, torque, theta0) -> np.ndarray:
+    o = WheelObserver(model, theta0, omega[0])
+    out = [(o.x1, o.x2_m_s, o.x3_m_s, o.theta_hat)]
+    for k in range(1, len(t)):
+        o.step(t[k] - t[k - 1], omega[k], torque[k])
+        out.append((o.x1, o.x2_m_s, o.x3_m_s, o.theta_hat))
+    return np.array(out)
+
+
+def test_discrete_matches_continuous_reference() -> None:
+    """Error vs Radau on the slip build-up (first 0.15 s) is first order in h.
+
+    Documented tolerance: at h = 0.25 ms every state is within 10 % of its range
+    (the 10 ms zero-order-held omega kicks the fast observer mode, -8000 1/s, at
+    every sample, and that transient is only resolved as h -> 0).
+    (In the violent lock-up that follows, with gamma1 phi^2 CB ~ 1e6 1/s, the
+    scheme stays bounded but needs h ~ 10 us to match Radau to a few per cent:
+    see the observer module docstring.)
+    """
+    t = np.arange(0.0, 0.15, 0.01)
+    omega, torque = smooth_inputs(t)
+    ref = None
+    errs = []
+    for h in (0.001, 0.0005, 0.00025):
+        model = make_model(gamma1=50.0, eps=0.05, k=0.0, h=h)
+        if ref is None:
+            ref = continuous_reference(model, t, omega, torque, 2.5)
+        x = run_discrete(model, t, omega, torque, 2.5)
+        scale = np.maximum(np.ptp(ref, axis=0), 1e-3)
+        errs.append(np.max(np.abs(x - ref) / scale, axis=0))
+    errs_a = np.array(errs)
+    assert np.all(errs_a[-1] < 0.1), errs_a
+    # convergence: each halving of h cuts the worst error by 1.6..4x
+    ratio = errs_a[:-1].max(axis=1) / errs_a[1:].max(axis=1)
+    assert np.all((ratio > 1.6) & (ratio < 4.0)), ratio
+
+
+def test_batch_equals_scalar_to_1e12() -> None:
+    rng = np.random.default_rng(7)
+    model = make_model(gamma1=200.0, k=0.5, eps=0.0)
+    n = 16
+    omega0 = rng.uniform(10, 90, n)
+    batch = BatchObserver(model, 2.5, omega0)
+    scal = [WheelObserver(model, 2.5, w) for w in omega0]
+    omega = omega0.copy()
+    for step in range(200):
+        dt = rng.uniform(0.005, 0.02, n)
+        omega = omega + rng.normal(0, 0.3, n)
+        tq = rng.uniform(-800, 1500, n)
+        # per-wheel sub-step counts must match for bit-level comparison:
+        for i, o in enumerate(scal):
+            o.step(dt[i], omega[i], tq[i])
+        # run the batch one wheel-group at a time with the same n_sub as each scalar
+        ns = np.ceil(dt / model.max_substep_s - 1e-9).astype(int)
+        for nsub in np.unique(ns):
+            sel = ns == nsub
+            sub = BatchObserver(model, 2.5, omega0[sel])
+            sub.x1, sub.x2_m_s = batch.x1[sel], batch.x2_m_s[sel]
+            sub.x3_m_s, sub.theta_hat = batch.x3_m_s[sel], batch.theta_hat[sel]
+            sub.step(dt[sel], omega[sel], tq[sel], n_sub=int(nsub))
+            batch.x1[sel], batch.x2_m_s[sel] = sub.x1, sub.x2_m_s
+            batch.x3_m_s[sel], batch.theta_hat[sel] = sub.x3_m_s, sub.theta_hat
+        if step == 0:  # one step: the two forms agree to rounding
+            for i, o in enumerate(scal):
+                assert o.theta_hat == pytest.approx(batch.theta_hat[i], abs=1e-12, rel=1e-12)
+                assert o.x3_m_s == pytest.approx(batch.x3_m_s[i], abs=1e-12, rel=1e-12)
+    # 200 stiff steps amplify libm-vs-numpy exp differences (1 ulp) a little
+    for i, o in enumerate(scal):
+        assert o.theta_hat == pytest.approx(batch.theta_hat[i], abs=1e-8, rel=1e-8)
+        assert o.x2_m_s == pytest.approx(batch.x2_m_s[i], abs=1e-8, rel=1e-8)
+        assert o.x3_m_s == pytest.approx(batch.x3_m_s[i], abs=1e-8, rel=1e-8)
+
+
+def test_explicit_euler_would_diverge_but_this_scheme_does_not() -> None:
+    """The motivating failure: gamma1 = 20000 with a sliding wheel and noise."""
+    model = make_model(gamma1=20000.0, k=0.5, h=0.001)
+    o = WheelObserver(model, 2.5, 80.0)
+    rng = np.random.default_rng(3)
+    omega = 80.0
+    for _ in range(3000):
+        omega = max(0.0, omega - 0.5 + rng.normal(0, 0.01))
+        o.step(0.01, omega, 1500.0)
+        assert math.isfinite(o.theta_hat) and math.isfinite(o.residual_rad_s)
+        assert model.theta_min <= o.theta_hat <= model.theta_max
+
+
+finite = st.floats(allow_nan=False, allow_infinity=False)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seq=st.lists(
+        st.tuples(
+            st.floats(1e-5, 0.1),  # dt in (0, 100 ms]
+            st.floats(0.0, 300.0),  # omega [rad/s] (0..324 km/h at r = 0.3 m)
+            st.floats(-4000.0, 6000.0),  # torque [N m]
+            st.booleans(),  # drop this sample (the next dt covers the gap)
+        ),
+        min_size=1,
+        max_size=80,
+    ),
+    gamma1=st.sampled_from([1.0, 50.0, 20000.0]),
+    k=st.sampled_from([0.0, 0.5, 5.0]),
+    eps=st.sampled_from([0.0, 0.1]),
+    theta0=st.floats(0.2, 6.0),
+)
+def test_bounded_and_finite_for_any_input(seq, gamma1, k, eps, theta0) -> None:
+    model = make_model(gamma1=gamma1, k=k, eps=eps)
+    o = WheelObserver(model, theta0, seq[0][1])
+    pending = 0.0
+    for dt, omega, tq, drop in seq:
+        pending += dt
+        if drop:
+            continue
+        r = o.step(pending, omega, tq)
+        pending = 0.0
+        assert math.isfinite(r)
+        assert model.theta_min <= o.theta_hat <= model.theta_max
+        for v in (o.x1, o.x2_m_s, o.x3_m_s):
+            assert math.isfinite(v)
+        assert abs(o.x1) <= model.x1_max and abs(o.x2_m_s) <= 150 and abs(o.x3_m_s) <= 150
