@@ -1,0 +1,190 @@
+"""Prometheus metrics (prometheus-client), with the registry injected.
+
+Names follow the Prometheus conventions: a ``tfdaemon_`` prefix, base units in
+the name (``_seconds``, ``_radians_per_second``), ``_total`` on counters.
+The HTTP server binds 127.0.0.1 by default: a telematics box has a cellular
+modem, and ``start_http_server`` would otherwise listen on every interface.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from prometheus_client import (
+    CollectorRegistry,
+    Counter,
+    Enum,
+    Gauge,
+    Histogram,
+    Info,
+    start_http_server,
+)
+
+from tfdaemon import __version__
+from tfdaemon.core.types import WHEELS, Rule, WheelState
+
+#: Loop-latency buckets [s]: sub-millisecond resolution where the daemon lives.
+LATENCY_BUCKETS_S = (
+    10e-6, 25e-6, 50e-6, 100e-6, 250e-6, 500e-6, 1e-3, 2.5e-3, 5e-3, 10e-3, 25e-3, 100e-3,
+)
+
+
+class Metrics:
+    """Every metric tfdaemon exports. ``registry`` defaults to a private one."""
+
+    def __init__(self, registry: CollectorRegistry | None = None) -> None:
+        self.registry = registry if registry is not None else CollectorRegistry()
+        r = self.registry
+        self.theta_hat = Gauge(
+            "tfdaemon_theta_hat", "Estimated tire/road parameter theta per wheel.", ["wheel"],
+            registry=r,
+        )
+        self.residual = Gauge(
+            "tfdaemon_residual_radians_per_second",
+            "Output residual y - y_hat (omega - omega_hat) per wheel.",
+            ["wheel"],
+            registry=r,
+        )
+        self.state = Enum(
+            "tfdaemon_wheel_state",
+            "Per-wheel state (OK, UNOBSERVABLE, STALE, JUMP_FAULT, SHIFT_FAULT, INIT).",
+            ["wheel"],
+            states=[s.name for s in WheelState],
+            registry=r,
+        )
+        self.state_code = Gauge(
+            "tfdaemon_wheel_state_code",
+            "Per-wheel state as its alarm-frame code (0 INIT .. 5 SHIFT_FAULT).",
+            ["wheel"],
+            registry=r,
+        )
+        self.slip = Gauge(
+            "tfdaemon_slip_meters_per_second",
+            "Observer relative velocity vr_hat = v_hat - r omega per wheel.",
+            ["wheel"],
+            registry=r,
+        )
+        self.alarms = Counter(
+            "tfdaemon_alarms_total", "Alarms raised, by wheel and rule.", ["wheel", "rule"],
+            registry=r,
+        )
+        self.samples = Counter(
+            "tfdaemon_wheel_samples_total", "Wheel-speed samples used, by wheel.", ["wheel"],
+            registry=r,
+        )
+        self.frames_received = Counter(
+            "tfdaemon_frames_received_total", "CAN frames read from the bus.", registry=r
+        )
+        self.frames_used = Counter(
+            "tfdaemon_frames_used_total", "CAN frames decoded into engine inputs.", registry=r
+        )
+        self.frames_rejected = Counter(
+            "tfdaemon_frames_rejected_total", "CAN frames rejected, by reason.", ["reason"],
+            registry=r,
+        )
+        self.frames_dropped = Counter(
+            "tfdaemon_frames_dropped_total",
+            "CAN frames lost to a full engine queue (overruns).",
+            registry=r,
+        )
+        self.frames_unmapped = Counter(
+            "tfdaemon_frames_unmapped_total",
+            "CAN frames for IDs the mapping does not use (normally dropped by kernel filters).",
+            registry=r,
+        )
+        self.bus_errors = Counter(
+            "tfdaemon_bus_error_frames_total",
+            "CAN error frames, by class (bus_off, error_passive, error_warning, other).",
+            ["kind"],
+            registry=r,
+        )
+        self.bus_up = Gauge("tfdaemon_bus_up", "1 while the CAN bus is open.", registry=r)
+        self.bus_reconnects = Counter(
+            "tfdaemon_bus_reconnects_total", "Times the CAN bus was reopened.", registry=r
+        )
+        self.alarm_frames_sent = Counter(
+            "tfdaemon_alarm_frames_sent_total", "Alarm/status frames sent.", registry=r
+        )
+        self.alarm_send_failures = Counter(
+            "tfdaemon_alarm_send_failures_total",
+            "Alarm frames that could not be sent (ENOBUFS, queue full, bus down).",
+            registry=r,
+        )
+        self.loop_latency = Histogram(
+            "tfdaemon_loop_latency_seconds",
+            "Time from a frame's kernel timestamp to engine updated and metrics set.",
+            buckets=LATENCY_BUCKETS_S,
+            registry=r,
+        )
+        self.residual_threshold = Gauge(
+            "tfdaemon_residual_threshold_radians_per_second",
+            "Rule-1 threshold on |y - y_hat|.",
+            registry=r,
+        )
+        self.theta_band_low = Gauge(
+            "tfdaemon_theta_band_low", "Rule-2 band: theta_bar - dtheta_max.", registry=r
+        )
+        self.theta_band_high = Gauge(
+            "tfdaemon_theta_band_high", "Rule-2 band: theta_bar + dtheta_max.", registry=r
+        )
+        self.build_info = Info("tfdaemon_build", "tfdaemon version.", registry=r)
+        self.config_info = Info("tfdaemon_config", "The configuration in use.", registry=r)
+        self.build_info.info({"version": __version__})
+        # Pre-create labelled children so every series exists from the first scrape.
+        for w in WHEELS:
+            self.theta_hat.labels(w)
+            self.residual.labels(w)
+            self.state.labels(w).state(WheelState.INIT.name)
+            self.state_code.labels(w).set(int(WheelState.INIT))
+            self.slip.labels(w)
+            self.samples.labels(w)
+            for rule in (Rule.JUMP, Rule.SHIFT):
+                self.alarms.labels(w, rule.name.lower())
+        for kind in ("bus_off", "error_passive", "error_warning", "other"):
+            self.bus_errors.labels(kind)
+        self._children: dict[str, tuple[Any, ...]] = {
+            w: (
+                self.theta_hat.labels(w),
+                self.residual.labels(w),
+                self.slip.labels(w),
+                self.state.labels(w),
+                self.state_code.labels(w),
+            )
+            for w in WHEELS
+        }
+        self._rejected_seen: dict[str, int] = {}
+
+    def set_config(self, info: Mapping[str, str], threshold: float, low: float, high: float) -> None:
+        self.config_info.info(dict(info))
+        self.residual_threshold.set(threshold)
+        self.theta_band_low.set(low)
+        self.theta_band_high.set(high)
+
+    def set_wheel(
+        self, wheel: int, theta_hat: float, residual: float, slip: float, state: WheelState
+    ) -> None:
+        th, res, sl, st, code = self._children[WHEELS[wheel]]
+        th.set(theta_hat)
+        res.set(residual)
+        sl.set(slip)
+        st.state(state.name)
+        code.set(int(state))
+
+    def sync_rejections(self, counts: Mapping[str, int]) -> None:
+        """Advance the rejection counters to the codec's running totals."""
+        for reason, n in counts.items():
+            seen = self._rejected_seen.get(reason, 0)
+            if n > seen:
+                self.frames_rejected.labels(reason).inc(n - seen)
+                self._rejected_seen[reason] = n
+
+
+def serve(metrics: Metrics, address: str = "127.0.0.1", port: int = 9712) -> Any:
+    """Start the HTTP endpoint on ``address:port`` (loopback by default).
+
+    Returns the server object (``shutdown()`` stops it). Raises OSError if the
+    port cannot be bound.
+    """
+    server, _thread = start_http_server(port, addr=address, registry=metrics.registry)
+    return server
