@@ -1,0 +1,142 @@
+# tfdaemon configuration: the reference vehicle of dbc/tfdaemon.dbc.
+#
+# Check it with `tfdaemon check-config -c config/tfdaemon.yaml`: every problem is reported
+# at once with its key path and line. Relative paths resolve against the directory of this
+# file. Installed, the daemon reads /etc/tfdaemon/tfdaemon.yaml; give `dbc` as an absolute
+# path there (e.g. /usr/share/tfdaemon/tfdaemon.dbc).
+# Units are SI unless a key's name says otherwise (_rad_s, _m_s, _s, _kg, ...).
+
+bus:
+  interface: socketcan          # python-can interface (socketcan, virtual, pcan, ...)
+  channel: can0                 # CAN channel (can0, vcan0, ...)
+  fd: false                     # open the bus in CAN FD mode
+  receive_own_messages: false   # receive our own alarm frames back
+  # bitrate: 500000             # [bit/s] only for interfaces that set it; socketcan's bit
+  #                             # rate is set with `ip link set can0 type can bitrate ...`
+
+dbc: ../dbc/tfdaemon.dbc        # vehicle DBC (any format cantools loads)
+dbc_strict: true                # cantools strict loading (false tolerates overlapping signals)
+
+signals:
+  # Wheel speed per wheel (FL, FR, RL, RR; at least one). unit is one of rad/s, rpm, km/h,
+  # m/s; it defaults to the DBC signal's unit when that is one of these (or KPH, kph, ...).
+  # Linear units are circumferential speed: omega = v / vehicle.wheel_radius_m.
+  # A message may be given by name or by frame ID (0x1A0).
+  speed:
+    FL: {message: ABS_WHEEL_SPEEDS_F, signal: WHEEL_SPEED_FL, unit: km/h}
+    FR: {message: ABS_WHEEL_SPEEDS_F, signal: WHEEL_SPEED_FR, unit: km/h}
+    RL: {message: ABS_WHEEL_SPEEDS_R, signal: WHEEL_SPEED_RL, unit: km/h}
+    RR: {message: ABS_WHEEL_SPEEDS_R, signal: WHEEL_SPEED_RR, unit: km/h}
+
+  # Torque on each wheel [N m], positive = braking, negative = driving. Three forms, the
+  # first two combinable in one mapping (contributions to a wheel are summed):
+  #   per wheel:  FL: {message, signal, scale: 1, sign: +1}   (N m = value * scale * sign;
+  #               a list of such entries sums several signals onto one wheel)
+  #   shared:     sources: [{message, signal, gain, wheels: [FL, FR]}]
+  #               (N m on each listed wheel = value * gain, e.g. engine torque * overall
+  #               drive ratio / 2 * -1, or brake pressure * brake gain)
+  #   none:       torque: none  -> 0 N m with every speed sample (a warning is logged)
+  # A wheel fed by several messages gets a torque once every one of them is current.
+  torque:
+    FL: {message: WHEEL_TORQUES_F, signal: WHEEL_TORQUE_FL, scale: 1, sign: 1}
+    FR: {message: WHEEL_TORQUES_F, signal: WHEEL_TORQUE_FR, scale: 1, sign: 1}
+    RL: {message: WHEEL_TORQUES_R, signal: WHEEL_TORQUE_RL, scale: 1, sign: 1}
+    RR: {message: WHEEL_TORQUES_R, signal: WHEEL_TORQUE_RR, scale: 1, sign: 1}
+
+  # Optional integrity checks per input message (by name):
+  #   counter:  rolling-counter signal; it must advance by 1 modulo its range
+  #   checksum: {signal: one whole byte, algorithm: crc8_sae_j1850 | crc8_sae_j1850_data_id
+  #             | toyota | subaru, data_id: for crc8_sae_j1850_data_id, default = frame ID}
+  #   timeout_periods: the message times out after this many periods without a frame
+  #   period_s: the period [s]; default the DBC's GenMsgCycleTime
+  integrity:
+    ABS_WHEEL_SPEEDS_F:
+      counter: ABS_F_COUNTER
+      checksum: {signal: ABS_F_CRC, algorithm: crc8_sae_j1850_data_id}
+      timeout_periods: 5
+    ABS_WHEEL_SPEEDS_R:
+      counter: ABS_R_COUNTER
+      checksum: {signal: ABS_R_CRC, algorithm: crc8_sae_j1850_data_id}
+      timeout_periods: 5
+    WHEEL_TORQUES_F:
+      counter: TRQ_F_COUNTER
+      checksum: {signal: TRQ_F_CRC, algorithm: crc8_sae_j1850_data_id}
+      timeout_periods: 5
+    WHEEL_TORQUES_R:
+      counter: TRQ_R_COUNTER
+      checksum: {signal: TRQ_R_CRC, algorithm: crc8_sae_j1850_data_id}
+      timeout_periods: 5
+
+# The car (tfdaemon.core.params.VehicleParams); defaults: the passenger car PASSENGER_CAR.
+vehicle:
+  mass_kg: 1600.0               # vehicle mass m; each wheel carries m g / 4
+  wheel_radius_m: 0.3           # rolling radius r (also converts km/h and m/s to rad/s)
+  wheel_inertia_kg_m2: 1.0      # wheel + driveline share inertia J
+  sigma_v: 0.0005               # rolling-resistance coefficient [s/m], eq. (4)
+
+# LuGre tire/road parameters (TireParams); defaults: Canudas-de-Wit passenger-car set.
+tire:
+  sigma0_per_m: 40.0            # rubber longitudinal stiffness [1/m]
+  sigma1_s_per_m: 4.9487        # rubber longitudinal damping [s/m]
+  sigma2_s_per_m: 0.0018        # viscous relative damping [s/m]
+  mu_c: 0.5                     # normalised Coulomb friction
+  mu_s: 0.9                     # normalised static friction (mu_c <= mu_s <= 1)
+  vs_m_s: 12.5                  # Stribeck velocity [m/s]
+
+# The normal band of theta (ThetaBand), rule 2 and Theorem 1.
+band:
+  theta_bar: 2.5                # expected theta
+  dtheta_max: 2.0               # rule 2 fires when |theta_hat - theta_bar| > dtheta_max
+  tau_per_s: 0.1                # bound on |theta_dot| [1/s]
+  theta_e_max: 0.2              # bound on the estimation error used by Theorem 1
+
+# Adaptive observer (11)-(13).
+observer:
+  gamma1: 20000.0               # adaptation gain of eq. (12)
+  k_sgn: 0.5                    # gain of the switching term k B sgn(y - y_hat)
+  boundary_layer_rad_s: 0.0     # sgn boundary layer [rad/s]; 0 = exact sgn
+  theta_min: 0.2                # projection bounds of theta_hat
+  theta_max: 6.0
+  # theta_init: 2.5             # initial theta_hat; default band.theta_bar
+  max_substep_s: 0.005          # largest integration sub-step [s], in (0, 0.1]
+  gains: design                 # "design": L, P, gamma2 from the LMI (17)-(18) at start-up;
+  #                             # or given: {L: [l1, l2, l3], P: [[..],[..],[..]], gamma2: g}
+
+# Fault rules (RuleParams).
+rules:
+  residual_threshold_rad_s: theory  # rule 1 threshold [rad/s]: a number, or "theory"
+  #                                 # (Theorem 1's (2/r) dbar, computed at start-up)
+  jump_trigger_samples: 3       # consecutive rule-1 violations that raise JUMP_FAULT
+  shift_trigger_samples: 10     # consecutive rule-2 violations that raise SHIFT_FAULT
+  clear_samples: 100            # consecutive clean samples that clear a fault
+  latch: false                  # keep a fault until reset (persisted in state_dir)
+  excitation_min_slip_m_s: 0.05 # |v_hat - r omega| that counts as excited [m/s]
+  excitation_hold_s: 0.5        # rule 2 judges theta_hat this long after excitation [s]
+  stale_timeout_s: 0.1          # no speed sample for this long: the wheel is STALE [s]
+
+# Alarm frames on the bus (layout: tfdaemon/canio/alarm.py and dbc/tfdaemon.dbc).
+alarm:
+  enabled: true                 # send alarm frames
+  # dbc: ../dbc/tfdaemon.dbc    # DBC with the alarm messages; default: the vehicle dbc
+  # dbc_strict: true            # strict loading of alarm.dbc
+  status_message: TFD_STATUS    # summary: every wheel's state and rule, counter, CRC
+  wheel_messages:               # per-wheel detail (theta_hat, residual); null = none
+    FL: TFD_WHEEL_FL
+    FR: TFD_WHEEL_FR
+    RL: TFD_WHEEL_RL
+    RR: TFD_WHEEL_RR
+  cycle_s: 0.1                  # cyclic send period [s]
+  send_on_change: true          # also send at once when a state or rule changes
+
+# Prometheus metrics endpoint.
+metrics:
+  enabled: true
+  address: 127.0.0.1            # loopback only: a box has a cellular modem; never 0.0.0.0
+  port: 9712
+
+# Directory for persisted state (latched faults). Unset: $STATE_DIRECTORY (systemd
+# StateDirectory=, resolved when the daemon starts, not when the config is checked), else
+# /var/lib/tfdaemon.
+# state_dir: /var/lib/tfdaemon
+
+queue_size: 4096                # bounded queue of decoded samples from reader to engine

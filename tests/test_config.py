@@ -1,0 +1,453 @@
+"""Configuration: parse -> validate -> frozen objects; every problem at once with its key
+path and line; the check-config command."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from tfdaemon.cli import main
+from tfdaemon.config import (
+    DESIGN,
+    THEORY,
+    Config,
+    GivenGains,
+    RulesConfig,
+    load_config,
+    parse_config,
+)
+from tfdaemon.core.params import PAPER_BAND, PASSENGER_CAR, RuleParams
+from tfdaemon.errors import ConfigError
+
+REPO = Path(__file__).resolve().parents[1]
+REF_CONFIG = REPO / "config" / "tfdaemon.yaml"
+REF_DBC = REPO / "dbc" / "tfdaemon.dbc"
+REALDATA = (REPO / ".." / "shared" / "realdata").resolve()
+RAV4_DBC = REALDATA / "toyota-rav4" / "toyota_new_mc_pt_generated.dbc"
+
+MINIMAL = f"""
+dbc: {REF_DBC}
+signals:
+  speed:
+    FL: {{message: ABS_WHEEL_SPEEDS_F, signal: WHEEL_SPEED_FL}}
+  torque: none
+"""
+
+
+def problems_of(text: str, base: Path | str = ".", **kw) -> list[str]:
+    with pytest.raises(ConfigError) as exc:
+        parse_config(textwrap.dedent(text), base_dir=base, **kw)
+    return exc.value.problems
+
+
+# --------------------------------------------------------------------------
+# Valid configurations
+# --------------------------------------------------------------------------
+
+
+def test_reference_config_loads() -> None:
+    cfg = load_config(REF_CONFIG)
+    assert cfg.dbc == REF_DBC
+    assert [s.wheel for s in cfg.signals.speed] == ["FL", "FR", "RL", "RR"]
+    assert {s.unit for s in cfg.signals.speed} == {"km/h"}
+    assert cfg.signals.messages == (
+        "ABS_WHEEL_SPEEDS_F",
+        "ABS_WHEEL_SPEEDS_R",
+        "WHEEL_TORQUES_F",
+        "WHEEL_TORQUES_R",
+    )
+    integ = cfg.signals.integrity_for("ABS_WHEEL_SPEEDS_F")
+    assert integ is not None and integ.period_s == 0.01 and integ.timeout_s == pytest.approx(0.05)
+    assert cfg.warnings == ()
+    assert cfg.metrics.address == "127.0.0.1" and cfg.metrics.port == 9712
+    assert cfg.alarm_db is cfg.db
+
+
+def test_defaults_are_the_passenger_car() -> None:
+    cfg = parse_config(MINIMAL)
+    assert cfg.vehicle == PASSENGER_CAR.vehicle
+    assert cfg.tire == PASSENGER_CAR.tire
+    assert cfg.band == PAPER_BAND
+    assert cfg.bus.interface == "socketcan" and cfg.bus.channel == "can0"
+    assert cfg.bus.fd is False and cfg.bus.receive_own_messages is False
+    assert cfg.bus.bitrate is None
+    assert cfg.dbc_strict is True and cfg.queue_size == 4096
+    o = cfg.observer
+    assert (o.gamma1, o.k_sgn, o.boundary_layer_rad_s) == (20000.0, 0.5, 0.0)
+    assert (o.theta_min, o.theta_max, o.max_substep_s) == (0.2, 6.0, 0.005)
+    assert o.theta_init == PAPER_BAND.theta_bar and o.gains == DESIGN
+    assert cfg.rules.residual_threshold_rad_s == THEORY
+    assert cfg.alarm.enabled and cfg.alarm.cycle_s == 0.1 and cfg.alarm.send_on_change
+    assert cfg.metrics.address == "127.0.0.1"
+    assert cfg.signals.speed[0].unit == "km/h"  # from the DBC
+    assert cfg.signals.torque_none
+    assert any("torque" in w for w in cfg.warnings)
+    assert any("RR" in w and "INIT" in w for w in cfg.warnings)
+
+
+def test_rules_defaults_follow_rule_params() -> None:
+    d = RulesConfig()
+    for f in dataclasses.fields(RuleParams):
+        if f.default is not dataclasses.MISSING:
+            assert getattr(d, f.name) == f.default, f.name
+    assert RulesConfig(residual_threshold_rad_s=0.3).to_rule_params() == RuleParams(0.3)
+    assert RulesConfig().to_rule_params(0.7).residual_threshold_rad_s == 0.7
+    with pytest.raises(ValueError):
+        RulesConfig().to_rule_params()
+
+
+def test_config_is_frozen() -> None:
+    cfg = parse_config(MINIMAL)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cfg.queue_size = 1  # type: ignore[misc]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cfg.bus.channel = "can1"  # type: ignore[misc]
+
+
+def test_relative_paths_resolve_against_config_dir(tmp_path: Path) -> None:
+    sub = tmp_path / "etc"
+    (tmp_path / "dbc").mkdir()
+    sub.mkdir()
+    (tmp_path / "dbc" / "car.dbc").write_bytes(REF_DBC.read_bytes())
+    (sub / "c.yaml").write_text(
+        MINIMAL.replace(str(REF_DBC), "../dbc/car.dbc") + "state_dir: state\n"
+    )
+    cfg = load_config(sub / "c.yaml")
+    assert cfg.dbc == tmp_path / "dbc" / "car.dbc"
+    assert cfg.state_dir == sub / "state"
+    assert cfg.source == sub / "c.yaml"
+
+
+def test_state_dir_resolved_at_use() -> None:
+    cfg = parse_config(MINIMAL)
+    assert cfg.state_dir is None
+    assert cfg.resolve_state_dir({}) == Path("/var/lib/tfdaemon")
+    assert cfg.resolve_state_dir({"STATE_DIRECTORY": "/run/x:/run/y"}) == Path("/run/x")
+
+
+def test_overrides_replace_file_values() -> None:
+    cfg = parse_config(MINIMAL, overrides={"queue_size": 16, "bus.channel": "vcan0"})
+    assert cfg.queue_size == 16 and cfg.bus.channel == "vcan0"
+    probs = problems_of(MINIMAL, overrides={"queue_size": -1})
+    assert probs == ["queue_size (override): must be >= 1, got -1"]
+
+
+def test_torque_forms(tmp_path: Path) -> None:
+    base = f"""
+    dbc: {REF_DBC}
+    signals:
+      speed:
+        FL: {{message: 0x1A0, signal: WHEEL_SPEED_FL, unit: km/h}}
+        FR: {{message: ABS_WHEEL_SPEEDS_F, signal: WHEEL_SPEED_FR, unit: km/h}}
+      torque:
+        FL:
+          - {{message: WHEEL_TORQUES_F, signal: WHEEL_TORQUE_FL, scale: 2, sign: -1}}
+        sources:
+          - {{message: WHEEL_TORQUES_R, signal: WHEEL_TORQUE_RL, gain: 0.5, wheels: [FR, FL]}}
+    """
+    cfg = parse_config(textwrap.dedent(base))
+    assert cfg.signals.speed[0].message == "ABS_WHEEL_SPEEDS_F"  # by frame ID
+    t = cfg.signals.torque
+    assert t[0].gain == -2.0 and t[0].wheels == ("FL",)
+    assert t[1].gain == 0.5 and t[1].wheels == ("FL", "FR")  # WHEELS order
+
+
+def test_given_gains() -> None:
+    text = (
+        MINIMAL
+        + """
+observer:
+  gains: {L: [1, 2, 3], P: [[2, 0, 0], [0, 2, 0], [0, 0, 2]], gamma2: 5}
+"""
+    )
+    g = parse_config(text).observer.gains
+    assert g == GivenGains(
+        (1.0, 2.0, 3.0), ((2.0, 0.0, 0.0), (0.0, 2.0, 0.0), (0.0, 0.0, 2.0)), 5.0
+    )
+    bad = (
+        MINIMAL
+        + """
+observer:
+  gains: {L: [1, 2, 3], P: [[1, 2, 0], [2, 1, 0], [0, 0, 1]], gamma2: 5}
+"""
+    )
+    assert any("observer.gains.P" in p and "positive definite" in p for p in problems_of(bad))
+
+
+# --------------------------------------------------------------------------
+# Problems: all at once, each with key path and line
+# --------------------------------------------------------------------------
+
+MANY_WRONG = f"""\
+bus:
+  interface: sockettcan
+  fd: maybe
+dbc: {REF_DBC}
+signals:
+  speed:
+    FL: {{message: ABS_WHEEL_SPEEDS_F, signal: WHEEL_SPEED_XL, unit: km/h}}
+    FR: {{message: ABS_WHEEL_SPEED_F, signal: WHEEL_SPEED_FR}}
+    RL: {{message: ABS_WHEEL_SPEEDS_R, signal: WHEEL_SPEED_RL, unit: mph}}
+    XX: {{message: ABS_WHEEL_SPEEDS_R, signal: WHEEL_SPEED_RR}}
+    RR: {{message: ABS_WHEEL_SPEEDS_R}}
+  torque:
+    sources:
+      - {{message: WHEEL_TORQUES_F, signal: WHEEL_TORQUE_FL, gain: 1, wheels: [FL, RX]}}
+  integrity:
+    WHEEL_TORQUES_F: {{checksum: {{signal: TRQ_F_CRC, algorithm: crc8}}, timeout_periods: -1}}
+vehicle:
+  mass_kg: -5
+  wheel_radius_m: 0
+  colour: red
+tire: {{mu_c: 0.95}}
+observer: {{theta_min: 3, theta_max: 2, gains: {{L: [1, 2], gamma2: 0}}}}
+rules: {{residual_threshold_rad_s: lots, latch: 1, jump_trigger_samples: 2.5}}
+metrics: {{address: not-an-ip, port: 70000}}
+alarm: {{status_message: TFD_STATS}}
+queue_size: 0
+bogus: 1
+"""
+
+
+def test_many_problems_reported_at_once() -> None:
+    probs = problems_of(MANY_WRONG)
+    expected = [
+        "bus.interface (line 2): unknown python-can interface 'sockettcan'; did you mean socketcan",
+        "bus.fd (line 3): must be true or false, got string 'maybe'",
+        "signals.speed.FL.signal (line 7): no signal 'WHEEL_SPEED_XL' in message "
+        "ABS_WHEEL_SPEEDS_F; did you mean WHEEL_SPEED_FL",
+        "signals.speed.FR.message (line 8): no message 'ABS_WHEEL_SPEED_F' in the DBC; "
+        "did you mean ABS_WHEEL_SPEEDS_F",
+        "signals.speed.RL.unit (line 9): unit 'mph' is not one of rad/s, rpm, km/h, m/s",
+        "signals.speed.XX (line 10): unknown key",
+        "signals.speed.RR.signal (line 11): missing required key",
+        "signals.torque.sources[0].wheels[1] (line 14): unknown wheel 'RX'",
+        "signals.integrity.WHEEL_TORQUES_F.checksum.algorithm (line 16): unknown algorithm 'crc8'",
+        "signals.integrity.WHEEL_TORQUES_F.timeout_periods (line 16): must be > 0, got -1",
+        "vehicle.mass_kg (line 18): must be > 0, got -5",
+        "vehicle.wheel_radius_m (line 19): must be > 0, got 0",
+        "vehicle.colour (line 20): unknown key",
+        "tire (line 21): need 0 < mu_c <= mu_s <= 1",
+        "observer.theta_max (line 22): must be > theta_min (3), got 2",
+        "observer.gains.L (line 22): must be a list of 3 finite numbers",
+        "observer.gains.P (line 22): missing required key",
+        "observer.gains.gamma2 (line 22): must be > 0, got 0",
+        "rules.residual_threshold_rad_s (line 23): must be a number, got string 'lots' "
+        "(or 'theory')",
+        "rules.jump_trigger_samples (line 23): must be an integer, got float 2.5",
+        "rules.latch (line 23): must be true or false, got int 1",
+        "metrics.address (line 24): not an IP address: 'not-an-ip'",
+        "metrics.port (line 24): must be <= 65535, got 70000",
+        "alarm.status_message (line 25): no message 'TFD_STATS' in the alarm DBC; "
+        "did you mean TFD_STATUS",
+        "queue_size (line 26): must be >= 1, got 0",
+        "bogus (line 27): unknown key",
+    ]
+    for e in expected:
+        assert any(p.startswith(e) for p in probs), f"missing: {e}\ngot:\n" + "\n".join(probs)
+    assert len(probs) == len(expected), "\n".join(probs)
+
+
+def test_missing_dbc_and_sections(tmp_path: Path) -> None:
+    probs = problems_of("dbc: nowhere.dbc\n", base=tmp_path)
+    assert probs == [
+        f"dbc (line 1): DBC file not found: {tmp_path.resolve() / 'nowhere.dbc'}",
+        "signals (line 1): missing required key",
+    ]
+    assert problems_of("{}") == [
+        "dbc (line 1): missing required key",
+        "signals (line 1): missing required key",
+    ]
+
+
+def test_bad_dbc_reports_cantools_message(tmp_path: Path) -> None:
+    (tmp_path / "bad.dbc").write_text(
+        'VERSION ""\nBO_ 12 FOO: 8 X\n SG_ A : zero|8@1+ (1,0) [0|1]\n'
+    )
+    probs = problems_of(
+        "dbc: bad.dbc\nsignals: {speed: {FL: {message: A, signal: B}}}\n", base=tmp_path
+    )
+    assert len(probs) == 1
+    assert probs[0].startswith(f"dbc (line 1): cannot load DBC {tmp_path.resolve()}/bad.dbc: ")
+    assert "Invalid syntax" in probs[0]
+
+
+def test_strict_dbc_failure_suggests_non_strict(tmp_path: Path) -> None:
+    (tmp_path / "ovl.dbc").write_text(
+        'VERSION ""\nNS_ :\nBS_:\nBU_: X\nBO_ 12 FOO: 8 X\n'
+        ' SG_ A : 0|16@1+ (1,0) [0|0] "km/h" X\n SG_ B : 8|8@1+ (1,0) [0|0] "" X\n'
+    )
+    text = "dbc: ovl.dbc\nsignals: {speed: {FL: {message: FOO, signal: A}}, torque: none}\n"
+    probs = problems_of(text, base=tmp_path)
+    assert "overlapping" in probs[0] and "(it loads with dbc_strict: false)" in probs[0]
+    cfg = parse_config(text + "dbc_strict: false\nalarm: {enabled: false}\n", base_dir=tmp_path)
+    assert cfg.signals.speed[0].signal == "A"
+
+
+def test_unknown_dbc_unit_needs_explicit_unit(tmp_path: Path) -> None:
+    (tmp_path / "u.dbc").write_text(
+        'VERSION ""\nNS_ :\nBS_:\nBU_: X\nBO_ 12 FOO: 8 X\n'
+        ' SG_ A : 0|16@1+ (1,0) [0|0] "furlong/fortnight" X\n'
+        ' SG_ B : 16|16@1+ (0.0592,0) [0|255] "KPH" X\n'
+    )
+    text = (
+        "dbc: u.dbc\nalarm: {enabled: false}\n"
+        "signals: {speed: {FL: {message: FOO, signal: A}, FR: {message: FOO, signal: B}},"
+        " torque: none}\n"
+    )
+    probs = problems_of(text, base=tmp_path)
+    assert probs == [
+        "signals.speed.FL.unit (line 3): missing, and the DBC unit 'furlong/fortnight' of A "
+        "is not one of rad/s, rpm, km/h, m/s"
+    ]
+    cfg = parse_config(text.replace("signal: A}", "signal: A, unit: rpm}"), base_dir=tmp_path)
+    assert [s.unit for s in cfg.signals.speed] == ["rpm", "km/h"]  # KPH -> km/h
+
+
+def test_integrity_checks(tmp_path: Path) -> None:
+    text = f"""
+    dbc: {REF_DBC}
+    signals:
+      speed: {{FL: {{message: ABS_WHEEL_SPEEDS_F, signal: WHEEL_SPEED_FL}}}}
+      torque: none
+      integrity:
+        ABS_WHEEL_SPEEDS_F:
+          counter: WHEEL_SPEED_FR
+          checksum: {{signal: WHEEL_SPEED_FR, algorithm: toyota, data_id: 3}}
+        ABS_WHEEL_SPEEDS_R: {{counter: ABS_R_COUNTER}}
+        NOPE: {{}}
+    """
+    probs = problems_of(text)
+    want = [
+        "signals.integrity.ABS_WHEEL_SPEEDS_F.counter (line 8): WHEEL_SPEED_FR is not an "
+        "unsigned raw integer",
+        "signals.integrity.ABS_WHEEL_SPEEDS_F.checksum.data_id (line 9): algorithm toyota takes "
+        "no data_id",
+        "signals.integrity.ABS_WHEEL_SPEEDS_F.checksum.signal (line 9): WHEEL_SPEED_FR must be "
+        "one whole byte",
+        "signals.integrity.ABS_WHEEL_SPEEDS_R (line 10): ABS_WHEEL_SPEEDS_R carries no mapped",
+        "signals.integrity.NOPE (line 11): no message 'NOPE' in the DBC",
+    ]
+    for w in want:
+        assert any(p.startswith(w) for p in probs), f"missing {w}\n" + "\n".join(probs)
+    assert len(probs) == len(want), "\n".join(probs)
+
+
+def test_timeout_needs_a_period(tmp_path: Path) -> None:
+    (tmp_path / "p.dbc").write_text(
+        'VERSION ""\nNS_ :\nBS_:\nBU_: X\nBO_ 12 FOO: 8 X\n SG_ A : 0|16@1+ (1,0) [0|0] "m/s" X\n'
+    )
+    text = (
+        "dbc: p.dbc\nalarm: {enabled: false}\nsignals:\n  speed: {FL: {message: FOO, signal: A}}\n"
+        "  torque: none\n  integrity: {FOO: {timeout_periods: 3}}\n"
+    )
+    assert problems_of(text, base=tmp_path) == [
+        "signals.integrity.FOO.timeout_periods (line 6): FOO has no GenMsgCycleTime in the DBC: "
+        "give period_s"
+    ]
+    cfg = parse_config(
+        text.replace("{timeout_periods: 3}", "{timeout_periods: 3, period_s: 0.02}"),
+        base_dir=tmp_path,
+    )
+    assert cfg.signals.integrity[0].timeout_s == pytest.approx(0.06)
+
+
+def test_alarm_id_collision_with_vehicle_dbc(tmp_path: Path) -> None:
+    (tmp_path / "car.dbc").write_text(
+        'VERSION ""\nNS_ :\nBS_:\nBU_: X\nBO_ 1760 CAR_THING: 8 X\n'
+        ' SG_ A : 0|16@1+ (1,0) [0|0] "m/s" X\n'
+    )
+    text = (
+        f"dbc: car.dbc\nalarm: {{dbc: {REF_DBC}}}\n"
+        "signals: {speed: {FL: {message: CAR_THING, signal: A}}, torque: none}\n"
+    )
+    probs = problems_of(text, base=tmp_path)
+    assert "alarm (line 2): alarm message TFD_STATUS (0x6E0) has the ID of an input" in probs
+    assert (
+        "alarm (line 2): alarm message TFD_STATUS (0x6E0) collides with CAR_THING of the "
+        "vehicle DBC" in probs
+    )
+
+
+def test_yaml_syntax_error_and_duplicates() -> None:
+    probs = problems_of("bus: {channel: can0\n")
+    assert len(probs) == 1 and probs[0].startswith("(line 2, column 1): YAML syntax error")
+    probs = problems_of(MINIMAL + "queue_size: 1\nqueue_size: 2\n")
+    assert probs == ["queue_size (line 8): duplicate key"]
+    assert problems_of("- 1\n- 2\n") == ["<top level> (line 1): must be a mapping, got list"]
+
+
+def test_metrics_on_every_interface_warns() -> None:
+    cfg = parse_config(MINIMAL + "metrics: {address: 0.0.0.0}\n")
+    assert any("metrics.address" in w and "every interface" in w for w in cfg.warnings)
+
+
+def test_nan_and_bool_are_not_numbers() -> None:
+    probs = problems_of(MINIMAL + "vehicle: {mass_kg: .nan, wheel_radius_m: true}\n")
+    assert probs == [
+        "vehicle.mass_kg (line 7): must be finite, got nan",
+        "vehicle.wheel_radius_m (line 7): must be a number, got boolean True",
+    ]
+
+
+def test_real_vehicle_configs() -> None:
+    if not RAV4_DBC.exists():
+        pytest.skip(f"real data not present: {RAV4_DBC}")
+    cfg: Config = load_config(REPO / "config" / "rav4.yaml", overrides={"dbc": str(RAV4_DBC)})
+    assert cfg.dbc_strict is False
+    assert cfg.signals.torque[0].wheels == ("FL", "FR") and cfg.signals.torque[0].gain < 0
+    assert cfg.alarm.dbc == REF_DBC and cfg.alarm_db is not cfg.db
+    # without the override the file names a DBC beside itself, which is not shipped
+    with pytest.raises(ConfigError, match="DBC file not found"):
+        load_config(REPO / "config" / "rav4.yaml")
+
+
+# --------------------------------------------------------------------------
+# tfdaemon check-config
+# --------------------------------------------------------------------------
+
+
+def test_check_config_ok(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["check-config", "-c", str(REF_CONFIG)]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"config OK: {REF_CONFIG}")
+    assert "ABS_WHEEL_SPEEDS_F 0x1A0" in out and "speed  RR:" in out
+    assert "TFD_STATUS 0x6E0" in out
+
+
+def test_check_config_default_is_the_checkout(capsys: pytest.CaptureFixture[str]) -> None:
+    from tfdaemon.cli.check_config import default_config_path
+
+    assert default_config_path() == REF_CONFIG
+    assert main(["check-config"]) == 0
+
+
+def test_check_config_reports_all_and_exits_nonzero(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(MANY_WRONG)
+    assert main(["check-config", "-c", str(bad)]) == 2
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert lines[-1] == f"{bad}: 26 problems"
+    assert f"{bad}: vehicle.mass_kg (line 18): must be > 0, got -5" in lines
+    assert "Traceback" not in err
+
+
+def test_check_config_set_and_unreadable(tmp_path: Path, capsys) -> None:
+    assert main(["check-config", "-c", str(REF_CONFIG), "--set", "queue_size=0"]) == 2
+    assert "queue_size (override): must be >= 1, got 0" in capsys.readouterr().err
+    assert main(["check-config", "-c", str(tmp_path / "none.yaml")]) == 2
+    assert "cannot read config file" in capsys.readouterr().err
+    assert main(["check-config", "--set", "novalue"]) == 2
+
+
+def test_float_inf_config_values() -> None:
+    probs = problems_of(MINIMAL + "observer: {gamma1: .inf}\n")
+    assert probs == ["observer.gamma1 (line 7): must be finite, got inf"]
+    assert math.isinf(float("inf"))

@@ -1,0 +1,144 @@
+"""``tfdaemon check-config [-c FILE] [--set KEY=VALUE ...]``: validate a configuration.
+
+Reports every problem at once, one per line as ``FILE: key.path (line N): message``, and
+exits with :attr:`ConfigError.exit_code` (2), never with a traceback. A valid file prints
+``config OK`` and a summary (bus, DBC, mapped IDs, wheels and their sources, alarm IDs,
+metrics endpoint) and exits 0; warnings go to stderr either way.
+
+Default ``-c``: ``config/tfdaemon.yaml`` of the source checkout this module runs from
+(a directory with ``pyproject.toml`` two levels above the package), else
+``/etc/tfdaemon/tfdaemon.yaml`` (an installed system).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from tfdaemon.errors import ConfigError
+
+SYSTEM_CONFIG = Path("/etc/tfdaemon/tfdaemon.yaml")
+
+
+def default_config_path() -> Path:
+    """``config/tfdaemon.yaml`` of the checkout when run from one, else the system file."""
+    root = Path(__file__).resolve().parents[2]
+    candidate = root / "config" / "tfdaemon.yaml"
+    if (root / "pyproject.toml").is_file() and candidate.is_file():
+        return candidate
+    return SYSTEM_CONFIG
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser(
+        "check-config",
+        help="validate a configuration file, reporting every problem at once",
+        description=(
+            "Validate a configuration file and the DBC files it names. Every problem is "
+            "reported with its key path and line. Default file: config/tfdaemon.yaml of "
+            f"the source checkout, else {SYSTEM_CONFIG}."
+        ),
+    )
+    p.add_argument("-c", "--config", type=Path, default=None, help="configuration file")
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a key before validation (dotted path; the value is YAML), "
+        "e.g. --set dbc=/path/car.dbc; repeatable",
+    )
+    p.set_defaults(func=run)
+
+
+def _parse_overrides(items: list[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    problems = []
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            problems.append(f"--set {item!r}: expected KEY=VALUE")
+            continue
+        try:
+            out[key.strip()] = yaml.safe_load(value) if value.strip() else None
+        except yaml.YAMLError as err:
+            problems.append(f"--set {item!r}: value is not YAML: {err}")
+    if problems:
+        raise ConfigError(problems)
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    from tfdaemon.config import load_config
+
+    path: Path = args.config or default_config_path()
+    try:
+        cfg = load_config(path, overrides=_parse_overrides(args.overrides))
+    except ConfigError as err:
+        n = len(err.problems)
+        for problem in err.problems:
+            print(f"{path}: {problem}", file=sys.stderr)
+        print(f"{path}: {n} problem{'s' if n != 1 else ''}", file=sys.stderr)
+        return err.exit_code
+    for w in cfg.warnings:
+        print(f"{path}: warning: {w}", file=sys.stderr)
+    print(f"config OK: {path}")
+    for line in summary(cfg):
+        print(f"  {line}")
+    return 0
+
+
+def summary(cfg: Any) -> list[str]:
+    """Human-readable lines describing a valid configuration."""
+
+    def fid(name: str, db: Any = cfg.db) -> str:
+        m = {mm.name: mm for mm in db.messages}[name]
+        return f"0x{m.frame_id:X}"
+
+    sig = cfg.signals
+    lines = [
+        f"bus: {cfg.bus.interface} {cfg.bus.channel}" + (" (CAN FD)" if cfg.bus.fd else ""),
+        f"dbc: {cfg.dbc} ({len(cfg.db.messages)} messages"
+        + (", strict)" if cfg.dbc_strict else ", not strict)"),
+        "mapped IDs: " + ", ".join(f"{n} {fid(n)}" for n in sig.messages),
+    ]
+    for s in sig.speed:
+        lines.append(f"speed  {s.wheel}: {s.message}.{s.signal} [{s.unit}]")
+    if sig.torque_none or not sig.torque:
+        lines.append("torque: none (0 N m)")
+    for t in sig.torque:
+        lines.append(
+            f"torque {','.join(t.wheels)}: {t.gain:g} * {t.message}.{t.signal} [N m, +brakes]"
+        )
+    for i in sig.integrity:
+        parts = []
+        if i.counter:
+            parts.append(f"counter {i.counter}")
+        if i.checksum:
+            parts.append(f"checksum {i.checksum.signal} ({i.checksum.algorithm})")
+        if i.timeout_s is not None:
+            parts.append(f"timeout {i.timeout_s * 1000:g} ms")
+        lines.append(f"integrity {i.message}: " + (", ".join(parts) or "none"))
+    if cfg.alarm.enabled and cfg.alarm_db is not None:
+        names = [cfg.alarm.status_message, *(n for _, n in cfg.alarm.wheel_messages)]
+        lines.append(
+            "alarm: "
+            + ", ".join(f"{n} {fid(n, cfg.alarm_db)}" for n in names)
+            + f" every {cfg.alarm.cycle_s:g} s"
+            + (" and on change" if cfg.alarm.send_on_change else "")
+        )
+    else:
+        lines.append("alarm: disabled")
+    m = cfg.metrics
+    lines.append(f"metrics: http://{m.address}:{m.port}/" if m.enabled else "metrics: disabled")
+    thr = cfg.rules.residual_threshold_rad_s
+    lines.append(
+        f"observer: gains {'designed at start-up' if cfg.observer.gains == 'design' else 'given'}"
+        f", rule-1 threshold {thr if thr == 'theory' else f'{thr:g} rad/s'}"
+    )
+    return lines

@@ -1,0 +1,1384 @@
+"""Configuration: YAML -> validation -> frozen objects, with every problem reported at once.
+
+``load_config(path)`` reads a YAML file (``yaml.SafeLoader``; the node tree is kept so that
+every problem names its key path and line, e.g. ``signals.speed.FL.signal (line 12): ...``),
+validates the whole tree against the schema documented in ``config/tfdaemon.yaml``, loads
+and checks the DBC files it names, and returns a frozen :class:`Config`. All problems are
+collected and raised together as one :class:`tfdaemon.errors.ConfigError`.
+
+Relative paths (``dbc``, ``alarm.dbc``, ``state_dir``) resolve against the directory of the
+config file. ``overrides`` (``{"dbc": "/x/y.dbc"}``, dotted keys) replace values of the file
+before validation; ``tfdaemon check-config --set KEY=VALUE`` uses them.
+
+The physical sections (``vehicle``, ``tire``, ``band``) become the core's SI dataclasses;
+``observer`` and ``rules`` stay plain config objects (:class:`ObserverConfig`,
+:class:`RulesConfig`): the engine maps them onto core types (it designs gains at start-up
+for ``gains: design`` and resolves ``residual_threshold_rad_s: theory``).
+"""
+
+from __future__ import annotations
+
+import difflib
+import ipaddress
+import math
+import os
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+
+from tfdaemon.canio.checksums import ALGORITHMS, TAKES_DATA_ID
+from tfdaemon.core.params import (
+    PAPER_BAND,
+    PASSENGER_CAR,
+    RuleParams,
+    ThetaBand,
+    TireParams,
+    VehicleParams,
+)
+from tfdaemon.core.types import WHEELS
+from tfdaemon.errors import ConfigError
+
+#: Speed units tfdaemon converts to rad/s (see :mod:`tfdaemon.canio.codec`).
+SPEED_UNITS: tuple[str, ...] = ("rad/s", "rpm", "km/h", "m/s")
+
+#: DBC unit spellings understood as one of :data:`SPEED_UNITS` when ``unit`` is omitted
+#: (compared lower-case, spaces removed).
+DBC_SPEED_UNIT_ALIASES: dict[str, str] = {
+    "rad/s": "rad/s",
+    "rad/sec": "rad/s",
+    "rpm": "rpm",
+    "1/min": "rpm",
+    "km/h": "km/h",
+    "kph": "km/h",
+    "kmh": "km/h",
+    "kmph": "km/h",
+    "m/s": "m/s",
+    "mps": "m/s",
+}
+
+#: DBC unit spellings of newton-metres (lower-case, spaces removed).
+TORQUE_UNITS: frozenset[str] = frozenset({"nm", "n.m", "n*m", "n·m", "newtonmeter"})
+
+DEFAULT_STATE_DIR = Path("/var/lib/tfdaemon")
+THEORY: Literal["theory"] = "theory"
+DESIGN: Literal["design"] = "design"
+
+# --------------------------------------------------------------------------
+# The frozen result
+# --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class BusConfig:
+    """The CAN interface (python-can ``can.Bus`` arguments).
+
+    Attributes:
+        interface: python-can interface name (``socketcan``, ``virtual``, ...).
+        channel: the channel (``can0``, ``vcan0``).
+        fd: open the bus in CAN FD mode.
+        receive_own_messages: deliver our own alarm frames back to us.
+        bitrate: bit rate [bit/s] for interfaces that set it; ``None`` for socketcan,
+            whose bit rate belongs to ``ip link``.
+    """
+
+    interface: str = "socketcan"
+    channel: str = "can0"
+    fd: bool = False
+    receive_own_messages: bool = False
+    bitrate: int | None = None
+
+
+@dataclass(frozen=True)
+class SpeedSignal:
+    """Where one wheel's speed comes from. ``unit`` is one of :data:`SPEED_UNITS`."""
+
+    wheel: str
+    message: str
+    signal: str
+    unit: str
+
+
+@dataclass(frozen=True)
+class TorqueSource:
+    """One torque contribution: ``gain * value`` [N m] is added to each of ``wheels``.
+
+    ``value`` is the signal's physical (DBC-scaled) value; ``gain`` includes the sign that
+    makes the result "positive brakes" and, for a shared source, the split (e.g. engine
+    torque times the overall drive ratio divided by the number of driven wheels). A
+    per-wheel entry ``{scale, sign}`` becomes ``gain = scale * sign`` on that one wheel.
+    Contributions to one wheel are summed.
+    """
+
+    message: str
+    signal: str
+    gain: float
+    wheels: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class ChecksumConfig:
+    """The checksum signal (one whole byte) and the registered algorithm that checks it."""
+
+    signal: str
+    algorithm: str
+    data_id: int | None = None
+
+
+@dataclass(frozen=True)
+class IntegrityConfig:
+    """Integrity checks of one input message.
+
+    Attributes:
+        message: the DBC message name.
+        counter: rolling-counter signal, or None.
+        checksum: checksum signal and algorithm, or None.
+        timeout_periods: the message times out after this many periods without a frame.
+        period_s: the message period [s] (``period_s`` of the config, else the DBC's
+            GenMsgCycleTime), or None when neither is known.
+    """
+
+    message: str
+    counter: str | None = None
+    checksum: ChecksumConfig | None = None
+    timeout_periods: float | None = None
+    period_s: float | None = None
+
+    @property
+    def timeout_s(self) -> float | None:
+        """The timeout [s], or None when no timeout is configured."""
+        if self.timeout_periods is None or self.period_s is None:
+            return None
+        return self.timeout_periods * self.period_s
+
+
+@dataclass(frozen=True)
+class SignalsConfig:
+    """The signal mapping: what the codec decodes, for which wheel, in which unit.
+
+    Attributes:
+        speed: one entry per configured wheel, in :data:`WHEELS` order.
+        torque: torque contributions (empty when ``torque_none``).
+        torque_none: no torque signal is configured (``torque: none``). The codec reports
+            0 N m with every speed sample of a wheel no torque source feeds (a warning
+            is logged).
+        integrity: integrity checks per input message.
+    """
+
+    speed: tuple[SpeedSignal, ...]
+    torque: tuple[TorqueSource, ...] = ()
+    torque_none: bool = False
+    integrity: tuple[IntegrityConfig, ...] = ()
+
+    def speed_for(self, wheel: str) -> SpeedSignal | None:
+        for s in self.speed:
+            if s.wheel == wheel:
+                return s
+        return None
+
+    def integrity_for(self, message: str) -> IntegrityConfig | None:
+        for i in self.integrity:
+            if i.message == message:
+                return i
+        return None
+
+    @property
+    def messages(self) -> tuple[str, ...]:
+        """Names of every message that carries a mapped signal, in first-use order."""
+        names = [s.message for s in self.speed] + [t.message for t in self.torque]
+        return tuple(dict.fromkeys(names))
+
+
+@dataclass(frozen=True)
+class GivenGains:
+    """Observer gains given in the config instead of designed at start-up.
+
+    Attributes:
+        L: observer feedback, 3 entries (eq. 11).
+        P: the 3x3 symmetric positive definite matrix of the LMI (17) (row-major).
+        gamma2: the gain of eq. (12)-(13) that multiplies B' P.
+    """
+
+    L: tuple[float, float, float]
+    P: tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
+    gamma2: float
+
+
+@dataclass(frozen=True)
+class ObserverConfig:
+    """Observer settings as configured (the engine maps them onto core types).
+
+    Attributes:
+        gamma1: adaptation gain of eq. (12) [-].
+        k_sgn: gain of the switching term [-].
+        boundary_layer_rad_s: sgn boundary-layer width [rad/s]; 0 = exact sgn.
+        theta_min, theta_max: projection bounds of theta_hat [-].
+        theta_init: initial theta_hat [-] (defaults to band.theta_bar).
+        max_substep_s: largest integration sub-step [s].
+        gains: ``"design"`` (designed at start-up from Theorem 1) or :class:`GivenGains`.
+    """
+
+    gamma1: float = 20000.0
+    k_sgn: float = 0.5
+    boundary_layer_rad_s: float = 0.0
+    theta_min: float = 0.2
+    theta_max: float = 6.0
+    theta_init: float = PAPER_BAND.theta_bar
+    max_substep_s: float = 0.005
+    gains: Literal["design"] | GivenGains = DESIGN
+
+
+@dataclass(frozen=True)
+class RulesConfig:
+    """Fault-rule settings as configured; the fields of :class:`RuleParams`, except that
+    ``residual_threshold_rad_s`` may be the marker ``"theory"`` (Theorem 1: (2/r) dbar),
+    resolved by the engine."""
+
+    residual_threshold_rad_s: float | Literal["theory"] = THEORY
+    jump_trigger_samples: int = 3
+    shift_trigger_samples: int = 10
+    clear_samples: int = 100
+    latch: bool = False
+    excitation_min_slip_m_s: float = 0.05
+    excitation_hold_s: float = 0.5
+    stale_timeout_s: float = 0.1
+
+    def to_rule_params(self, theory_threshold_rad_s: float | None = None) -> RuleParams:
+        """The core :class:`RuleParams`, with ``"theory"`` replaced by the given value.
+
+        Raises:
+            ValueError: the threshold is ``"theory"`` and no value is given.
+        """
+        thr = self.residual_threshold_rad_s
+        if thr == THEORY:
+            if theory_threshold_rad_s is None:
+                raise ValueError("residual_threshold_rad_s is 'theory': give the value")
+            thr = theory_threshold_rad_s
+        kw = {f.name: getattr(self, f.name) for f in fields(self)}
+        kw["residual_threshold_rad_s"] = float(thr)
+        return RuleParams(**kw)
+
+
+@dataclass(frozen=True)
+class AlarmConfig:
+    """Alarm frames sent on the bus (layout: :mod:`tfdaemon.canio.alarm`).
+
+    Attributes:
+        enabled: send alarm frames.
+        dbc: the DBC that defines the alarm messages (default: the vehicle DBC).
+        status_message: the summary message (all wheels' state and rule).
+        wheel_messages: per wheel (in :data:`WHEELS` order) the detail message, as
+            ``(wheel, message)`` pairs; empty to send the summary only.
+        cycle_s: cyclic send period [s].
+        send_on_change: also send at once when a wheel's state or rule changes.
+    """
+
+    enabled: bool = True
+    dbc: Path | None = None
+    status_message: str = "TFD_STATUS"
+    wheel_messages: tuple[tuple[str, str], ...] = tuple((w, f"TFD_WHEEL_{w}") for w in WHEELS)
+    cycle_s: float = 0.1
+    send_on_change: bool = True
+
+
+@dataclass(frozen=True)
+class MetricsConfig:
+    """Prometheus endpoint. ``address`` defaults to loopback: never every interface."""
+
+    enabled: bool = True
+    address: str = "127.0.0.1"
+    port: int = 9712
+
+
+@dataclass(frozen=True)
+class Config:
+    """A validated configuration. ``db`` and ``alarm_db`` are the loaded cantools
+    databases (``alarm_db`` is ``db`` when the alarm messages live in the vehicle DBC,
+    None when alarms are disabled)."""
+
+    source: Path | None
+    bus: BusConfig
+    dbc: Path
+    dbc_strict: bool
+    signals: SignalsConfig
+    vehicle: VehicleParams
+    tire: TireParams
+    band: ThetaBand
+    observer: ObserverConfig
+    rules: RulesConfig
+    alarm: AlarmConfig
+    metrics: MetricsConfig
+    state_dir: Path | None
+    queue_size: int
+    warnings: tuple[str, ...] = ()
+    db: Any = field(default=None, compare=False, repr=False)
+    alarm_db: Any = field(default=None, compare=False, repr=False)
+
+    def resolve_state_dir(self, environ: Mapping[str, str] | None = None) -> Path:
+        """The state directory, resolved at use (not at parse) so that systemd's
+        ``StateDirectory=`` (exported as ``$STATE_DIRECTORY``, possibly a colon-separated
+        list: the first is used) applies to the running daemon: ``state_dir`` if
+        configured, else ``$STATE_DIRECTORY``, else ``/var/lib/tfdaemon``."""
+        if self.state_dir is not None:
+            return self.state_dir
+        env = os.environ if environ is None else environ
+        sd = env.get("STATE_DIRECTORY", "")
+        first = sd.split(":")[0].strip()
+        return Path(first) if first else DEFAULT_STATE_DIR
+
+
+# --------------------------------------------------------------------------
+# YAML with line numbers
+# --------------------------------------------------------------------------
+
+KeyPath = tuple[str | int, ...]
+
+
+def _dotted(path: KeyPath) -> str:
+    out = ""
+    for p in path:
+        if isinstance(p, int):
+            out += f"[{p}]"
+        else:
+            out += f".{p}" if out else str(p)
+    return out or "<top level>"
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader; composition only (the walk below builds the data)."""
+
+
+def _parse_yaml(text: str) -> tuple[Any, dict[KeyPath, int], list[str]]:
+    """YAML text -> (data, line of every key path (1-based), problems)."""
+    lines: dict[KeyPath, int] = {}
+    problems: list[str] = []
+    loader = _Loader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None, lines, problems
+
+        def walk(n: yaml.Node, path: KeyPath) -> Any:
+            if isinstance(n, yaml.MappingNode):
+                loader.flatten_mapping(n)
+                out: dict[Any, Any] = {}
+                for knode, vnode in n.value:
+                    key = loader.construct_object(knode, deep=True)
+                    kline = knode.start_mark.line + 1
+                    if not isinstance(key, str | int) or isinstance(key, bool):
+                        problems.append(
+                            f"{_dotted(path)} (line {kline}): key {key!r} is not a name"
+                        )
+                        continue
+                    if key in out:
+                        problems.append(f"{_dotted((*path, key))} (line {kline}): duplicate key")
+                    lines[(*path, key)] = kline
+                    out[key] = walk(vnode, (*path, key))
+                return out
+            if isinstance(n, yaml.SequenceNode):
+                items = []
+                for i, item in enumerate(n.value):
+                    lines[(*path, i)] = item.start_mark.line + 1
+                    items.append(walk(item, (*path, i)))
+                return items
+            return loader.construct_object(n, deep=True)
+
+        lines[()] = node.start_mark.line + 1
+        return walk(node, ()), lines, problems
+    finally:
+        loader.dispose()
+
+
+# --------------------------------------------------------------------------
+# Validation helpers
+# --------------------------------------------------------------------------
+
+_MISSING: Any = object()
+
+
+def _suggest(name: object, choices: Iterable[str]) -> str:
+    close = difflib.get_close_matches(str(name), list(choices), n=3, cutoff=0.6)
+    return f"; did you mean {', '.join(close)}?" if close else ""
+
+
+def _is_number(v: object) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+class _Checker:
+    """Collects problems and warnings, each prefixed with its key path and line."""
+
+    def __init__(self, lines: Mapping[KeyPath, int], overridden: set[KeyPath]) -> None:
+        self.lines = lines
+        self.overridden = overridden
+        self.problems: list[str] = []
+        self.warnings: list[str] = []
+
+    def where(self, path: KeyPath) -> str:
+        for i in range(len(path), -1, -1):
+            p = path[:i]
+            if p in self.overridden:
+                return f"{_dotted(path)} (override)"
+            if p in self.lines:
+                return f"{_dotted(path)} (line {self.lines[p]})"
+        return _dotted(path)
+
+    def error(self, path: KeyPath, msg: str) -> None:
+        self.problems.append(f"{self.where(path)}: {msg}")
+
+    def warn(self, path: KeyPath, msg: str) -> None:
+        self.warnings.append(f"{self.where(path)}: {msg}")
+
+    # -- structure --------------------------------------------------------
+
+    def mapping(
+        self, value: Any, path: KeyPath, allowed: Iterable[str], *, none_ok: bool = True
+    ) -> dict[Any, Any] | None:
+        """``value`` as a mapping (None -> {} if ``none_ok``); reports unknown keys."""
+        if value is None and none_ok:
+            return {}
+        if not isinstance(value, dict):
+            self.error(path, f"must be a mapping, got {_typename(value)}")
+            return None
+        allowed = list(allowed)
+        for k in value:
+            if k not in allowed:
+                self.error((*path, k), "unknown key" + _suggest(k, allowed))
+        return value
+
+    def get(self, m: Mapping[Any, Any], key: str, path: KeyPath, default: Any) -> Any:
+        if key in m:
+            return m[key]
+        if default is _MISSING:
+            self.error((*path, key), "missing required key")
+        return default
+
+    def number(
+        self,
+        m: Mapping[Any, Any],
+        key: str,
+        path: KeyPath,
+        default: Any = _MISSING,
+        *,
+        gt: float | None = None,
+        ge: float | None = None,
+        le: float | None = None,
+        integer: bool = False,
+        optional: bool = False,
+    ) -> Any:
+        """A finite number (int if ``integer``) checked against bounds, or ``_MISSING``."""
+        v = self.get(m, key, path, default)
+        if v is _MISSING or (v is None and optional):
+            return v
+        p = (*path, key)
+        if integer:
+            if not isinstance(v, int) or isinstance(v, bool):
+                self.error(p, f"must be an integer, got {_typename(v)} {v!r}")
+                return _MISSING
+        elif not _is_number(v):
+            self.error(p, f"must be a number, got {_typename(v)} {v!r}")
+            return _MISSING
+        if not math.isfinite(v):
+            self.error(p, f"must be finite, got {v!r}")
+            return _MISSING
+        if gt is not None and not v > gt:
+            self.error(p, f"must be > {gt:g}, got {v!r}")
+            return _MISSING
+        if ge is not None and not v >= ge:
+            self.error(p, f"must be >= {ge:g}, got {v!r}")
+            return _MISSING
+        if le is not None and not v <= le:
+            self.error(p, f"must be <= {le:g}, got {v!r}")
+            return _MISSING
+        return v if integer else float(v)
+
+    def boolean(self, m: Mapping[Any, Any], key: str, path: KeyPath, default: Any) -> Any:
+        v = self.get(m, key, path, default)
+        if v is _MISSING:
+            return v
+        if not isinstance(v, bool):
+            self.error((*path, key), f"must be true or false, got {_typename(v)} {v!r}")
+            return _MISSING
+        return v
+
+    def string(
+        self,
+        m: Mapping[Any, Any],
+        key: str,
+        path: KeyPath,
+        default: Any = _MISSING,
+        *,
+        optional: bool = False,
+    ) -> Any:
+        v = self.get(m, key, path, default)
+        if v is _MISSING or (v is None and optional):
+            return v
+        if not isinstance(v, str) or not v.strip():
+            self.error((*path, key), f"must be a non-empty string, got {_typename(v)} {v!r}")
+            return _MISSING
+        return v
+
+
+def _typename(v: object) -> str:
+    if v is None:
+        return "null"
+    return {dict: "mapping", list: "list", str: "string", bool: "boolean"}.get(
+        type(v), type(v).__name__
+    )
+
+
+def _ok(*values: Any) -> bool:
+    return all(v is not _MISSING for v in values)
+
+
+# --------------------------------------------------------------------------
+# DBC handling
+# --------------------------------------------------------------------------
+
+
+def _load_dbc(ck: _Checker, path: KeyPath, file: Path, strict: bool) -> Any:
+    """Load a DBC (or any cantools format) or report why not; returns None on failure."""
+    import cantools
+
+    if not file.is_file():
+        ck.error(path, f"DBC file not found: {file}")
+        return None
+    try:
+        db = cantools.database.load_file(str(file), strict=strict)
+    except Exception as err:  # cantools raises many types; report its message
+        hint = ""
+        if strict:
+            try:
+                cantools.database.load_file(str(file), strict=False)
+                hint = " (it loads with dbc_strict: false)"
+            except Exception:
+                pass
+        ck.error(path, f"cannot load DBC {file}: {err}{hint}")
+        return None
+    if not hasattr(db, "messages"):
+        ck.error(path, f"{file} is not a CAN database")
+        return None
+    return db
+
+
+def _find_message(ck: _Checker, db: Any, ref: Any, path: KeyPath) -> Any:
+    """The cantools Message named (or with the frame ID) ``ref``, or None (reported)."""
+    if db is None:
+        return None
+    if _is_number(ref) and isinstance(ref, int):
+        for m in db.messages:
+            if m.frame_id == ref:
+                return m
+        ck.error(path, f"no message with frame ID 0x{ref:X} in the DBC")
+        return None
+    for m in db.messages:
+        if m.name == ref:
+            return m
+    ck.error(path, f"no message {ref!r} in the DBC" + _suggest(ref, (m.name for m in db.messages)))
+    return None
+
+
+def _find_signal(ck: _Checker, msg: Any, name: Any, path: KeyPath) -> Any:
+    if msg is None:
+        return None
+    for s in msg.signals:
+        if s.name == name:
+            if s.multiplexer_ids:
+                ck.error(path, f"signal {name!r} of {msg.name} is multiplexed: not supported")
+                return None
+            return s
+    ck.error(
+        path,
+        f"no signal {name!r} in message {msg.name}" + _suggest(name, (s.name for s in msg.signals)),
+    )
+    return None
+
+
+def _whole_byte(sig: Any) -> int | None:
+    """Index of the byte an 8-bit byte-aligned signal occupies, else None."""
+    if sig.length != 8:
+        return None
+    if sig.byte_order == "little_endian" and sig.start % 8 == 0:
+        return int(sig.start // 8)
+    if sig.byte_order == "big_endian" and sig.start % 8 == 7:
+        return int(sig.start // 8)
+    return None
+
+
+# --------------------------------------------------------------------------
+# Sections
+# --------------------------------------------------------------------------
+
+_TOP_KEYS = (
+    "bus",
+    "dbc",
+    "dbc_strict",
+    "signals",
+    "vehicle",
+    "tire",
+    "band",
+    "observer",
+    "rules",
+    "alarm",
+    "metrics",
+    "state_dir",
+    "queue_size",
+)
+
+
+def _resolve(base_dir: Path, p: str) -> Path:
+    q = Path(os.path.expanduser(p))
+    return q if q.is_absolute() else (base_dir / q).resolve()
+
+
+def _bus(ck: _Checker, raw: Any) -> BusConfig | None:
+    path: KeyPath = ("bus",)
+    m = ck.mapping(raw, path, ("interface", "channel", "fd", "receive_own_messages", "bitrate"))
+    if m is None:
+        return None
+    d = BusConfig()
+    interface = ck.string(m, "interface", path, d.interface)
+    channel = m.get("channel", d.channel)
+    if isinstance(channel, int) and not isinstance(channel, bool):
+        channel = str(channel)  # e.g. "channel: 0" for a PCAN/Kvaser index
+    elif not isinstance(channel, str) or not channel:
+        ck.error((*path, "channel"), f"must be a non-empty string, got {channel!r}")
+        channel = _MISSING
+    fd = ck.boolean(m, "fd", path, d.fd)
+    own = ck.boolean(m, "receive_own_messages", path, d.receive_own_messages)
+    bitrate = ck.number(m, "bitrate", path, None, gt=0, integer=True, optional=True)
+    if _ok(interface):
+        try:
+            from can.interfaces import VALID_INTERFACES
+
+            if interface not in VALID_INTERFACES:
+                ck.error(
+                    (*path, "interface"),
+                    f"unknown python-can interface {interface!r}"
+                    + _suggest(interface, VALID_INTERFACES),
+                )
+        except ImportError:  # pragma: no cover - python-can is a dependency
+            pass
+        if interface == "socketcan" and bitrate not in (None, _MISSING):
+            ck.warn(
+                (*path, "bitrate"),
+                "not used by socketcan (set it with `ip link set can0 type can bitrate ...`)",
+            )
+    if not _ok(interface, channel, fd, own, bitrate):
+        return None
+    return BusConfig(interface, channel, fd, own, bitrate)
+
+
+def _speed(ck: _Checker, raw: Any, db: Any, bus_fd: bool | None) -> tuple[SpeedSignal, ...]:
+    path: KeyPath = ("signals", "speed")
+    m = ck.mapping(raw, path, WHEELS, none_ok=False)
+    if m is None:
+        return ()
+    if not m:
+        ck.error(path, "no wheel configured (need at least one of FL, FR, RL, RR)")
+        return ()
+    out = []
+    for wheel in WHEELS:
+        if wheel not in m:
+            continue
+        wp = (*path, wheel)
+        e = ck.mapping(m[wheel], wp, ("message", "signal", "unit"), none_ok=False)
+        if e is None:
+            continue
+        msg_ref = ck.get(e, "message", wp, _MISSING)
+        sig_name = ck.string(e, "signal", wp)
+        unit = ck.string(e, "unit", wp, None, optional=True)
+        if unit not in (None, _MISSING) and unit not in SPEED_UNITS:
+            ck.error((*wp, "unit"), f"unit {unit!r} is not one of {', '.join(SPEED_UNITS)}")
+            unit = _MISSING
+        msg = _find_message(ck, db, msg_ref, (*wp, "message")) if msg_ref is not _MISSING else None
+        sig = _find_signal(ck, msg, sig_name, (*wp, "signal")) if _ok(sig_name) else None
+        if sig is not None:
+            dbc_unit = DBC_SPEED_UNIT_ALIASES.get((sig.unit or "").lower().replace(" ", ""))
+            if unit is None:
+                if dbc_unit is None:
+                    ck.error(
+                        (*wp, "unit"),
+                        f"missing, and the DBC unit {sig.unit!r} of {sig.name} is not one of "
+                        f"{', '.join(SPEED_UNITS)}",
+                    )
+                    unit = _MISSING
+                else:
+                    unit = dbc_unit
+            elif _ok(unit) and dbc_unit is not None and dbc_unit != unit:
+                ck.warn((*wp, "unit"), f"{unit} given, but the DBC says {sig.unit!r}")
+            _check_fd(ck, msg, bus_fd, (*wp, "message"))
+        if msg is not None and sig is not None and _ok(unit):
+            out.append(SpeedSignal(wheel, msg.name, sig.name, unit))
+    if out and len(out) < len(WHEELS):
+        missing = [w for w in WHEELS if all(s.wheel != w for s in out)]
+        ck.warn(path, f"no speed for {', '.join(missing)}: those wheels stay INIT")
+    return tuple(out)
+
+
+def _check_fd(ck: _Checker, msg: Any, bus_fd: bool | None, path: KeyPath) -> None:
+    if msg is not None and msg.is_fd and bus_fd is False:
+        ck.error(path, f"{msg.name} is a CAN FD message but bus.fd is false")
+
+
+def _torque_signal(
+    ck: _Checker, db: Any, e: Mapping[Any, Any], path: KeyPath, bus_fd: bool | None
+) -> tuple[Any, Any]:
+    msg_ref = ck.get(e, "message", path, _MISSING)
+    sig_name = ck.string(e, "signal", path)
+    msg = _find_message(ck, db, msg_ref, (*path, "message")) if msg_ref is not _MISSING else None
+    sig = _find_signal(ck, msg, sig_name, (*path, "signal")) if _ok(sig_name) else None
+    if sig is not None:
+        _check_fd(ck, msg, bus_fd, (*path, "message"))
+        unit = (sig.unit or "").lower().replace(" ", "")
+        if unit not in TORQUE_UNITS:
+            ck.warn(
+                (*path, "signal"),
+                f"{sig.name} has unit {sig.unit!r}, not N m: the gain/scale must make it N m",
+            )
+    return msg, sig
+
+
+def _torque(
+    ck: _Checker, raw: Any, db: Any, bus_fd: bool | None, present: bool
+) -> tuple[tuple[TorqueSource, ...], bool]:
+    path: KeyPath = ("signals", "torque")
+    if raw is None or raw == "none":
+        ck.warn(
+            path,
+            ("none" if present else "not configured")
+            + ": no torque signal, torque is taken as 0 N m (the observer then sees "
+            "free-rolling wheels)",
+        )
+        return (), True
+    out: list[TorqueSource] = []
+    sources: Any = None
+    if isinstance(raw, list):
+        sources = raw
+        spath: KeyPath = path
+    else:
+        m = ck.mapping(raw, path, (*WHEELS, "sources"), none_ok=False)
+        if m is None:
+            return (), False
+        spath = (*path, "sources")
+        sources = m.get("sources")
+        for wheel in WHEELS:
+            if wheel not in m:
+                continue
+            entries = m[wheel] if isinstance(m[wheel], list) else [m[wheel]]
+            for i, ent in enumerate(entries):
+                ep: KeyPath = (*path, wheel, i) if isinstance(m[wheel], list) else (*path, wheel)
+                e = ck.mapping(ent, ep, ("message", "signal", "scale", "sign"), none_ok=False)
+                if e is None:
+                    continue
+                msg, sig = _torque_signal(ck, db, e, ep, bus_fd)
+                scale = ck.number(e, "scale", ep, 1.0)
+                if _ok(scale) and scale == 0:
+                    ck.error((*ep, "scale"), "must not be 0")
+                    scale = _MISSING
+                sign = e.get("sign", 1)
+                if sign not in (1, -1) or isinstance(sign, bool | float):
+                    ck.error((*ep, "sign"), f"must be +1 or -1, got {sign!r}")
+                    sign = _MISSING
+                if msg is not None and sig is not None and _ok(scale, sign):
+                    out.append(TorqueSource(msg.name, sig.name, float(scale * sign), (wheel,)))
+        if sources is None and not out and not any(w in m for w in WHEELS):
+            ck.error(path, "no torque configured: give wheels FL..RR, sources, or none")
+    if sources is not None:
+        if not isinstance(sources, list):
+            ck.error(spath, f"must be a list, got {_typename(sources)}")
+            sources = []
+        for i, ent in enumerate(sources):
+            ep = (*spath, i)
+            e = ck.mapping(ent, ep, ("message", "signal", "gain", "wheels"), none_ok=False)
+            if e is None:
+                continue
+            msg, sig = _torque_signal(ck, db, e, ep, bus_fd)
+            gain = ck.number(e, "gain", ep)
+            if _ok(gain) and gain == 0:
+                ck.error((*ep, "gain"), "must not be 0")
+                gain = _MISSING
+            wheels = ck.get(e, "wheels", ep, _MISSING)
+            if _ok(wheels):
+                if not isinstance(wheels, list) or not wheels:
+                    ck.error((*ep, "wheels"), "must be a non-empty list of FL, FR, RL, RR")
+                    wheels = _MISSING
+                else:
+                    for j, w in enumerate(wheels):
+                        if w not in WHEELS:
+                            ck.error(
+                                (*ep, "wheels", j),
+                                f"unknown wheel {w!r}: not one of FL, FR, RL, RR"
+                                + _suggest(w, WHEELS),
+                            )
+                            wheels = _MISSING
+                            break
+                    if _ok(wheels) and len(set(wheels)) != len(wheels):
+                        ck.error((*ep, "wheels"), "a wheel is listed twice")
+                        wheels = _MISSING
+            if msg is not None and sig is not None and _ok(gain, wheels):
+                order = tuple(w for w in WHEELS if w in wheels)
+                out.append(TorqueSource(msg.name, sig.name, float(gain), order))
+    return tuple(out), False
+
+
+def _integrity(ck: _Checker, raw: Any, db: Any, mapped: set[str]) -> tuple[IntegrityConfig, ...]:
+    path: KeyPath = ("signals", "integrity")
+    if raw is None:
+        return ()
+    if not isinstance(raw, dict):
+        ck.error(path, f"must be a mapping of message name to checks, got {_typename(raw)}")
+        return ()
+    out = []
+    for name, ent in raw.items():
+        ip = (*path, name)
+        e = ck.mapping(
+            ent, ip, ("counter", "checksum", "timeout_periods", "period_s"), none_ok=False
+        )
+        if e is None:
+            continue
+        msg = _find_message(ck, db, name, ip)
+        if msg is not None and mapped and msg.name not in mapped:
+            ck.error(ip, f"{msg.name} carries no mapped speed or torque signal")
+        counter = ck.string(e, "counter", ip, None, optional=True)
+        if msg is not None and counter not in (None, _MISSING):
+            csig = _find_signal(ck, msg, counter, (*ip, "counter"))
+            if csig is not None and (
+                csig.is_signed or csig.conversion.is_float or csig.scale != 1 or csig.offset != 0
+            ):
+                ck.error((*ip, "counter"), f"{counter} is not an unsigned raw integer")
+                counter = _MISSING
+            elif csig is None:
+                counter = _MISSING
+        checksum: Any = None
+        if "checksum" in e:
+            cp = (*ip, "checksum")
+            c = ck.mapping(e["checksum"], cp, ("signal", "algorithm", "data_id"), none_ok=False)
+            if c is None:
+                checksum = _MISSING
+            else:
+                csig_name = ck.string(c, "signal", cp)
+                algo = ck.string(c, "algorithm", cp)
+                data_id = ck.number(
+                    c, "data_id", cp, None, ge=0, le=0xFFFF, integer=True, optional=True
+                )
+                if _ok(algo) and algo not in ALGORITHMS:
+                    ck.error(
+                        (*cp, "algorithm"),
+                        f"unknown algorithm {algo!r}; known: {', '.join(ALGORITHMS)}"
+                        + _suggest(algo, ALGORITHMS),
+                    )
+                    algo = _MISSING
+                if _ok(algo, data_id) and data_id is not None and algo not in TAKES_DATA_ID:
+                    ck.error((*cp, "data_id"), f"algorithm {algo} takes no data_id")
+                    data_id = _MISSING
+                sig = _find_signal(ck, msg, csig_name, (*cp, "signal")) if _ok(csig_name) else None
+                if sig is not None and _whole_byte(sig) is None:
+                    ck.error(
+                        (*cp, "signal"), f"{sig.name} must be one whole byte (8 bits, aligned)"
+                    )
+                    sig = None
+                if msg is not None and sig is None:
+                    checksum = _MISSING
+                elif _ok(csig_name, algo, data_id):
+                    checksum = ChecksumConfig(csig_name, algo, data_id)
+                else:
+                    checksum = _MISSING
+        periods = ck.number(e, "timeout_periods", ip, None, gt=0, optional=True)
+        period = ck.number(e, "period_s", ip, None, gt=0, optional=True)
+        if period is None and msg is not None and msg.cycle_time:
+            period = msg.cycle_time / 1000.0
+        if periods not in (None, _MISSING) and period is None and msg is not None:
+            ck.error(
+                (*ip, "timeout_periods"),
+                f"{msg.name} has no GenMsgCycleTime in the DBC: give period_s",
+            )
+            periods = _MISSING
+        if msg is not None and _ok(counter, checksum, periods, period):
+            out.append(IntegrityConfig(msg.name, counter, checksum, periods, period))
+    return tuple(out)
+
+
+def _signals(ck: _Checker, raw: Any, db: Any, bus_fd: bool | None) -> SignalsConfig | None:
+    path: KeyPath = ("signals",)
+    m = ck.mapping(raw, path, ("speed", "torque", "integrity"), none_ok=False)
+    if m is None:
+        return None
+    speed: tuple[SpeedSignal, ...] = ()
+    if "speed" in m:
+        speed = _speed(ck, m["speed"], db, bus_fd)
+    else:
+        ck.error((*path, "speed"), "missing required key")
+    torque, none = _torque(ck, m.get("torque"), db, bus_fd, "torque" in m)
+    mapped = {s.message for s in speed} | {t.message for t in torque}
+    integrity = _integrity(ck, m.get("integrity"), db, mapped)
+    if db is None:
+        return None
+    # one source per (message, signal) and wheel
+    seen: dict[tuple[str, str, str], int] = {}
+    for t in torque:
+        for w in t.wheels:
+            key = (t.message, t.signal, w)
+            seen[key] = seen.get(key, 0) + 1
+            if seen[key] == 2:
+                ck.error(
+                    (*path, "torque"),
+                    f"{t.message}.{t.signal} is added to {w} twice",
+                )
+    if not none and torque:
+        fed = {w for t in torque for w in t.wheels}
+        unfed = [s.wheel for s in speed if s.wheel not in fed]
+        if unfed:
+            ck.warn((*path, "torque"), f"no torque for {', '.join(unfed)}: taken as 0 N m")
+    return SignalsConfig(speed, torque, none, integrity)
+
+
+def _physical(
+    ck: _Checker, raw: Any, name: str, cls: type, default: Any, rules: Mapping[str, str]
+) -> Any:
+    """vehicle / tire / band: each field overrides the default; ``rules`` field -> '>0'|'>=0'."""
+    path: KeyPath = (name,)
+    names = [f.name for f in fields(cls)]
+    m = ck.mapping(raw, path, names)
+    if m is None:
+        return None
+    kw = {}
+    good = True
+    for f in names:
+        rule = rules.get(f)
+        v = ck.number(
+            m,
+            f,
+            path,
+            getattr(default, f),
+            gt=0 if rule == ">0" else None,
+            ge=0 if rule == ">=0" else None,
+        )
+        good &= _ok(v)
+        kw[f] = v
+    if not good:
+        return None
+    try:
+        return cls(**kw)
+    except ValueError as err:
+        ck.error(path, str(err))
+        return None
+
+
+def _observer(ck: _Checker, raw: Any, band: ThetaBand | None) -> ObserverConfig | None:
+    path: KeyPath = ("observer",)
+    m = ck.mapping(
+        raw,
+        path,
+        (
+            "gamma1",
+            "k_sgn",
+            "boundary_layer_rad_s",
+            "theta_min",
+            "theta_max",
+            "theta_init",
+            "max_substep_s",
+            "gains",
+        ),
+    )
+    if m is None:
+        return None
+    d = ObserverConfig()
+    gamma1 = ck.number(m, "gamma1", path, d.gamma1, gt=0)
+    k_sgn = ck.number(m, "k_sgn", path, d.k_sgn, ge=0)
+    bl = ck.number(m, "boundary_layer_rad_s", path, d.boundary_layer_rad_s, ge=0)
+    tmin = ck.number(m, "theta_min", path, d.theta_min, gt=0)
+    tmax = ck.number(m, "theta_max", path, d.theta_max, gt=0)
+    init_default = band.theta_bar if band is not None else d.theta_init
+    tinit = ck.number(m, "theta_init", path, init_default, gt=0)
+    sub = ck.number(m, "max_substep_s", path, d.max_substep_s, gt=0, le=0.1)
+    if _ok(tmin, tmax) and not tmin < tmax:
+        ck.error((*path, "theta_max"), f"must be > theta_min ({tmin:g}), got {tmax:g}")
+        tmax = _MISSING
+    if _ok(tmin, tmax, tinit) and not tmin <= tinit <= tmax:
+        ck.error(
+            (*path, "theta_init"),
+            f"must lie in [theta_min, theta_max] = [{tmin:g}, {tmax:g}], got {tinit:g}",
+        )
+        tinit = _MISSING
+    if _ok(tmin, tmax) and band is not None and not (tmin <= band.low and band.high <= tmax):
+        ck.warn(
+            path,
+            f"the projection [{tmin:g}, {tmax:g}] does not contain the normal band "
+            f"[{band.low:g}, {band.high:g}]: rule 2 cannot fire on the clipped side",
+        )
+    gains = _gains(ck, m.get("gains", DESIGN), (*path, "gains"))
+    if not _ok(gamma1, k_sgn, bl, tmin, tmax, tinit, sub, gains):
+        return None
+    return ObserverConfig(gamma1, k_sgn, bl, tmin, tmax, tinit, sub, gains)
+
+
+def _gains(ck: _Checker, raw: Any, path: KeyPath) -> Any:
+    if raw == DESIGN:
+        return DESIGN
+    if not isinstance(raw, dict):
+        ck.error(path, f"must be 'design' or a mapping {{L, P, gamma2}}, got {raw!r}")
+        return _MISSING
+    m = ck.mapping(raw, path, ("L", "P", "gamma2"), none_ok=False)
+    assert m is not None
+    good = True
+    L = ck.get(m, "L", path, _MISSING)
+    if _ok(L) and not (
+        isinstance(L, list) and len(L) == 3 and all(_is_number(x) and math.isfinite(x) for x in L)
+    ):
+        ck.error((*path, "L"), f"must be a list of 3 finite numbers, got {L!r}")
+        good = False
+    P = ck.get(m, "P", path, _MISSING)
+    if _ok(P):
+        shape_ok = (
+            isinstance(P, list)
+            and len(P) == 3
+            and all(
+                isinstance(r, list)
+                and len(r) == 3
+                and all(_is_number(x) and math.isfinite(x) for x in r)
+                for r in P
+            )
+        )
+        if not shape_ok:
+            ck.error((*path, "P"), "must be a 3x3 list of lists of finite numbers")
+            good = False
+        else:
+            import numpy as np
+
+            a = np.array(P, dtype=float)
+            if not np.allclose(a, a.T, rtol=1e-9, atol=1e-12):
+                ck.error((*path, "P"), "must be symmetric")
+                good = False
+            elif np.linalg.eigvalsh(a).min() <= 0:
+                ck.error((*path, "P"), "must be positive definite")
+                good = False
+    gamma2 = ck.number(m, "gamma2", path, gt=0)
+    if not (good and _ok(L, P, gamma2)):
+        return _MISSING
+    return GivenGains(
+        (float(L[0]), float(L[1]), float(L[2])),
+        tuple(tuple(float(x) for x in r) for r in P),  # type: ignore[arg-type]
+        gamma2,
+    )
+
+
+def _rules(ck: _Checker, raw: Any) -> RulesConfig | None:
+    path: KeyPath = ("rules",)
+    d = RulesConfig()
+    m = ck.mapping(raw, path, [f.name for f in fields(RulesConfig)])
+    if m is None:
+        return None
+    thr: Any = m.get("residual_threshold_rad_s", d.residual_threshold_rad_s)
+    if thr != THEORY:
+        thr = ck.number(m, "residual_threshold_rad_s", path, gt=0)
+        if isinstance(m.get("residual_threshold_rad_s"), str):
+            ck.problems[-1] += " (or 'theory')"
+    ints = [
+        ck.number(m, n, path, getattr(d, n), ge=1, integer=True)
+        for n in ("jump_trigger_samples", "shift_trigger_samples", "clear_samples")
+    ]
+    latch = ck.boolean(m, "latch", path, d.latch)
+    floats = [
+        ck.number(m, n, path, getattr(d, n), ge=0)
+        for n in ("excitation_min_slip_m_s", "excitation_hold_s", "stale_timeout_s")
+    ]
+    if _ok(floats[2]) and floats[2] == 0:
+        ck.error((*path, "stale_timeout_s"), "must be > 0")
+        floats[2] = _MISSING
+    if not _ok(thr, latch, *ints, *floats):
+        return None
+    return RulesConfig(
+        residual_threshold_rad_s=thr,
+        jump_trigger_samples=ints[0],
+        shift_trigger_samples=ints[1],
+        clear_samples=ints[2],
+        latch=latch,
+        excitation_min_slip_m_s=floats[0],
+        excitation_hold_s=floats[1],
+        stale_timeout_s=floats[2],
+    )
+
+
+def _alarm(
+    ck: _Checker,
+    raw: Any,
+    base_dir: Path,
+    main_dbc: Path | None,
+    main_db: Any,
+    strict: bool,
+    mapped_ids: set[int],
+) -> tuple[AlarmConfig | None, Any]:
+    from tfdaemon.canio.alarm import layout_problems
+
+    path: KeyPath = ("alarm",)
+    d = AlarmConfig()
+    m = ck.mapping(
+        raw,
+        path,
+        (
+            "enabled",
+            "dbc",
+            "dbc_strict",
+            "status_message",
+            "wheel_messages",
+            "cycle_s",
+            "send_on_change",
+        ),
+    )
+    if m is None:
+        return None, None
+    enabled = ck.boolean(m, "enabled", path, d.enabled)
+    dbc_s = ck.string(m, "dbc", path, None, optional=True)
+    a_strict = ck.boolean(m, "dbc_strict", path, True)
+    status = ck.string(m, "status_message", path, d.status_message)
+    wm_raw = m.get("wheel_messages", _MISSING)
+    wheel_messages: Any = d.wheel_messages
+    if wm_raw is None:
+        wheel_messages = ()
+    elif wm_raw is not _MISSING:
+        wm = ck.mapping(wm_raw, (*path, "wheel_messages"), WHEELS, none_ok=False)
+        if wm is None:
+            wheel_messages = _MISSING
+        else:
+            pairs = []
+            for w in WHEELS:
+                if w in wm:
+                    name = ck.string(wm, w, (*path, "wheel_messages"))
+                    if _ok(name):
+                        pairs.append((w, name))
+            wheel_messages = tuple(pairs)
+    cycle = ck.number(m, "cycle_s", path, d.cycle_s, gt=0)
+    on_change = ck.boolean(m, "send_on_change", path, d.send_on_change)
+    if not _ok(enabled, dbc_s, a_strict, status, wheel_messages, cycle, on_change):
+        return None, None
+    dbc_path = _resolve(base_dir, dbc_s) if dbc_s else main_dbc
+    cfg = AlarmConfig(enabled, dbc_path, status, wheel_messages, cycle, on_change)
+    if not enabled:
+        return cfg, None
+    if dbc_path is None:
+        return cfg, None
+    if dbc_s is None or (main_dbc is not None and dbc_path == main_dbc and a_strict == strict):
+        adb = main_db
+    else:
+        adb = _load_dbc(ck, (*path, "dbc"), dbc_path, a_strict)
+    if adb is None:
+        return cfg, None
+    names = {mm.name: mm for mm in adb.messages}
+    our = [status, *(n for _, n in wheel_messages)]
+    if not any(n in names for n in our):
+        ck.error(
+            path,
+            f"the alarm DBC {dbc_path} defines none of {', '.join(our)}: set alarm.dbc to "
+            "tfdaemon's dbc/tfdaemon.dbc, or alarm.enabled: false",
+        )
+        return cfg, None
+    for key, msg in layout_problems(adb, status, dict(wheel_messages)):
+        sub: KeyPath = (
+            (*path, "status_message") if key == "status" else (*path, "wheel_messages", key)
+        )
+        ck.error(sub, msg)
+    for name in our:
+        am = names.get(name)
+        if am is None:
+            continue
+        if am.frame_id in mapped_ids:
+            ck.error(path, f"alarm message {name} (0x{am.frame_id:X}) has the ID of an input")
+        if main_db is not None and adb is not main_db:
+            for vm in main_db.messages:
+                if vm.frame_id == am.frame_id and vm.is_extended_frame == am.is_extended_frame:
+                    ck.error(
+                        path,
+                        f"alarm message {name} (0x{am.frame_id:X}) collides with {vm.name} of "
+                        "the vehicle DBC",
+                    )
+        if am.cycle_time and abs(am.cycle_time / 1000.0 - cycle) > 1e-9:
+            ck.warn(
+                (*path, "cycle_s"),
+                f"{cycle:g} s, but {name} has GenMsgCycleTime {am.cycle_time} ms in the DBC",
+            )
+    return cfg, adb
+
+
+def _metrics(ck: _Checker, raw: Any) -> MetricsConfig | None:
+    path: KeyPath = ("metrics",)
+    d = MetricsConfig()
+    m = ck.mapping(raw, path, ("enabled", "address", "port"))
+    if m is None:
+        return None
+    enabled = ck.boolean(m, "enabled", path, d.enabled)
+    address = ck.string(m, "address", path, d.address)
+    if _ok(address) and address != "localhost":
+        try:
+            ip = ipaddress.ip_address(address)
+            if ip.is_unspecified:
+                ck.warn(
+                    (*path, "address"),
+                    f"{address} listens on every interface, including the cellular modem",
+                )
+        except ValueError:
+            ck.error((*path, "address"), f"not an IP address: {address!r}")
+            address = _MISSING
+    port = ck.number(m, "port", path, d.port, ge=1, le=65535, integer=True)
+    if not _ok(enabled, address, port):
+        return None
+    return MetricsConfig(enabled, address, port)
+
+
+# --------------------------------------------------------------------------
+# Entry points
+# --------------------------------------------------------------------------
+
+
+def _apply_overrides(
+    data: Any, overrides: Mapping[str, Any], problems: list[str]
+) -> tuple[Any, set[KeyPath]]:
+    if data is None:
+        data = {}
+    done: set[KeyPath] = set()
+    for dotted, value in overrides.items():
+        keys = tuple(dotted.split("."))
+        node = data
+        ok = isinstance(node, dict)
+        for k in keys[:-1]:
+            if not ok:
+                break
+            if k not in node or node[k] is None:
+                node[k] = {}
+            node = node[k]
+            ok = isinstance(node, dict)
+        if not ok:
+            problems.append(f"{dotted} (override): cannot set below a non-mapping")
+            continue
+        node[keys[-1]] = value
+        done.add(keys)
+    return data, done
+
+
+def parse_config(
+    text: str,
+    *,
+    base_dir: Path | str = ".",
+    source: Path | None = None,
+    overrides: Mapping[str, Any] | None = None,
+) -> Config:
+    """Validate YAML ``text`` as a configuration. Relative paths resolve against ``base_dir``.
+
+    Raises:
+        ConfigError: with every problem found.
+    """
+    base = Path(base_dir).resolve()
+    try:
+        data, lines, problems = _parse_yaml(text)
+    except yaml.MarkedYAMLError as err:
+        mark = err.problem_mark or err.context_mark
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "?"
+        raise ConfigError([f"({where}): YAML syntax error: {err.problem or err}"]) from err
+    except yaml.YAMLError as err:
+        raise ConfigError([f"YAML error: {err}"]) from err
+    data, overridden = _apply_overrides(data, overrides or {}, problems)
+    ck = _Checker(lines, overridden)
+    ck.problems.extend(problems)
+    top = ck.mapping(data, (), _TOP_KEYS)
+    if top is None:
+        raise ConfigError(ck.problems)
+
+    bus = _bus(ck, top.get("bus"))
+    dbc_strict = ck.boolean(top, "dbc_strict", (), True)
+    dbc_s = ck.string(top, "dbc", ())
+    dbc_path = _resolve(base, dbc_s) if _ok(dbc_s) else None
+    db = (
+        _load_dbc(ck, ("dbc",), dbc_path, bool(dbc_strict))
+        if dbc_path and _ok(dbc_strict)
+        else None
+    )
+    signals = None
+    if "signals" in top:
+        signals = _signals(ck, top["signals"], db, bus.fd if bus else None)
+    else:
+        ck.error(("signals",), "missing required key")
+
+    car = PASSENGER_CAR
+    vehicle = _physical(
+        ck,
+        top.get("vehicle"),
+        "vehicle",
+        VehicleParams,
+        car.vehicle,
+        {"mass_kg": ">0", "wheel_radius_m": ">0", "wheel_inertia_kg_m2": ">0", "sigma_v": ">=0"},
+    )
+    tire = _physical(
+        ck,
+        top.get("tire"),
+        "tire",
+        TireParams,
+        car.tire,
+        {
+            "sigma0_per_m": ">0",
+            "sigma1_s_per_m": ">0",
+            "sigma2_s_per_m": ">=0",
+            "mu_c": ">0",
+            "mu_s": ">0",
+            "vs_m_s": ">0",
+        },
+    )
+    band = _physical(
+        ck,
+        top.get("band"),
+        "band",
+        ThetaBand,
+        PAPER_BAND,
+        {"theta_bar": ">0", "dtheta_max": ">0", "tau_per_s": ">0", "theta_e_max": ">0"},
+    )
+    observer = _observer(ck, top.get("observer"), band)
+    rules = _rules(ck, top.get("rules"))
+    mapped_ids: set[int] = set()
+    if db is not None and signals is not None:
+        mapped_ids = {m.frame_id for m in db.messages if m.name in signals.messages}
+    alarm, alarm_db = _alarm(ck, top.get("alarm"), base, dbc_path, db, bool(dbc_strict), mapped_ids)
+    metrics = _metrics(ck, top.get("metrics"))
+    sd = ck.string(top, "state_dir", (), None, optional=True)
+    state_dir = _resolve(base, sd) if sd not in (None, _MISSING) else None
+    queue_size = ck.number(top, "queue_size", (), 4096, ge=1, le=10_000_000, integer=True)
+
+    if ck.problems:
+        raise ConfigError(ck.problems)
+    assert bus and dbc_path and signals and vehicle and tire and band and observer
+    assert rules and alarm and metrics
+    return Config(
+        source=source,
+        bus=bus,
+        dbc=dbc_path,
+        dbc_strict=bool(dbc_strict),
+        signals=signals,
+        vehicle=vehicle,
+        tire=tire,
+        band=band,
+        observer=observer,
+        rules=rules,
+        alarm=alarm,
+        metrics=metrics,
+        state_dir=state_dir,
+        queue_size=int(queue_size),
+        warnings=tuple(ck.warnings),
+        db=db,
+        alarm_db=alarm_db,
+    )
+
+
+def load_config(path: Path | str, *, overrides: Mapping[str, Any] | None = None) -> Config:
+    """Read, validate and freeze the configuration file ``path``.
+
+    Raises:
+        ConfigError: the file cannot be read, or with every problem found in it.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as err:
+        raise ConfigError([f"cannot read config file {p}: {err.strerror or err}"]) from err
+    except UnicodeDecodeError as err:
+        raise ConfigError([f"config file {p} is not UTF-8 text: {err}"]) from err
+    return parse_config(text, base_dir=p.resolve().parent, source=p, overrides=overrides)
