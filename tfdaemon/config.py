@@ -218,6 +218,7 @@ class ObserverConfig:
         theta_init: initial theta_hat [-] (defaults to band.theta_bar).
         max_substep_s: largest integration sub-step [s].
         gains: ``"design"`` (designed at start-up from Theorem 1) or :class:`GivenGains`.
+        adapt_min_slip_m_s: excitation dead-zone of the adaptation law [m/s].
     """
 
     gamma1: float = 20000.0
@@ -228,6 +229,7 @@ class ObserverConfig:
     theta_init: float = PAPER_BAND.theta_bar
     max_substep_s: float = 0.005
     gains: Literal["design"] | GivenGains = DESIGN
+    adapt_min_slip_m_s: float = 0.05
 
 
 @dataclass(frozen=True)
@@ -980,6 +982,7 @@ def _observer(ck: _Checker, raw: Any, band: ThetaBand | None) -> ObserverConfig 
             "theta_max",
             "theta_init",
             "max_substep_s",
+            "adapt_min_slip_m_s",
             "gains",
         ),
     )
@@ -994,6 +997,7 @@ def _observer(ck: _Checker, raw: Any, band: ThetaBand | None) -> ObserverConfig 
     init_default = band.theta_bar if band is not None else d.theta_init
     tinit = ck.number(m, "theta_init", path, init_default, gt=0)
     sub = ck.number(m, "max_substep_s", path, d.max_substep_s, gt=0, le=0.1)
+    dz = ck.number(m, "adapt_min_slip_m_s", path, d.adapt_min_slip_m_s, ge=0)
     if _ok(tmin, tmax) and not tmin < tmax:
         ck.error((*path, "theta_max"), f"must be > theta_min ({tmin:g}), got {tmax:g}")
         tmax = _MISSING
@@ -1010,9 +1014,9 @@ def _observer(ck: _Checker, raw: Any, band: ThetaBand | None) -> ObserverConfig 
             f"[{band.low:g}, {band.high:g}]: rule 2 cannot fire on the clipped side",
         )
     gains = _gains(ck, m.get("gains", DESIGN), (*path, "gains"))
-    if not _ok(gamma1, k_sgn, bl, tmin, tmax, tinit, sub, gains):
+    if not _ok(gamma1, k_sgn, bl, tmin, tmax, tinit, sub, gains, dz):
         return None
-    return ObserverConfig(gamma1, k_sgn, bl, tmin, tmax, tinit, sub, gains)
+    return ObserverConfig(gamma1, k_sgn, bl, tmin, tmax, tinit, sub, gains, dz)
 
 
 def _gains(ck: _Checker, raw: Any, path: KeyPath) -> Any:

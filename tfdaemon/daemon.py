@@ -130,6 +130,8 @@ class Daemon:
         max_backoff_s: float = 1.0,
         recv_timeout_s: float = 0.05,
         on_event: Callable[[FaultEvent], None] | None = None,
+        link_up: Callable[[], bool | None] | None = None,
+        link_check_s: float = 0.2,
     ) -> None:
         self.engine = engine
         self.codec = codec
@@ -147,6 +149,9 @@ class Daemon:
         self.max_backoff_s = max_backoff_s
         self.recv_timeout_s = recv_timeout_s
         self.on_event = on_event
+        self.link_up = link_up or (lambda: None)
+        self.link_check_s = link_check_s
+        self._last_link_check = -1e9
         self.stats = DaemonStats()
         self.bus: Any = None
         self.bus_up = False
@@ -189,6 +194,11 @@ class Daemon:
     def _try_open(self) -> bool:
         now = self.clock()
         if now < self._next_open:
+            return False
+        if self.link_up() is False:  # interface absent or down: opening would only fail later
+            self._next_open = now + self._backoff
+            self._backoff = min(self._backoff * 2.0, self.max_backoff_s)
+            self._set_bus_up(False)
             return False
         try:
             self.bus = self.bus_factory()
@@ -244,7 +254,7 @@ class Daemon:
         self._close_bus()
         self._set_bus_up(False)
         self._next_open = self.clock() + 0.1
-        self._backoff = 0.2
+        self._backoff = 0.1
 
     def _close_bus(self) -> None:
         self._reader_stop.set()
@@ -292,6 +302,10 @@ class Daemon:
         if self._reader_error is not None:
             err, self._reader_error = self._reader_error, None
             self._bus_lost(err)
+        if self.bus is not None and now - self._last_link_check >= self.link_check_s:
+            self._last_link_check = now
+            if self.link_up() is False:
+                self._bus_lost(OSError(errno.ENETDOWN, "interface down or gone"))
         if self.bus is None:
             self._try_open()
         for ev in self.engine.tick(now):

@@ -20,8 +20,16 @@ STATE_FILE = "state.json"
 
 def write_state(state_dir: Path, data: dict[str, Any]) -> Path:
     """Atomically replace ``state_dir/state.json``. Raises OSError on I/O failure."""
+    return write_json_atomic(state_dir / STATE_FILE, data)
+
+
+def write_json_atomic(target: Path, data: Any) -> Path:
+    """Write JSON to ``target`` by temp file, fsync, rename, fsync of the directory.
+
+    Raises OSError on I/O failure and ValueError for data JSON cannot hold (NaN).
+    """
+    state_dir = target.parent
     state_dir.mkdir(parents=True, exist_ok=True)
-    target = state_dir / STATE_FILE
     fd, tmp = tempfile.mkstemp(prefix=".state.", suffix=".tmp", dir=state_dir)
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:

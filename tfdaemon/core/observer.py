@@ -145,6 +145,7 @@ class ObserverModel:
             x1_max=X1_MAX_FACTOR * t.mu_s / gains.theta_min,
             max_substep_s=gains.max_substep_s,
             r_m=ss.r_m,
+            adapt_min_slip_m_s=gains.adapt_min_slip_m_s,
         )
 
 

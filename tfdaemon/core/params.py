@@ -138,6 +138,10 @@ class ObserverGains:
         theta_min, theta_max: projection bounds for theta_hat.
         max_substep_s: the largest integration sub-step; a sample interval is split
             into ceil(dt / max_substep_s) equal sub-steps.
+        adapt_min_slip_m_s: excitation dead-zone of the adaptation law (12): theta_hat
+            only moves while |vr_hat| >= this [m/s]. Near zero slip phi is tiny and the
+            observer's small steady-state bias would otherwise integrate into theta_hat
+            (the dead-zone modification of robust adaptive control). 0 disables it.
     """
 
     L: tuple[float, float, float]
@@ -147,8 +151,11 @@ class ObserverGains:
     theta_max: float
     boundary_layer_rad_s: float = 0.0
     max_substep_s: float = 0.005
+    adapt_min_slip_m_s: float = 0.0
 
     def __post_init__(self) -> None:
+        if not (math.isfinite(self.adapt_min_slip_m_s) and self.adapt_min_slip_m_s >= 0):
+            raise ValueError(f"adapt_min_slip_m_s must be >= 0, got {self.adapt_min_slip_m_s!r}")
         if len(self.L) != 3 or not all(math.isfinite(v) for v in self.L):
             raise ValueError(f"L must be 3 finite numbers, got {self.L!r}")
         if not (math.isfinite(self.gamma1) and self.gamma1 > 0):

@@ -1,0 +1,156 @@
+"""Assembly: a validated :class:`~tfdaemon.config.Config` -> the engine and its edges.
+
+The daemon, the demo, replay, simulate and calibrate all build their engine
+here, so every path runs the same maths with the same gains.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+from tfdaemon.config import Config, GivenGains
+from tfdaemon.core.engine import Engine
+from tfdaemon.core.model import StateSpace, state_space
+from tfdaemon.core.observer import ObserverModel
+from tfdaemon.core.params import ModelParams, ObserverGains
+from tfdaemon.errors import ConfigError
+
+log = logging.getLogger("tfdaemon")
+
+
+@dataclass(frozen=True)
+class Gains:
+    """The observer gains in use and where they came from."""
+
+    L: tuple[float, float, float]
+    P: tuple[tuple[float, ...], ...]
+    gamma2: float
+    dbar: float
+    theory_threshold_rad_s: float
+    source: str  # "design", "design-cache" or "given"
+
+
+def model_state_space(cfg: Config) -> StateSpace:
+    return state_space(ModelParams(tire=cfg.tire, vehicle=cfg.vehicle, name="config"))
+
+
+def _design_key(cfg: Config) -> str:
+    blob = json.dumps(
+        {
+            "tire": cfg.tire.__dict__,
+            "vehicle": cfg.vehicle.__dict__,
+            "band": cfg.band.__dict__,
+            "gamma1": cfg.observer.gamma1,
+        },
+        sort_keys=True,
+    )
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def resolve_gains(cfg: Config, cache_dir: Path | None = None) -> Gains:
+    """The configured gains, or a Theorem 1 design (cached in ``cache_dir`` by model hash).
+
+    Raises:
+        DesignError: no design exists for these parameters, or cvxpy is missing.
+        ConfigError: given gains fail conditions (17)-(18).
+    """
+    from tfdaemon.core.design import design_gains, evaluate_gains
+
+    ss = model_state_space(cfg)
+    og = cfg.observer
+    if isinstance(og.gains, GivenGains):
+        d = evaluate_gains(ss, cfg.band, og.gamma1, og.gains.L, og.gains.P, og.gains.gamma2)
+        if not d.check.ok:
+            raise ConfigError(
+                [f"observer.gains: the given L, P, gamma2 fail Theorem 1: {r}" for r in d.check.reasons]
+            )
+        return Gains(
+            L=tuple(float(v) for v in d.L),  # type: ignore[arg-type]
+            P=tuple(tuple(float(v) for v in row) for row in d.P),
+            gamma2=float(d.gamma2),
+            dbar=float(d.dbar),
+            theory_threshold_rad_s=float(d.residual_threshold),
+            source="given",
+        )
+    key = _design_key(cfg)
+    cache = cache_dir / f"design-{key}.json" if cache_dir is not None else None
+    if cache is not None and cache.is_file():
+        try:
+            c = json.loads(cache.read_text())
+            return Gains(
+                L=tuple(c["L"]),  # type: ignore[arg-type]
+                P=tuple(tuple(r) for r in c["P"]),
+                gamma2=float(c["gamma2"]),
+                dbar=float(c["dbar"]),
+                theory_threshold_rad_s=float(c["residual_threshold"]),
+                source="design-cache",
+            )
+        except (OSError, ValueError, KeyError, TypeError) as err:
+            log.warning("ignoring design cache %s: %s", cache, err)
+    d = design_gains(ss, cfg.band, og.gamma1)
+    g = Gains(
+        L=tuple(float(v) for v in d.L),  # type: ignore[arg-type]
+        P=tuple(tuple(float(v) for v in row) for row in d.P),
+        gamma2=float(d.gamma2),
+        dbar=float(d.dbar),
+        theory_threshold_rad_s=float(d.residual_threshold),
+        source="design",
+    )
+    if cache is not None:
+        try:
+            from tfdaemon.statefile import write_json_atomic
+
+            write_json_atomic(
+                cache,
+                {"L": g.L, "P": g.P, "gamma2": g.gamma2, "dbar": g.dbar,
+                 "residual_threshold": g.theory_threshold_rad_s},
+            )
+        except OSError as err:
+            log.warning("cannot cache the gain design in %s: %s", cache, err)
+    return g
+
+
+def observer_model(cfg: Config, gains: Gains) -> ObserverModel:
+    og = cfg.observer
+    try:
+        og_core = ObserverGains(
+            L=gains.L,
+            gamma1=og.gamma1,
+            k_sgn=og.k_sgn,
+            theta_min=og.theta_min,
+            theta_max=og.theta_max,
+            boundary_layer_rad_s=og.boundary_layer_rad_s,
+            max_substep_s=og.max_substep_s,
+            adapt_min_slip_m_s=og.adapt_min_slip_m_s,
+        )
+    except ValueError as err:
+        raise ConfigError([f"observer: {err}"]) from err
+    return ObserverModel.from_design(model_state_space(cfg), og_core)
+
+
+def build_engine(cfg: Config, *, cache_dir: Path | None = None) -> tuple[Engine, Gains]:
+    """The engine for a config: gains resolved, theory threshold filled in."""
+    gains = resolve_gains(cfg, cache_dir)
+    model = observer_model(cfg, gains)
+    try:
+        rules = cfg.rules.to_rule_params(gains.theory_threshold_rad_s)
+    except ValueError as err:
+        raise ConfigError([f"rules: {err}"]) from err
+    eng = Engine(model, cfg.band, rules, theta0=cfg.observer.theta_init)
+    return eng, gains
+
+
+def config_info(cfg: Config, gains: Gains) -> dict[str, str]:
+    return {
+        "config": str(cfg.source or ""),
+        "dbc": str(cfg.dbc),
+        "interface": cfg.bus.interface,
+        "channel": cfg.bus.channel,
+        "gains": gains.source,
+    }
+
+
+__all__ = ["Gains", "build_engine", "config_info", "observer_model", "resolve_gains"]
