@@ -90,27 +90,35 @@ band:
   tau_per_s: 0.1                # bound on |theta_dot| [1/s]
   theta_e_max: 0.2              # bound on the estimation error used by Theorem 1
 
-# Adaptive observer (11)-(13).
+# Adaptive observer (11)-(13). The defaults are tuned for the passenger car on the
+# simulator (see README "Tuning"): the paper's gamma1 = 20000 and k = max 2 theta_max |phi|
+# belong to its 5 kg example and make theta_hat bang between its bounds on a car.
 observer:
-  gamma1: 20000.0               # adaptation gain of eq. (12)
-  k_sgn: 0.5                    # gain of the switching term k B sgn(y - y_hat)
-  boundary_layer_rad_s: 0.0     # sgn boundary layer [rad/s]; 0 = exact sgn
+  gamma1: 200.0                 # adaptation gain of eq. (12)
+  k_sgn: 0.05                   # gain of the switching term k B sgn(y - y_hat)
+  boundary_layer_rad_s: 0.1     # sgn boundary layer [rad/s]; 0 = exact (implicit) sgn
   theta_min: 0.2                # projection bounds of theta_hat
   theta_max: 6.0
   # theta_init: 2.5             # initial theta_hat; default band.theta_bar
   max_substep_s: 0.005          # largest integration sub-step [s], in (0, 0.1]
-  gains: design                 # "design": L, P, gamma2 from the LMI (17)-(18) at start-up;
-  #                             # or given: {L: [l1, l2, l3], P: [[..],[..],[..]], gamma2: g}
+  adapt_min_slip_m_s: 0.05      # adaptation dead-zone: theta_hat frozen while |vr_hat| < this
+  design_objective: margin      # gains: design -> "margin" (max lambda_min(Q), real output
+  #                             # injection) or "printed" / "lemma" (smallest Theorem 1 dbar)
+  gains: design                 # "design": L, P, gamma2 from the LMI (17)-(18) at start-up
+  #                             # (cached in the state directory); or given:
+  #                             # {L: [l1, l2, l3], P: [[..],[..],[..]], gamma2: g}
 
 # Fault rules (RuleParams).
 rules:
-  residual_threshold_rad_s: theory  # rule 1 threshold [rad/s]: a number, or "theory"
-  #                                 # (Theorem 1's (2/r) dbar, computed at start-up)
+  residual_threshold_rad_s: 2.0 # rule 1 threshold [rad/s]: a number (calibrated on fault-
+  #                             # free drives: `tfdaemon calibrate`), or "theory" for Theorem
+  #                             # 1's (2/r) dbar (about 8 rad/s for this car: see README)
   jump_trigger_samples: 3       # consecutive rule-1 violations that raise JUMP_FAULT
   shift_trigger_samples: 10     # consecutive rule-2 violations that raise SHIFT_FAULT
   clear_samples: 100            # consecutive clean samples that clear a fault
   latch: false                  # keep a fault until reset (persisted in state_dir)
-  excitation_min_slip_m_s: 0.05 # |v_hat - r omega| that counts as excited [m/s]
+  excitation_min_slip_m_s: 0.5  # slip against the median wheel that counts as excited [m/s]
+  min_speed_m_s: 3.0            # below this vehicle speed no rule is judged [m/s]
   excitation_hold_s: 0.5        # rule 2 judges theta_hat this long after excitation [s]
   stale_timeout_s: 0.1          # no speed sample for this long: the wheel is STALE [s]
 

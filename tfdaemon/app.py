@@ -44,6 +44,7 @@ def _design_key(cfg: Config) -> str:
             "vehicle": cfg.vehicle.__dict__,
             "band": cfg.band.__dict__,
             "gamma1": cfg.observer.gamma1,
+            "objective": cfg.observer.design_objective,
         },
         sort_keys=True,
     )
@@ -57,7 +58,7 @@ def resolve_gains(cfg: Config, cache_dir: Path | None = None) -> Gains:
         DesignError: no design exists for these parameters, or cvxpy is missing.
         ConfigError: given gains fail conditions (17)-(18).
     """
-    from tfdaemon.core.design import design_gains, evaluate_gains
+    from tfdaemon.core.design import design_gains, design_gains_margin, evaluate_gains
 
     ss = model_state_space(cfg)
     og = cfg.observer
@@ -90,7 +91,10 @@ def resolve_gains(cfg: Config, cache_dir: Path | None = None) -> Gains:
             )
         except (OSError, ValueError, KeyError, TypeError) as err:
             log.warning("ignoring design cache %s: %s", cache, err)
-    d = design_gains(ss, cfg.band, og.gamma1)
+    if og.design_objective == "margin":
+        d = design_gains_margin(ss, cfg.band, og.gamma1)
+    else:
+        d = design_gains(ss, cfg.band, og.gamma1, objective=og.design_objective)
     g = Gains(
         L=tuple(float(v) for v in d.L),  # type: ignore[arg-type]
         P=tuple(tuple(float(v) for v in row) for row in d.P),

@@ -206,6 +206,9 @@ class GivenGains:
     gamma2: float
 
 
+DESIGN_OBJECTIVES = ("margin", "printed", "lemma")
+
+
 @dataclass(frozen=True)
 class ObserverConfig:
     """Observer settings as configured (the engine maps them onto core types).
@@ -219,6 +222,8 @@ class ObserverConfig:
         max_substep_s: largest integration sub-step [s].
         gains: ``"design"`` (designed at start-up from Theorem 1) or :class:`GivenGains`.
         adapt_min_slip_m_s: excitation dead-zone of the adaptation law [m/s].
+        design_objective: with ``gains: design``, "margin" (largest lambda_min(Q), real
+            output injection; the default) or "printed"/"lemma" (smallest dbar).
     """
 
     gamma1: float = 20000.0
@@ -230,6 +235,7 @@ class ObserverConfig:
     max_substep_s: float = 0.005
     gains: Literal["design"] | GivenGains = DESIGN
     adapt_min_slip_m_s: float = 0.05
+    design_objective: str = "margin"
 
 
 @dataclass(frozen=True)
@@ -243,9 +249,10 @@ class RulesConfig:
     shift_trigger_samples: int = 10
     clear_samples: int = 100
     latch: bool = False
-    excitation_min_slip_m_s: float = 0.05
+    excitation_min_slip_m_s: float = 0.5
     excitation_hold_s: float = 0.5
     stale_timeout_s: float = 0.1
+    min_speed_m_s: float = 3.0
 
     def to_rule_params(self, theory_threshold_rad_s: float | None = None) -> RuleParams:
         """The core :class:`RuleParams`, with ``"theory"`` replaced by the given value.
@@ -983,6 +990,7 @@ def _observer(ck: _Checker, raw: Any, band: ThetaBand | None) -> ObserverConfig 
             "theta_init",
             "max_substep_s",
             "adapt_min_slip_m_s",
+            "design_objective",
             "gains",
         ),
     )
@@ -998,6 +1006,13 @@ def _observer(ck: _Checker, raw: Any, band: ThetaBand | None) -> ObserverConfig 
     tinit = ck.number(m, "theta_init", path, init_default, gt=0)
     sub = ck.number(m, "max_substep_s", path, d.max_substep_s, gt=0, le=0.1)
     dz = ck.number(m, "adapt_min_slip_m_s", path, d.adapt_min_slip_m_s, ge=0)
+    objective = m.get("design_objective", d.design_objective)
+    if objective not in DESIGN_OBJECTIVES:
+        ck.error(
+            (*path, "design_objective"),
+            f"must be one of {', '.join(DESIGN_OBJECTIVES)}, got {objective!r}",
+        )
+        objective = _MISSING
     if _ok(tmin, tmax) and not tmin < tmax:
         ck.error((*path, "theta_max"), f"must be > theta_min ({tmin:g}), got {tmax:g}")
         tmax = _MISSING
@@ -1014,9 +1029,9 @@ def _observer(ck: _Checker, raw: Any, band: ThetaBand | None) -> ObserverConfig 
             f"[{band.low:g}, {band.high:g}]: rule 2 cannot fire on the clipped side",
         )
     gains = _gains(ck, m.get("gains", DESIGN), (*path, "gains"))
-    if not _ok(gamma1, k_sgn, bl, tmin, tmax, tinit, sub, gains, dz):
+    if not _ok(gamma1, k_sgn, bl, tmin, tmax, tinit, sub, gains, dz, objective):
         return None
-    return ObserverConfig(gamma1, k_sgn, bl, tmin, tmax, tinit, sub, gains, dz)
+    return ObserverConfig(gamma1, k_sgn, bl, tmin, tmax, tinit, sub, gains, dz, objective)
 
 
 def _gains(ck: _Checker, raw: Any, path: KeyPath) -> Any:
@@ -1087,7 +1102,8 @@ def _rules(ck: _Checker, raw: Any) -> RulesConfig | None:
     latch = ck.boolean(m, "latch", path, d.latch)
     floats = [
         ck.number(m, n, path, getattr(d, n), ge=0)
-        for n in ("excitation_min_slip_m_s", "excitation_hold_s", "stale_timeout_s")
+        for n in ("excitation_min_slip_m_s", "excitation_hold_s", "stale_timeout_s",
+                  "min_speed_m_s")
     ]
     if _ok(floats[2]) and floats[2] == 0:
         ck.error((*path, "stale_timeout_s"), "must be > 0")
@@ -1103,6 +1119,7 @@ def _rules(ck: _Checker, raw: Any) -> RulesConfig | None:
         excitation_min_slip_m_s=floats[0],
         excitation_hold_s=floats[1],
         stale_timeout_s=floats[2],
+        min_speed_m_s=floats[3],
     )
 
 

@@ -18,7 +18,7 @@ P = RuleParams(
 def feed(r: WheelRules, n: int, t0: float, res: float, th: float, slip: float, dt: float = 0.01):
     ups = []
     for k in range(n):
-        ups.append(r.update(t0 + k * dt, res, th, slip))
+        ups.append(r.update(t0 + k * dt, res, th, abs(slip) >= 0.05))
     return ups
 
 
@@ -26,7 +26,7 @@ def test_jump_needs_n_consecutive_violations() -> None:
     r = WheelRules(P, PAPER_BAND)
     ups = feed(r, 2, 0.0, 0.6, 2.5, 0.1)
     assert all(u.state == WheelState.OK for u in ups)
-    r.update(0.02, 0.1, 2.5, 0.1)  # one clean sample resets the count
+    r.update(0.02, 0.1, 2.5, True)  # one clean sample resets the count
     ups = feed(r, 3, 0.03, -0.6, 2.5, 0.1)
     assert [u.state for u in ups] == [WheelState.OK, WheelState.OK, WheelState.JUMP_FAULT]
     assert ups[-1].raised == (Rule.JUMP,)
@@ -41,7 +41,7 @@ def test_jump_clears_after_m_clean_samples_unless_latched() -> None:
         if latch:
             assert ups[-1].state == WheelState.JUMP_FAULT and not any(u.cleared for u in ups)
             r.reset()
-            assert r.update(0.1, 0.0, 2.5, 0.1).state == WheelState.OK
+            assert r.update(0.1, 0.0, 2.5, True).state == WheelState.OK
         else:
             assert [u.state for u in ups][-2:] == [WheelState.JUMP_FAULT, WheelState.OK]
             assert ups[-1].cleared == (Rule.JUMP,)
@@ -65,18 +65,18 @@ def test_shift_judged_only_with_excitation() -> None:
 
 def test_excitation_hold_then_unobservable() -> None:
     r = WheelRules(P, PAPER_BAND)
-    assert r.update(0.0, 0.0, 2.5, 0.2).state == WheelState.OK
-    assert r.update(0.05, 0.0, 2.5, 0.0).state == WheelState.OK  # within hold (0.1 s)
-    assert r.update(0.2, 0.0, 2.5, 0.0).state == WheelState.UNOBSERVABLE
+    assert r.update(0.0, 0.0, 2.5, True).state == WheelState.OK
+    assert r.update(0.05, 0.0, 2.5, False).state == WheelState.OK  # within hold (0.1 s)
+    assert r.update(0.2, 0.0, 2.5, False).state == WheelState.UNOBSERVABLE
 
 
 def test_stale_is_not_a_fault_and_recovers() -> None:
     r = WheelRules(P, PAPER_BAND)
     assert r.check_stale(0.0) == WheelState.INIT
-    r.update(0.0, 0.0, 2.5, 0.2)
+    r.update(0.0, 0.0, 2.5, True)
     assert r.check_stale(0.04) == WheelState.OK
     assert r.check_stale(0.06) == WheelState.STALE
-    assert r.update(0.07, 0.0, 2.5, 0.2).state == WheelState.OK
+    assert r.update(0.07, 0.0, 2.5, True).state == WheelState.OK
     # A raised fault outranks STALE so the alarm stays visible.
     feed(r, 3, 0.08, 1.0, 2.5, 0.2)
     assert r.check_stale(1.0) == WheelState.JUMP_FAULT

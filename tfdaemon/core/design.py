@@ -31,6 +31,7 @@ Nothing here prints, reads files or imports anything but numpy at module level.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 import warnings
@@ -915,3 +916,87 @@ __all__: Sequence[str] = (
     "theorem1_bound",
     "verify_gains",
 )
+
+
+def design_gains_margin(
+    ss: StateSpace,
+    band: ThetaBand,
+    gamma1: float,
+    *,
+    p_floor: float = 1e-3,
+    solver: str | None = None,
+    tol: float = 1e-6,
+) -> Design:
+    r"""Design L, P, gamma2 for the largest decay margin: maximise lambda_min(Q).
+
+    The LMI of ``paper-notes.md``::
+
+        maximise   q
+        subject to A^T P + P A + C^T Y^T + Y C <= -q I
+                   p_floor I <= P <= I,   P B = gamma2 C^T  (exact: P = gamma2 X0 + U S U^T)
+
+    with gamma2 free and ``L = P^{-1} Y``. Unlike :func:`design_gains` (which
+    minimises Theorem 1's dbar and for the passenger car returns L close to 0, an
+    observer that runs almost open loop) this gives real output injection: for the
+    car eig(A + LC) is about (-8200, -16, -0.2) 1/s, and the observer tracks the
+    wheel through braking transients. Its dbar is larger (the theoretical rule-1
+    threshold is not useful for the car either way: see :func:`dbar_floor`); a
+    threshold calibrated on fault-free drives is used beside it.
+
+    Raises:
+        DesignError: cvxpy missing; C B <= 0 or a zero with Re >= 0; infeasible; or
+            the result fails :func:`verify_gains`.
+    """
+    zeros = precheck(ss)
+    cp = _import_cvxpy()
+    t0 = time.perf_counter()
+    A = np.asarray(ss.A, dtype=float)
+    B = _vec3(ss.B, "B")
+    C = _vec3(ss.C, "C")
+    I3 = np.eye(3)
+    X0, U = _affine_p_basis(B, C)
+    S = cp.Variable((2, 2), symmetric=True)
+    g2 = cp.Variable(nonneg=True)
+    Yv = cp.Variable((3, 1))
+    q = cp.Variable()
+    Pe = g2 * X0 + U @ S @ U.T
+    Pe = 0.5 * (Pe + Pe.T)
+    PAcl = Pe @ A + Yv @ C.reshape(1, 3)
+    lyap = PAcl + PAcl.T
+    cons = [0.5 * (lyap + lyap.T) << -q * I3, Pe >> p_floor * I3, Pe << I3, g2 >= 1e-9]
+    prob = cp.Problem(cp.Maximize(q), cons)
+    used = ""
+    errors: list[str] = []
+    for s in [solver.upper()] if solver else ["CLARABEL", "SCS"]:
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                prob.solve(solver=s)
+        except Exception as err:  # solver-specific failures
+            errors.append(f"{s}: {type(err).__name__}: {err}")
+            continue
+        if prob.status in ("optimal", "optimal_inaccurate"):
+            used = s
+            break
+        errors.append(f"{s}: status {prob.status}")
+    if not used or q.value is None or float(q.value) <= 0:
+        raise DesignError(
+            "margin design: no P, L with Q > 0 found ("
+            + ("; ".join(errors) or f"q = {q.value}")
+            + "); check C B > 0 and the zeros of (A, B, C)"
+        )
+    P = np.asarray(Pe.value, dtype=float)
+    P = 0.5 * (P + P.T)
+    L = np.linalg.solve(P, np.asarray(Yv.value, dtype=float).ravel())
+    d = evaluate_gains(ss, band, gamma1, L, P, float(g2.value), tol=tol)
+    if not d.check.ok:
+        raise DesignError("margin design failed verification: " + "; ".join(d.check.reasons))
+    return dataclasses.replace(
+        d,
+        designed=True,
+        objective="margin",
+        solver=used,
+        solve_time_s=time.perf_counter() - t0,
+        n_solves=1,
+        zeros=zeros,
+    )

@@ -19,6 +19,17 @@ Time handling (``t_s`` is the frame timestamp, from one monotonic source):
 
 Torque is held from its latest frame (zero-order hold); until the first torque
 sample of a wheel it is 0 N m.
+
+Excitation is measured, not estimated: a wheel is excited while it slips against
+the others, ``|r (omega_ref - omega_i)| >= excitation_min_slip_m_s`` with
+``omega_ref`` the median of the latest speeds of the live wheels (the reference
+speed an ABS controller uses). With fewer than three live wheels the observer's
+own ``vr_hat`` stands in. Only an excited wheel adapts theta_hat and is judged by
+rule 2: the observer's slip estimate carries a bias whenever the vehicle's
+deceleration is not the quarter-car's ``g mu_i`` (brake balance, another wheel's
+fault), and gating on it would let that bias drive theta_hat to its bounds.
+Cornering makes inner and outer wheels differ by about track/radius; the
+threshold must sit above that for the vehicle's tightest fast corner.
 """
 
 from __future__ import annotations
@@ -99,6 +110,8 @@ class Engine:
         self.rules = [WheelRules(rules, band) for _ in WHEELS]
         self.torque_nm = [0.0] * len(WHEELS)
         self.t_last: list[float | None] = [None] * len(WHEELS)
+        self.omega_last: list[float | None] = [None] * len(WHEELS)
+        self.slip_measured_m_s = [0.0] * len(WHEELS)
         self.samples = [0] * len(WHEELS)
         self.alarms: Counter[tuple[int, Rule]] = Counter()
         self.anomalies: Counter[str] = Counter()
@@ -131,9 +144,34 @@ class Engine:
                 events.append(ev)
         return events
 
+    def _reference(self, i: int) -> tuple[float | None, int]:
+        """The median of the latest speeds of the live wheels [rad/s] and their count."""
+        ref = [
+            w
+            for k, w in enumerate(self.omega_last)
+            if w is not None and (k == i or not self.rules[k].stale)
+        ]
+        if not ref:
+            return None, 0
+        ref.sort()
+        n = len(ref)
+        return (ref[n // 2] if n % 2 else 0.5 * (ref[n // 2 - 1] + ref[n // 2])), n
+
     def _speed_sample(self, i: int, t: float, omega: float) -> FaultEvent | None:
         obs = self.observers[i]
         judge = True
+        self.omega_last[i] = omega
+        rp = self.rule_params
+        ref, n_live = self._reference(i)
+        r = self.model.r_m
+        meas = r * (ref - omega) if (ref is not None and n_live >= 3) else None
+        # Near standstill nothing is judged (slip is undefined there).
+        moving = ref is not None and r * ref >= rp.min_speed_m_s
+        if meas is not None:
+            excited = moving and abs(meas) >= rp.excitation_min_slip_m_s
+        else:
+            excited = moving and obs is not None and abs(obs.x3_m_s) >= rp.excitation_min_slip_m_s
+        self.slip_measured_m_s[i] = meas if meas is not None else 0.0
         if obs is None:
             theta = self._theta_restored[i]
             obs = WheelObserver(self.model, self.theta0 if theta is None else theta, omega)
@@ -156,11 +194,11 @@ class Engine:
                 self.anomalies["time_backwards"] += 1
                 return None
             else:
-                residual = obs.step(dt, omega, self.torque_nm[i])
+                residual = obs.step(dt, omega, self.torque_nm[i], excited)
         self.t_last[i] = t
         self.samples[i] += 1
         upd = self.rules[i].update(
-            t, residual, obs.theta_hat, obs.x3_m_s, judge_residual=judge
+            t, residual, obs.theta_hat, excited, judge_residual=judge and moving
         )
         for rule in upd.raised:
             self.alarms[(i, rule)] += 1

@@ -120,6 +120,9 @@ class ObserverModel:
     max_substep_s: float
     r_m: float
     adapt_min_slip_m_s: float = 0.0
+    sigma1: float = 0.0
+    sigma2: float = 0.0
+    g_m_s2: float = 9.8
 
     @classmethod
     def from_design(cls, ss: StateSpace, gains: ObserverGains) -> ObserverModel:
@@ -146,6 +149,8 @@ class ObserverModel:
             max_substep_s=gains.max_substep_s,
             r_m=ss.r_m,
             adapt_min_slip_m_s=gains.adapt_min_slip_m_s,
+            sigma1=t.sigma1_s_per_m,
+            sigma2=t.sigma2_s_per_m,
         )
 
 
@@ -209,10 +214,14 @@ def _substep(
     y: Any,
     u: Any,
     h: Any,
+    gate: Any = 1.0,
 ) -> tuple[Any, Any, Any, Any, Any]:
     """One linearly implicit Euler sub-step of (11)-(12); returns (x1, x2, x3, th, ye).
 
     ``u`` is u_T = r T / J [m/s^2], ``y`` the measured omega [rad/s], ``h`` [s].
+    ``gate`` (0 or 1) switches the adaptation law (12) off or on from outside: the
+    engine opens it only while the wheel is measurably excited (slips against the
+    others), see :mod:`tfdaemon.core.engine`.
     ``ye`` is the output error y - C x_hat at the end of the sub-step [rad/s].
     """
     ax3 = abs(x3)
@@ -234,7 +243,7 @@ def _substep(
     f2 = m.a21 * x1 + m.a22 * x2 + m.a23 * x3 + m.b2 * tph - m.l2 * ye
     f3 = m.a31 * x1 + m.a32 * x2 + m.a33 * x3 + m.b3 * tph - m.l3 * ye + u
     # Excitation dead-zone on the adaptation: theta is only learnt while the wheel slips.
-    gam = m.gamma1 * (ax3 >= m.adapt_min_slip_m_s)
+    gam = (m.gamma1 * gate) * (ax3 >= m.adapt_min_slip_m_s)
     f4 = gam * ph * ye
 
     # Jacobian blocks.  J_xx = A + L C + th B (grad phi)^T ;  J_xth = B phi ;
@@ -334,10 +343,13 @@ class WheelObserver:
         self.x3_m_s = 0.0
         self.residual_rad_s = 0.0
 
-    def step(self, dt_s: float, omega_rad_s: float, torque_nm: float) -> float:
+    def step(
+        self, dt_s: float, omega_rad_s: float, torque_nm: float, adapt: bool = True
+    ) -> float:
         """Advance by ``dt_s`` to a sample (omega, T); returns the residual y - y_hat [rad/s].
 
-        ``dt_s <= 0`` (a repeated timestamp) only refreshes the residual.
+        ``dt_s <= 0`` (a repeated timestamp) only refreshes the residual. ``adapt``
+        False freezes theta_hat for this interval (no excitation).
         """
         m = self.m
         x1, x2, x3, th = self.x1, self.x2_m_s, self.x3_m_s, self.theta_hat
@@ -349,10 +361,19 @@ class WheelObserver:
         h = dt_s / n
         ye = 0.0
         for _ in range(n):
-            x1, x2, x3, th, ye = _substep(m, SCALAR_OPS, x1, x2, x3, th, omega_rad_s, u, h)
+            x1, x2, x3, th, ye = _substep(
+                m, SCALAR_OPS, x1, x2, x3, th, omega_rad_s, u, h, 1.0 if adapt else 0.0
+            )
         self.x1, self.x2_m_s, self.x3_m_s, self.theta_hat = x1, x2, x3, th
         self.residual_rad_s = ye
         return ye
+
+    @property
+    def mu_hat(self) -> float:
+        """mu_hat = x1 + sigma1 zdot - sigma2 x3 with sigma1 zdot = -sigma1 (x3 + theta phi)."""
+        m = self.m
+        x3 = self.x3_m_s
+        return self.x1 - m.sigma1 * (x3 + self.theta_hat * self.phi) - m.sigma2 * x3
 
     @property
     def phi(self) -> float:

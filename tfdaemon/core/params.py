@@ -238,11 +238,14 @@ class RuleParams:
         shift_trigger_samples: N consecutive rule-2 violations raise SHIFT_FAULT.
         clear_samples: M consecutive clean samples clear a (non-latched) fault.
         latch: a raised fault stays raised until reset (persisted across restarts).
-        excitation_min_slip_m_s: the wheel counts as excited while the observer's
-            relative velocity |x3_hat| = |v_hat - r omega| is at least this [m/s].
+        excitation_min_slip_m_s: the wheel counts as excited while it slips against the
+            other wheels by at least this, |r (omega_median - omega)| [m/s].
         excitation_hold_s: rule 2 keeps judging theta_hat for this long after the
             last excited sample; after that the wheel is UNOBSERVABLE [s].
         stale_timeout_s: no wheel-speed sample for this long makes the wheel STALE [s].
+        min_speed_m_s: below this vehicle speed (r times the median wheel speed) neither
+            rule is judged and the wheels are UNOBSERVABLE: near standstill slip is
+            undefined and the model's g(vr) / |vr| terms carry no information [m/s].
     """
 
     residual_threshold_rad_s: float
@@ -250,9 +253,10 @@ class RuleParams:
     shift_trigger_samples: int = 10
     clear_samples: int = 100
     latch: bool = False
-    excitation_min_slip_m_s: float = 0.05
+    excitation_min_slip_m_s: float = 0.5
     excitation_hold_s: float = 0.5
     stale_timeout_s: float = 0.1
+    min_speed_m_s: float = 3.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.residual_threshold_rad_s) and self.residual_threshold_rad_s > 0):
@@ -263,7 +267,9 @@ class RuleParams:
             v = getattr(self, name)
             if not (isinstance(v, int) and v >= 1):
                 raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
-        for name in ("excitation_min_slip_m_s", "excitation_hold_s", "stale_timeout_s"):
+        for name in (
+            "excitation_min_slip_m_s", "excitation_hold_s", "stale_timeout_s", "min_speed_m_s"
+        ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be >= 0, got {v!r}")

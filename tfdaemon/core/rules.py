@@ -13,7 +13,7 @@ What the paper leaves open, and what is done here:
 * **Excitation gating.** theta is unobservable while the wheel does not slip
   (``phi -> 0`` as ``vr -> 0``): theta_hat then keeps its last value and says
   nothing about the road. Rule 2 judges theta_hat only while the wheel is excited
-  (``|vr_hat| >= excitation_min_slip_m_s``) or was within ``excitation_hold_s``;
+  (the engine measures it) or was within ``excitation_hold_s``;
   otherwise the wheel is UNOBSERVABLE, its shift counters are frozen, and a
   raised shift alarm is neither confirmed nor cleared.
 * **Staleness.** No wheel-speed sample for ``stale_timeout_s`` makes the wheel
@@ -101,7 +101,7 @@ class WheelRules:
         t_s: float,
         residual_rad_s: float,
         theta_hat: float,
-        slip_m_s: float,
+        excited: bool,
         *,
         judge_residual: bool = True,
     ) -> RuleUpdate:
@@ -111,7 +111,7 @@ class WheelRules:
             t_s: sample time [s].
             residual_rad_s: y - y_hat after the observer step [rad/s].
             theta_hat: the observer's estimate.
-            slip_m_s: the observer's relative velocity vr_hat = x3_hat [m/s].
+            excited: whether the wheel slips measurably now (see the engine).
             judge_residual: False on a sample right after a resynchronisation,
                 where the residual carries no information.
         """
@@ -121,7 +121,7 @@ class WheelRules:
         self.started = True
         self.stale = False
         self.last_sample_s = t_s
-        if abs(slip_m_s) >= p.excitation_min_slip_m_s:
+        if excited:
             self.last_excited_s = t_s
 
         # Rule 1: |y - y_hat| > threshold.
