@@ -332,16 +332,19 @@ def test_wrx_parses_and_rewrites_byte_identically(tmp_path: Path) -> None:
 def test_streaming_is_constant_memory() -> None:
     """No whole-file loading: peak traced memory stays far below the file's 5.5 MB."""
     path = need(RAV4_LOG)
-    tracemalloc.start()
-    try:
-        n = 0
-        for _ in open_log(path):
-            n += 1
-        _, peak = tracemalloc.get_traced_memory()
-    finally:
-        tracemalloc.stop()
-    assert n == 135_468
-    assert peak < 512 * 1024, f"peak {peak} B"
+    peaks = []
+    for count in (2_000, 16_000):  # 8x the frames, the same peak (tracemalloc is slow)
+        tracemalloc.start()
+        try:
+            with open_log(path) as stream:
+                n = sum(1 for _ in itertools.islice(stream, count))
+            _, peak = tracemalloc.get_traced_memory()
+        finally:
+            tracemalloc.stop()
+        assert n == count
+        peaks.append(peak)
+    assert max(peaks) < 256 * 1024, peaks
+    assert peaks[1] < peaks[0] * 1.5 + 16 * 1024, peaks
 
 
 # -- round trips across formats --------------------------------------------------------------
@@ -665,3 +668,27 @@ def test_gzip_cut_inside_the_only_line_counts_it_once(tmp_path: Path) -> None:
     frames, stats = read(p)
     assert frames == [] and stats.lines == 1 and stats.frames == 0
     assert stats.skipped == {TRUNCATED: 1}
+
+
+def test_a_reader_wide_python_can_failure_stops_loudly(tmp_path: Path) -> None:
+    """A TRC 2.x header without $COLUMNS makes python-can fail on every line alike."""
+    p = tmp_path / "s.trc"
+    _write_with(can.TRCWriter, p, PLAIN[:1] * 300)
+    p.write_text("".join(ln for ln in p.read_text().splitlines(True) if "$COLUMNS" not in ln))
+    with pytest.raises(LogFormatError, match=r"s\.trc:\d+: .* lines in a row: .*no column"):
+        list(open_log(p))
+
+
+@pytest.mark.parametrize("epoch", [0.0, 1_757_618_000.0], ids=["since-boot", "unix-time"])
+def test_the_three_formats_give_the_same_t_s(tmp_path: Path, epoch: float) -> None:
+    """Sub-microsecond times: every writer keeps the microsecond, so all read back alike."""
+    frames = [f._replace(t_s=f.t_s + epoch + i * 0.37e-6) for i, f in enumerate(SAMPLE)]
+    back = {}
+    for ext in ("log", "asc", "blf"):
+        write_log(tmp_path / f"s.{ext}", frames)
+        back[ext] = [f.t_s for f in read(tmp_path / f"s.{ext}", strict=True)[0]]
+    step = math.ulp(frames[-1].t_s)
+    for ext in ("asc", "blf"):
+        worst = max(abs(a - b) for a, b in zip(back["log"], back[ext], strict=True))
+        assert worst <= max(1e-9, step), (ext, worst)
+    assert all(abs(b - f.t_s) <= 0.5e-6 + step for f, b in zip(frames, back["log"], strict=True))

@@ -3,13 +3,16 @@
 
     python tests/fuzz/fuzz_logio.py -max_total_time=30 [corpus_dir]
 
+Without a corpus directory it seeds one (every candump line kind, and small
+.log/.asc/.blf files) in a temporary directory.
+
 Each input is fed three ways:
   1. as text lines to ``iter_candump`` (fast path + slow path), non-strict:
      it must never raise, every line must be a frame or a counted skip, and
      every frame must be valid and survive write -> parse unchanged;
   2. line by line: the fast path must agree with ``parse_candump_line``;
   3. for about a third of the inputs, as a file to ``open_log`` as .log,
-     .asc, .blf, .trc, .csv or .log.gz (picked by the first byte): the only
+     .asc, .blf, .trc, .csv or .log.gz (picked by a leading integer): the only
      exception allowed is LogFormatError.
 Any other exception or failed assertion is a finding (libFuzzer saves it).
 """
@@ -87,10 +90,40 @@ def TestOneInput(data: bytes) -> None:
         pass
 
 
+_SEED_LINES = (
+    "(1436509052.249713) can0 123#DEADBEEF\n"
+    "(1436509052.249714) can1 12345678#0102\n"
+    "(1436509052.249715) can0 7FF#R\n(1436509052.249716) can0 001#R8\n"
+    "(1436509052.249717) can0 1FFFFFFF##3" + "AA" * 12 + "\n"
+    "(1436509052.249719) can0 20000080#0000000000000000\n"
+    "DROPCOUNT: dropped 7 CAN frames on 'can0' socket (total drops 7)\n# c\n\n"
+    "(1436509052.249723) can0 123#1122334455667788_C\n(1436509052.249727) can0 123#11 R\n"
+    "(1436509052.249726) can0 123###00\n(1.5) can0 123#11223"
+)
+
+
+def _seed_corpus() -> str:
+    """A starting corpus: every candump line kind, and one small file per format."""
+    from tfdaemon.logio import iter_candump, write_log
+
+    seeds = _TMP / "corpus"
+    seeds.mkdir()
+    frames = [f for f in iter_candump(_SEED_LINES.splitlines(True)) if not f.is_fd]
+    for i, ext in enumerate(_EXTS):
+        (seeds / f"lines-{i}").write_bytes(bytes([i]) + _SEED_LINES.encode())
+        if ext in ("log", "asc", "blf"):
+            write_log(_TMP / f"seed.{ext}", frames)
+            (seeds / f"file-{ext}").write_bytes(bytes([i]) + (_TMP / f"seed.{ext}").read_bytes())
+    return str(seeds)
+
+
 def main() -> None:
     os.environ.setdefault("PYTHONHASHSEED", "0")
     logging.getLogger("can").setLevel(logging.CRITICAL)  # python-can warns per odd line
-    atheris.Setup(sys.argv, TestOneInput)
+    argv = list(sys.argv)
+    if not any(not a.startswith("-") for a in argv[1:]):  # no corpus given: seed one
+        argv.append(_seed_corpus())
+    atheris.Setup(argv, TestOneInput)
     atheris.Fuzz()
 
 

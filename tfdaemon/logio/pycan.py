@@ -33,11 +33,21 @@ Time and channel semantics (what ``LogFrame.t_s`` and ``.channel`` are):
   (absolute if the header has a date after 1990, else since the start).
 * TRC: python-can's timestamp ($STARTTIME + offset; v1.0: since start).
   CSV: the timestamp column as written.
-* ASC and BLF number channels from 1; python-can maps them to 0-based
-  integers, and ``LogFrame.channel`` is ``"can<k>"``. TRC numbers buses from 1
-  and python-can does not subtract one: TRC bus N is ``"can<N-1>"``. CSV
-  has no channel column: every frame is ``"can0"``. Hence the writers accept
-  only channel names ``can<k>``.
+* The writers store ``t_s`` rounded to the microsecond, as candump does, so
+  the same frames written as .log, .asc and .blf read back with the same
+  ``t_s``: the microsecond-rounded time, to float precision (the three agree
+  within 1e-9 s for times since boot, within one float step, 0.24 us, at Unix
+  epoch magnitude).
+* ASC and BLF number channels from 1 and python-can maps them to 0-based
+  integers: ASC/BLF channel N is ``"can<N-1>"``. TRC numbers buses from 1
+  and python-can does not subtract one: TRC bus N is also ``"can<N-1>"``.
+  CSV has no channel column: every frame is ``"can0"``. Hence the ASC/BLF
+  writers accept only channel names ``can<k>`` (and write channel k+1).
+* python-can's ASC reader calls an empty CAN FD frame a remote frame; CAN FD
+  has no remote frames, so it is read as the empty FD data frame it is.
+* When python-can fails the same way on 100 lines in a row with no frame
+  between (a reader-wide problem, e.g. a TRC 2.x header without
+  ``$COLUMNS``), reading stops with a ``LogFormatError``.
 * ASC error frames carry no error class or data; :func:`write_asc` records
   them in a comment ``// tfdaemon-logio errorframe id=<hex> data=<hex>`` on
   the line before, which the reader restores. Foreign ASC error frames have
@@ -86,6 +96,8 @@ _BLF_META = struct.Struct("<8sd")
 _BLF_HEADER_SIZE = 144
 _ASC_FRAME_LIKE = re.compile(r"\d+\.\d+\s+(?:\d+\s+[0-9A-Fa-f]+x?(?:\s|$)|CANFD(?:\s|$))")
 _CAN_NAME = re.compile(r"can(\d{1,5})")
+#: The same python-can error on this many lines in a row, with no frame between: give up.
+_MAX_REPEATS = 100
 _TRC_FRAME_TYPES = frozenset(("DT", "FD", "FB", "FE", "BI", "RR"))
 _new = tuple.__new__
 
@@ -378,6 +390,8 @@ def iter_text(
         reader = _make_reader(fmt, feed)
         gen = iter(reader)
         failed_at = -1
+        last_why = ""
+        repeats = 0
         while True:
             try:
                 msg = next(gen)
@@ -393,10 +407,17 @@ def iter_text(
                 raise LogFormatError(f"{source}:{feed.lineno + 1}: {e.detail}") from e
             except Exception as exc:  # python-can failed on feed.line
                 where = f"{source}:{feed.lineno}"
-                if feed.lineno == failed_at or feed.claimed:
+                why = f"{type(exc).__name__}: {exc}"
+                same_again = why == last_why
+                repeats = repeats + 1 if same_again else 1
+                last_why = why
+                if feed.lineno == failed_at or feed.claimed or repeats > _MAX_REPEATS:
+                    # no progress, or a reader-wide problem (e.g. a TRC 2.x header
+                    # without $COLUMNS fails every line the same way): give up, loudly
                     raise LogFormatError(
-                        f"{where}: python-can's {type(reader).__name__} failed: "
-                        f"{type(exc).__name__}: {exc}"
+                        f"{where}: python-can's {type(reader).__name__} failed"
+                        + (f" {repeats - 1} lines in a row" if repeats > 1 else "")
+                        + f": {why}"
                     ) from exc
                 failed_at = feed.lineno
                 feed.claimed = True
@@ -412,6 +433,7 @@ def iter_text(
                 gen = iter(reader)
                 continue
             feed.claimed = True
+            last_why = ""
             lineno = feed.lineno
             if not feed.line.endswith("\n"):
                 skip(lineno, TRUNCATED, "last line has no newline: write cut short")
@@ -604,7 +626,7 @@ def _messages(frames: Iterable[LogFrame], fmt: str) -> Iterator[tuple[LogFrame, 
         else:
             data, dlc = bytes(fr.data), len(fr.data)
         msg = can.Message(
-            timestamp=fr.t_s,
+            timestamp=round(fr.t_s * 1e6) / 1e6,  # the microsecond, as candump: see module doc
             arbitration_id=fr.arbitration_id,
             is_extended_id=fr.is_extended,
             is_remote_frame=fr.is_remote,
