@@ -104,6 +104,7 @@ from .types import WHEELS, WheelInputs
 FloatArray = npt.NDArray[np.float64]
 
 _GAMMA = 1.0 + 1.0 / math.sqrt(2.0)  # ROS2
+_MIN_NUMPY_BATCH = 6  # below this many vehicles "auto" runs them one by one in plain floats
 _ONES4 = np.ones(4)
 _KMH_PER_M_S = 3.6
 
@@ -251,7 +252,8 @@ class IntegratorOptions:
             slips (rounded to a multiple of ``control_period_s``) [s].
         chunk_steps: steps buffered between dense-output flushes (memory vs overhead).
         engine: ``python`` (plain floats, one vehicle, fastest for one), ``numpy``
-            (vectorised over the batch) or ``auto`` (python for one vehicle).
+            (vectorised over the batch) or ``auto`` (numpy for batches of 6 or more,
+            otherwise each vehicle on its own in python).
         growth_step: h * (largest local growth rate) is kept below this, so that
             unstable physics (a wheel starting to slide) is not damped by the
             L-stable method.
@@ -1207,6 +1209,9 @@ def simulate_batch(
             s1.speed.period_s, s1.speed.phase_s, s1.torque.period_s, s1.torque.phase_s
         ):
             raise ValueError(f"case {k}: batch cases need the same sensor periods and phases")
+    if opt.engine == "auto" and 1 < len(cases) < _MIN_NUMPY_BATCH:
+        # a few vehicles run faster one by one on plain floats (and get their own steps)
+        return [simulate_batch([c], opt)[0] for c in cases]
     wall0 = time.perf_counter()
     B = len(cases)
     t_end = float(c0.duration_s)
