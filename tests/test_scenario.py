@@ -84,12 +84,12 @@ def test_minimal_loads() -> None:
 
 
 def test_library_is_complete() -> None:
-    assert list_scenarios() == SHIPPED
+    assert set(SHIPPED) <= set(list_scenarios())
     assert (SCENARIO_DIR / "README.md").exists()
 
 
-@pytest.mark.parametrize("name", SHIPPED)
-def test_every_shipped_scenario_loads(name: str) -> None:
+@pytest.mark.parametrize("name", sorted(set(SHIPPED) | set(list_scenarios())))
+def test_every_library_scenario_loads(name: str) -> None:
     sc = load_scenario(name)
     assert sc.name == name
     assert len(sc.description) > 200  # says when the wheels are excited
