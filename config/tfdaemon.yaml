@@ -102,15 +102,19 @@ observer:
   # theta_init: 2.5             # initial theta_hat; default band.theta_bar
   max_substep_s: 0.005          # largest integration sub-step [s], in (0, 0.1]
   adapt_min_slip_m_s: 0.05      # adaptation dead-zone: theta_hat frozen while |vr_hat| < this
-  design_objective: margin      # gains: design -> "margin" (max lambda_min(Q), real output
-  #                             # injection) or "printed" / "lemma" (smallest Theorem 1 dbar)
+  speed_ref_gain_per_s: 30.0    # pull v_hat to r x median wheel speed at this rate [1/s]
+  #                             # (0: the paper's single-wheel observer exactly)
+  adapt_bandwidth_per_s: 300.0  # normalised adaptation: caps the theta_hat loop rate [1/s]
+  #                             # (0: the paper's law; it jumps to a bound when a wheel slides)
+  design_objective: printed     # gains: design -> "printed" (smallest Theorem 1 dbar; L ~ 0 for
+  #                             # a car: v_ref injection does the tracking), "lemma", "margin"
   gains: design                 # "design": L, P, gamma2 from the LMI (17)-(18) at start-up
   #                             # (cached in the state directory); or given:
   #                             # {L: [l1, l2, l3], P: [[..],[..],[..]], gamma2: g}
 
 # Fault rules (RuleParams).
 rules:
-  residual_threshold_rad_s: 2.0 # rule 1 threshold [rad/s]: a number (calibrated on fault-
+  residual_threshold_rad_s: 5.0 # rule 1 threshold [rad/s]: a number (calibrated on fault-
   #                             # free drives: `tfdaemon calibrate`), or "theory" for Theorem
   #                             # 1's (2/r) dbar (about 8 rad/s for this car: see README)
   jump_trigger_samples: 3       # consecutive rule-1 violations that raise JUMP_FAULT
@@ -119,6 +123,10 @@ rules:
   latch: false                  # keep a fault until reset (persisted in state_dir)
   excitation_min_slip_m_s: 0.5  # slip against the median wheel that counts as excited [m/s]
   min_speed_m_s: 3.0            # below this vehicle speed no rule is judged [m/s]
+  common_mode_wheels: 2         # this many wheels slipping at once (ABS/TCS on the car):
+  #                             # a vehicle-level event, no wheel is judged or adapted
+  differential_residual: true   # rule 1 on the residual against the axle mate's
+  arm_learning_s: 0.3           # rule 1 armed after this much excited (learning) time [s]
   excitation_hold_s: 0.5        # rule 2 judges theta_hat this long after excitation [s]
   stale_timeout_s: 0.1          # no speed sample for this long: the wheel is STALE [s]
 

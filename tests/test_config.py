@@ -77,10 +77,13 @@ def test_defaults_are_the_passenger_car() -> None:
     assert cfg.bus.bitrate is None
     assert cfg.dbc_strict is True and cfg.queue_size == 4096
     o = cfg.observer
-    assert (o.gamma1, o.k_sgn, o.boundary_layer_rad_s) == (20000.0, 0.5, 0.0)
+    # car-tuned defaults (README "Tuning"), the same as config/tfdaemon.yaml
+    assert (o.gamma1, o.k_sgn, o.boundary_layer_rad_s) == (200.0, 0.05, 0.1)
+    assert (o.speed_ref_gain_per_s, o.adapt_bandwidth_per_s) == (30.0, 300.0)
+    assert o.design_objective == "printed"
     assert (o.theta_min, o.theta_max, o.max_substep_s) == (0.2, 6.0, 0.005)
     assert o.theta_init == PAPER_BAND.theta_bar and o.gains == DESIGN
-    assert cfg.rules.residual_threshold_rad_s == THEORY
+    assert cfg.rules.residual_threshold_rad_s == 5.0
     assert cfg.alarm.enabled and cfg.alarm.cycle_s == 0.1 and cfg.alarm.send_on_change
     assert cfg.metrics.address == "127.0.0.1"
     assert cfg.signals.speed[0].unit == "km/h"  # from the DBC
@@ -95,9 +98,10 @@ def test_rules_defaults_follow_rule_params() -> None:
         if f.default is not dataclasses.MISSING:
             assert getattr(d, f.name) == f.default, f.name
     assert RulesConfig(residual_threshold_rad_s=0.3).to_rule_params() == RuleParams(0.3)
-    assert RulesConfig().to_rule_params(0.7).residual_threshold_rad_s == 0.7
+    theory = RulesConfig(residual_threshold_rad_s=THEORY)
+    assert theory.to_rule_params(0.7).residual_threshold_rad_s == 0.7
     with pytest.raises(ValueError):
-        RulesConfig().to_rule_params()
+        theory.to_rule_params()
 
 
 def test_config_is_frozen() -> None:

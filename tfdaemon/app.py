@@ -129,15 +129,20 @@ def observer_model(cfg: Config, gains: Gains) -> ObserverModel:
             boundary_layer_rad_s=og.boundary_layer_rad_s,
             max_substep_s=og.max_substep_s,
             adapt_min_slip_m_s=og.adapt_min_slip_m_s,
+            speed_ref_gain_per_s=og.speed_ref_gain_per_s,
+            adapt_bandwidth_per_s=og.adapt_bandwidth_per_s,
         )
     except ValueError as err:
         raise ConfigError([f"observer: {err}"]) from err
     return ObserverModel.from_design(model_state_space(cfg), og_core)
 
 
-def build_engine(cfg: Config, *, cache_dir: Path | None = None) -> tuple[Engine, Gains]:
-    """The engine for a config: gains resolved, theory threshold filled in."""
-    gains = resolve_gains(cfg, cache_dir)
+def build_engine(
+    cfg: Config, *, cache_dir: Path | None = None, gains: Gains | None = None
+) -> tuple[Engine, Gains]:
+    """The engine for a config: gains resolved (or the ones given), theory threshold filled in."""
+    if gains is None:
+        gains = resolve_gains(cfg, cache_dir)
     model = observer_model(cfg, gains)
     try:
         rules = cfg.rules.to_rule_params(gains.theory_threshold_rad_s)

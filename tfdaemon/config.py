@@ -224,18 +224,22 @@ class ObserverConfig:
         adapt_min_slip_m_s: excitation dead-zone of the adaptation law [m/s].
         design_objective: with ``gains: design``, "margin" (largest lambda_min(Q), real
             output injection; the default) or "printed"/"lemma" (smallest dbar).
+        speed_ref_gain_per_s: vehicle-speed injection gain (see ObserverGains) [1/s].
+        adapt_bandwidth_per_s: normalised-adaptation bandwidth (see ObserverGains) [1/s].
     """
 
-    gamma1: float = 20000.0
-    k_sgn: float = 0.5
-    boundary_layer_rad_s: float = 0.0
+    gamma1: float = 200.0
+    k_sgn: float = 0.05
+    boundary_layer_rad_s: float = 0.1
     theta_min: float = 0.2
     theta_max: float = 6.0
     theta_init: float = PAPER_BAND.theta_bar
     max_substep_s: float = 0.005
     gains: Literal["design"] | GivenGains = DESIGN
     adapt_min_slip_m_s: float = 0.05
-    design_objective: str = "margin"
+    design_objective: str = "printed"
+    speed_ref_gain_per_s: float = 30.0
+    adapt_bandwidth_per_s: float = 300.0
 
 
 @dataclass(frozen=True)
@@ -244,7 +248,7 @@ class RulesConfig:
     ``residual_threshold_rad_s`` may be the marker ``"theory"`` (Theorem 1: (2/r) dbar),
     resolved by the engine."""
 
-    residual_threshold_rad_s: float | Literal["theory"] = THEORY
+    residual_threshold_rad_s: float | Literal["theory"] = 5.0
     jump_trigger_samples: int = 3
     shift_trigger_samples: int = 10
     clear_samples: int = 100
@@ -253,6 +257,9 @@ class RulesConfig:
     excitation_hold_s: float = 0.5
     stale_timeout_s: float = 0.1
     min_speed_m_s: float = 3.0
+    common_mode_wheels: int = 2
+    differential_residual: bool = True
+    arm_learning_s: float = 0.3
 
     def to_rule_params(self, theory_threshold_rad_s: float | None = None) -> RuleParams:
         """The core :class:`RuleParams`, with ``"theory"`` replaced by the given value.
@@ -991,6 +998,8 @@ def _observer(ck: _Checker, raw: Any, band: ThetaBand | None) -> ObserverConfig 
             "max_substep_s",
             "adapt_min_slip_m_s",
             "design_objective",
+            "speed_ref_gain_per_s",
+            "adapt_bandwidth_per_s",
             "gains",
         ),
     )
@@ -1006,6 +1015,8 @@ def _observer(ck: _Checker, raw: Any, band: ThetaBand | None) -> ObserverConfig 
     tinit = ck.number(m, "theta_init", path, init_default, gt=0)
     sub = ck.number(m, "max_substep_s", path, d.max_substep_s, gt=0, le=0.1)
     dz = ck.number(m, "adapt_min_slip_m_s", path, d.adapt_min_slip_m_s, ge=0)
+    kv = ck.number(m, "speed_ref_gain_per_s", path, d.speed_ref_gain_per_s, ge=0)
+    bw = ck.number(m, "adapt_bandwidth_per_s", path, d.adapt_bandwidth_per_s, ge=0)
     objective = m.get("design_objective", d.design_objective)
     if objective not in DESIGN_OBJECTIVES:
         ck.error(
@@ -1029,9 +1040,11 @@ def _observer(ck: _Checker, raw: Any, band: ThetaBand | None) -> ObserverConfig 
             f"[{band.low:g}, {band.high:g}]: rule 2 cannot fire on the clipped side",
         )
     gains = _gains(ck, m.get("gains", DESIGN), (*path, "gains"))
-    if not _ok(gamma1, k_sgn, bl, tmin, tmax, tinit, sub, gains, dz, objective):
+    if not _ok(gamma1, k_sgn, bl, tmin, tmax, tinit, sub, gains, dz, objective, kv, bw):
         return None
-    return ObserverConfig(gamma1, k_sgn, bl, tmin, tmax, tinit, sub, gains, dz, objective)
+    return ObserverConfig(
+        gamma1, k_sgn, bl, tmin, tmax, tinit, sub, gains, dz, objective, kv, bw
+    )
 
 
 def _gains(ck: _Checker, raw: Any, path: KeyPath) -> Any:
@@ -1092,23 +1105,25 @@ def _rules(ck: _Checker, raw: Any) -> RulesConfig | None:
         return None
     thr: Any = m.get("residual_threshold_rad_s", d.residual_threshold_rad_s)
     if thr != THEORY:
-        thr = ck.number(m, "residual_threshold_rad_s", path, gt=0)
+        thr = ck.number(m, "residual_threshold_rad_s", path, d.residual_threshold_rad_s, gt=0)
         if isinstance(m.get("residual_threshold_rad_s"), str):
             ck.problems[-1] += " (or 'theory')"
     ints = [
         ck.number(m, n, path, getattr(d, n), ge=1, integer=True)
-        for n in ("jump_trigger_samples", "shift_trigger_samples", "clear_samples")
+        for n in ("jump_trigger_samples", "shift_trigger_samples", "clear_samples",
+                  "common_mode_wheels")
     ]
     latch = ck.boolean(m, "latch", path, d.latch)
+    diff = ck.boolean(m, "differential_residual", path, d.differential_residual)
     floats = [
         ck.number(m, n, path, getattr(d, n), ge=0)
         for n in ("excitation_min_slip_m_s", "excitation_hold_s", "stale_timeout_s",
-                  "min_speed_m_s")
+                  "min_speed_m_s", "arm_learning_s")
     ]
     if _ok(floats[2]) and floats[2] == 0:
         ck.error((*path, "stale_timeout_s"), "must be > 0")
         floats[2] = _MISSING
-    if not _ok(thr, latch, *ints, *floats):
+    if not _ok(thr, latch, diff, *ints, *floats):
         return None
     return RulesConfig(
         residual_threshold_rad_s=thr,
@@ -1120,6 +1135,9 @@ def _rules(ck: _Checker, raw: Any) -> RulesConfig | None:
         excitation_hold_s=floats[1],
         stale_timeout_s=floats[2],
         min_speed_m_s=floats[3],
+        common_mode_wheels=ints[3],
+        differential_residual=diff,
+        arm_learning_s=floats[4],
     )
 
 

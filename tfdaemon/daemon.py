@@ -38,6 +38,7 @@ from typing import Any, Protocol
 from tfdaemon.core.engine import Engine, FaultEvent
 from tfdaemon.core.types import WHEELS, WheelInputs, WheelState
 from tfdaemon.metrics import Metrics
+from tfdaemon.pipeline import Pipeline
 from tfdaemon.sdnotify import Notifier
 from tfdaemon.statefile import read_state, write_state
 
@@ -135,6 +136,7 @@ class Daemon:
     ) -> None:
         self.engine = engine
         self.codec = codec
+        self.pipeline = Pipeline(codec, engine)
         self.bus_factory = bus_factory
         self.metrics = metrics
         self.notifier = notifier or Notifier({})
@@ -170,6 +172,7 @@ class Daemon:
         self._last_status = ""
         self._lock = threading.Lock()
         self._samples_published = [0] * len(WHEELS)
+        self._own_ids = frozenset(getattr(alarm, "frame_ids", ()) or ())
 
     # -- life cycle ----------------------------------------------------------------
 
@@ -364,25 +367,25 @@ class Daemon:
         m.frames_received.inc()
         if getattr(msg, "is_error_frame", False):
             m.bus_errors.labels(classify_error_frame(msg.arbitration_id, bytes(msg.data))).inc()
-            m.frames_rejected.labels("error_frame").inc()
+            self.codec.rejections["error_frame"] += 1  # counted like replay counts it
             return
-        if getattr(msg, "is_rx", True) is False:
-            return  # our own alarm frame looped back
+        if msg.arbitration_id in self._own_ids:
+            return  # our own alarm frames, looped back by another socket (is_rx is no
+            # help: on vcan the kernel marks every host-made frame alike)
         t = self._engine_time(msg.timestamp)
-        inp = self.codec.decode(
+        inp, events = self.pipeline.feed(
+            t,
             msg.arbitration_id,
             bytes(msg.data),
-            t,
             is_extended=msg.is_extended_id,
             is_fd=msg.is_fd,
             is_remote=msg.is_remote_frame,
-            is_error=False,
         )
         if inp is None:
             return
         self.stats.used += 1
         m.frames_used.inc()
-        for ev in self.engine.on_inputs(inp):
+        for ev in events:
             self._event(ev)
         for i, om in enumerate(inp.omega_rad_s):
             if om is not None:

@@ -8,6 +8,7 @@ stated per sub-step size and the error must shrink about linearly with h.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -33,6 +34,7 @@ def make_model(
     h: float = 0.005,
     theta_min: float = 0.2,
     theta_max: float = 6.0,
+    foh: bool = False,
 ) -> ObserverModel:
     g = P.ObserverGains(
         L=L_CAR,
@@ -43,7 +45,9 @@ def make_model(
         boundary_layer_rad_s=eps,
         max_substep_s=h,
     )
-    return ObserverModel.from_design(SS, g)
+    # Zero-order hold of the newest sample, as the Radau reference integrates it and as
+    # the batch path does (the daemon's first-order hold is tested on its own below).
+    return dataclasses.replace(ObserverModel.from_design(SS, g), foh=foh)
 
 
 def test_l_car_is_stabilising() -> None:
@@ -223,3 +227,19 @@ def test_bounded_and_finite_for_any_input(seq, gamma1, k, eps, theta0) -> None:
         for v in (o.x1, o.x2_m_s, o.x3_m_s):
             assert math.isfinite(v)
         assert abs(o.x1) <= model.x1_max and abs(o.x2_m_s) <= 150 and abs(o.x3_m_s) <= 150
+
+
+def test_first_order_hold_is_exact_for_a_torque_ramp() -> None:
+    """With FOH the observer fed a torque ramp in 10 ms frames matches the same ramp
+    fed in 1 ms frames (the hold error is gone); ZOH differs by about half a frame."""
+    def run(foh: bool, dt: float) -> float:
+        m = make_model(gamma1=1e-9, k=0.0, h=0.001, foh=foh)
+        o = WheelObserver(m, 2.5, 80.0)
+        n = round(0.3 / dt)
+        for k in range(1, n + 1):
+            o.step(dt, 80.0 - 20.0 * k * dt, 3000.0 * k * dt)  # 10 kN m/s ramp
+        return o.x3_m_s
+
+    fine = run(True, 0.001)
+    assert run(True, 0.01) == pytest.approx(fine, rel=2e-3, abs=1e-4)
+    assert abs(run(False, 0.01) - fine) > 10 * abs(run(True, 0.01) - fine)

@@ -16,7 +16,7 @@ from tfdaemon import __version__
 from tfdaemon.errors import TfdError
 
 #: Subcommand modules under tfdaemon.cli, in help order.
-SUBCOMMANDS: tuple[str, ...] = ("run", "design", "check_config")
+SUBCOMMANDS: tuple[str, ...] = ("run", "demo", "replay", "simulate", "design", "check_config")
 
 
 def build_parser() -> argparse.ArgumentParser:

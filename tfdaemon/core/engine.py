@@ -24,12 +24,21 @@ Excitation is measured, not estimated: a wheel is excited while it slips against
 the others, ``|r (omega_ref - omega_i)| >= excitation_min_slip_m_s`` with
 ``omega_ref`` the median of the latest speeds of the live wheels (the reference
 speed an ABS controller uses). With fewer than three live wheels the observer's
-own ``vr_hat`` stands in. Only an excited wheel adapts theta_hat and is judged by
-rule 2: the observer's slip estimate carries a bias whenever the vehicle's
-deceleration is not the quarter-car's ``g mu_i`` (brake balance, another wheel's
-fault), and gating on it would let that bias drive theta_hat to its bounds.
-Cornering makes inner and outer wheels differ by about track/radius; the
-threshold must sit above that for the vehicle's tightest fast corner.
+own ``vr_hat`` stands in. The paper's model is a quarter car (eq. 4, ``m vdot =
+4 F``): when the wheels carry different friction (brake balance, a driven axle,
+ABS on every wheel) each observer sees a vehicle deceleration its model cannot
+explain, as a bias in ``vr_hat`` and the residual. So:
+
+* only an excited wheel adapts theta_hat and is judged by rules 1 and 2;
+* when ``common_mode_wheels`` or more wheels slip at once, none is judged or
+  adapted (a vehicle-level event, not one tire);
+* rule 1 uses the residual against the axle mate's (``differential_residual``),
+  so a bias both wheels of an axle share cancels;
+* below ``min_speed_m_s`` nothing is judged.
+
+A tire fault shows exactly as one wheel slipping against the others. Cornering
+makes inner and outer wheels differ by about track/radius: the slip threshold
+must sit above that for the vehicle's tightest fast corner.
 """
 
 from __future__ import annotations
@@ -111,6 +120,8 @@ class Engine:
         self.torque_nm = [0.0] * len(WHEELS)
         self.t_last: list[float | None] = [None] * len(WHEELS)
         self.omega_last: list[float | None] = [None] * len(WHEELS)
+        self.common_mode = False
+        self.learned_s = [0.0] * len(WHEELS)
         self.slip_measured_m_s = [0.0] * len(WHEELS)
         self.samples = [0] * len(WHEELS)
         self.alarms: Counter[tuple[int, Rule]] = Counter()
@@ -164,13 +175,29 @@ class Engine:
         rp = self.rule_params
         ref, n_live = self._reference(i)
         r = self.model.r_m
+        thr = rp.excitation_min_slip_m_s
         meas = r * (ref - omega) if (ref is not None and n_live >= 3) else None
         # Near standstill nothing is judged (slip is undefined there).
         moving = ref is not None and r * ref >= rp.min_speed_m_s
         if meas is not None:
-            excited = moving and abs(meas) >= rp.excitation_min_slip_m_s
+            excited = moving and abs(meas) >= thr
+            assert ref is not None
+            n_slipping = sum(
+                1
+                for k, w in enumerate(self.omega_last)
+                if w is not None
+                and (k == i or not self.rules[k].stale)
+                and abs(r * (ref - w)) >= thr
+            )
+            common = n_slipping >= rp.common_mode_wheels
         else:
-            excited = moving and obs is not None and abs(obs.x3_m_s) >= rp.excitation_min_slip_m_s
+            excited = moving and obs is not None and abs(obs.x3_m_s) >= thr
+            common = False
+        self.common_mode = common
+        adapt = excited  # every slipping wheel learns, common-mode slip included
+        excited = excited and not common  # but only a wheel slipping alone is judged
+        if adapt and self.t_last[i] is not None:
+            self.learned_s[i] += max(0.0, min(t - self.t_last[i], 0.1))
         self.slip_measured_m_s[i] = meas if meas is not None else 0.0
         if obs is None:
             theta = self._theta_restored[i]
@@ -194,11 +221,17 @@ class Engine:
                 self.anomalies["time_backwards"] += 1
                 return None
             else:
-                residual = obs.step(dt, omega, self.torque_nm[i], excited)
+                vref = r * ref if (ref is not None and n_live >= 3) else None
+                residual = obs.step(dt, omega, self.torque_nm[i], adapt, vref)
         self.t_last[i] = t
         self.samples[i] += 1
+        judged = residual
+        if rp.differential_residual:
+            mate = self.observers[i ^ 1]  # FL<->FR, RL<->RR
+            judged = residual - mate.residual_rad_s if mate is not None else residual
+        armed = self.learned_s[i] >= rp.arm_learning_s
         upd = self.rules[i].update(
-            t, residual, obs.theta_hat, excited, judge_residual=judge and moving
+            t, judged, obs.theta_hat, excited, judge_residual=judge and excited and armed
         )
         for rule in upd.raised:
             self.alarms[(i, rule)] += 1

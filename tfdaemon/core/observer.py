@@ -59,8 +59,12 @@ never exceeds ``mu_s / theta``). This keeps the estimate bounded and finite for
 every input in the physical range and every ``dt`` (see the property tests).
 
 Sample intervals come from timestamps: ``dt`` is split into
-``n = ceil(dt / max_substep_s)`` equal sub-steps, with the measurement ``y`` and
-input ``u`` held over the interval (zero-order hold of the newest sample).
+``n = ceil(dt / max_substep_s)`` equal sub-steps. Between the previous and the
+newest sample, ``y`` and ``u`` follow a first-order hold (``y`` taken at the end
+of each sub-step, ``u`` at its middle): an ABS modulates brake torque at
+1e4 N m/s, and holding the newest torque over a 10 ms frame would put half a
+frame of that ramp, about 30 m/s^2 of wheel acceleration, into the model. The
+:class:`BatchObserver` (and ``foh=False``) hold the newest sample instead.
 """
 
 from __future__ import annotations
@@ -120,6 +124,9 @@ class ObserverModel:
     max_substep_s: float
     r_m: float
     adapt_min_slip_m_s: float = 0.0
+    foh: bool = True
+    speed_ref_gain_per_s: float = 0.0
+    adapt_kappa: float = 0.0
     sigma1: float = 0.0
     sigma2: float = 0.0
     g_m_s2: float = 9.8
@@ -149,6 +156,12 @@ class ObserverModel:
             max_substep_s=gains.max_substep_s,
             r_m=ss.r_m,
             adapt_min_slip_m_s=gains.adapt_min_slip_m_s,
+            speed_ref_gain_per_s=gains.speed_ref_gain_per_s,
+            adapt_kappa=(
+                gains.gamma1 * ss.CB / gains.adapt_bandwidth_per_s
+                if gains.adapt_bandwidth_per_s > 0
+                else 0.0
+            ),
             sigma1=t.sigma1_s_per_m,
             sigma2=t.sigma2_s_per_m,
         )
@@ -215,6 +228,8 @@ def _substep(
     u: Any,
     h: Any,
     gate: Any = 1.0,
+    vref: Any = 0.0,
+    kv: Any = 0.0,
 ) -> tuple[Any, Any, Any, Any, Any]:
     """One linearly implicit Euler sub-step of (11)-(12); returns (x1, x2, x3, th, ye).
 
@@ -240,10 +255,12 @@ def _substep(
     # f(xi) without the switching term:  A x + B th phi - L ye + E u ;  gamma1 phi ye
     tph = th * ph
     f1 = m.a11 * x1 + m.a12 * x2 + m.a13 * x3 + m.b1 * tph - m.l1 * ye
-    f2 = m.a21 * x1 + m.a22 * x2 + m.a23 * x3 + m.b2 * tph - m.l2 * ye
+    f2 = m.a21 * x1 + m.a22 * x2 + m.a23 * x3 + m.b2 * tph - m.l2 * ye + kv * (vref - x2)
     f3 = m.a31 * x1 + m.a32 * x2 + m.a33 * x3 + m.b3 * tph - m.l3 * ye + u
     # Excitation dead-zone on the adaptation: theta is only learnt while the wheel slips.
-    gam = (m.gamma1 * gate) * (ax3 >= m.adapt_min_slip_m_s)
+    # Normalised adaptation (Ioannou & Sun, Robust Adaptive Control, 4.3): gamma1 /
+    # (1 + kappa phi^2) caps the loop rate gamma1 phi^2 CB of (12) at gamma1 CB / kappa.
+    gam = (m.gamma1 * gate) * (ax3 >= m.adapt_min_slip_m_s) / (1.0 + m.adapt_kappa * ph * ph)
     f4 = gam * ph * ye
 
     # Jacobian blocks.  J_xx = A + L C + th B (grad phi)^T ;  J_xth = B phi ;
@@ -253,7 +270,7 @@ def _substep(
     j12 = m.a12 + m.l1 * m.c2
     j13 = m.a13 + m.l1 * m.c3 + tb1 * dph3
     j21 = m.a21 + tb2 * dph1
-    j22 = m.a22 + m.l2 * m.c2
+    j22 = m.a22 + m.l2 * m.c2 - kv
     j23 = m.a23 + m.l2 * m.c3 + tb2 * dph3
     j31 = m.a31 + tb3 * dph1
     j32 = m.a32 + m.l3 * m.c2
@@ -326,7 +343,9 @@ class WheelObserver:
         residual_rad_s: y - y_hat after the last step.
     """
 
-    __slots__ = ("m", "residual_rad_s", "theta_hat", "x1", "x2_m_s", "x3_m_s")
+    __slots__ = (
+        "_u_prev", "_y_prev", "m", "residual_rad_s", "theta_hat", "x1", "x2_m_s", "x3_m_s"
+    )
 
     def __init__(self, model: ObserverModel, theta0: float, omega0_rad_s: float = 0.0) -> None:
         self.m = model
@@ -335,6 +354,8 @@ class WheelObserver:
         self.x2_m_s = model.r_m * omega0_rad_s
         self.x3_m_s = 0.0
         self.residual_rad_s = 0.0
+        self._y_prev: float | None = None
+        self._u_prev: float | None = None
 
     def resync(self, omega_rad_s: float) -> None:
         """Restart x_hat from a measurement (after a gap); theta_hat is kept."""
@@ -342,14 +363,21 @@ class WheelObserver:
         self.x2_m_s = self.m.r_m * omega_rad_s
         self.x3_m_s = 0.0
         self.residual_rad_s = 0.0
+        self._y_prev = self._u_prev = None
 
     def step(
-        self, dt_s: float, omega_rad_s: float, torque_nm: float, adapt: bool = True
+        self,
+        dt_s: float,
+        omega_rad_s: float,
+        torque_nm: float,
+        adapt: bool = True,
+        vref_m_s: float | None = None,
     ) -> float:
         """Advance by ``dt_s`` to a sample (omega, T); returns the residual y - y_hat [rad/s].
 
         ``dt_s <= 0`` (a repeated timestamp) only refreshes the residual. ``adapt``
-        False freezes theta_hat for this interval (no excitation).
+        False freezes theta_hat for this interval (no excitation). ``vref_m_s`` is
+        the vehicle reference speed from the other wheels (None: no injection).
         """
         m = self.m
         x1, x2, x3, th = self.x1, self.x2_m_s, self.x3_m_s, self.theta_hat
@@ -360,12 +388,24 @@ class WheelObserver:
         n = math.ceil(dt_s / m.max_substep_s - 1e-9)
         h = dt_s / n
         ye = 0.0
-        for _ in range(n):
+        gate = 1.0 if adapt else 0.0
+        kv = m.speed_ref_gain_per_s if vref_m_s is not None else 0.0
+        vref = vref_m_s if vref_m_s is not None else 0.0
+        y0, u0 = self._y_prev, self._u_prev
+        if y0 is None or u0 is None or not m.foh:
+            y0, u0 = omega_rad_s, u
+        dy, du = omega_rad_s - y0, u - u0
+        for j in range(n):
+            # First-order hold between the previous and this sample: y at the end of
+            # the sub-step, u at its middle (exact for a torque ramp).
+            yj = y0 + dy * ((j + 1) / n)
+            uj = u0 + du * ((j + 0.5) / n)
             x1, x2, x3, th, ye = _substep(
-                m, SCALAR_OPS, x1, x2, x3, th, omega_rad_s, u, h, 1.0 if adapt else 0.0
+                m, SCALAR_OPS, x1, x2, x3, th, yj, uj, h, gate, vref, kv
             )
         self.x1, self.x2_m_s, self.x3_m_s, self.theta_hat = x1, x2, x3, th
         self.residual_rad_s = ye
+        self._y_prev, self._u_prev = omega_rad_s, u
         return ye
 
     @property

@@ -142,6 +142,18 @@ class ObserverGains:
             only moves while |vr_hat| >= this [m/s]. Near zero slip phi is tiny and the
             observer's small steady-state bias would otherwise integrate into theta_hat
             (the dead-zone modification of robust adaptive control). 0 disables it.
+        speed_ref_gain_per_s: gain of the vehicle-speed injection
+            ``kv (v_ref - v_hat)`` into eq. (11)'s x2 row, with ``v_ref`` r times the
+            median wheel speed of the car [1/s]. The paper's observer sees one wheel:
+            its v_hat has a mode at about -0.2 1/s for a car (the zero at -g sigma_v)
+            and drifts whenever the quarter-car model's deceleration g mu_i is not the
+            car's; the other wheels measure that speed. 0 is the paper's observer.
+        adapt_bandwidth_per_s: normalised adaptation: eq. (12) becomes
+            ``gamma1 phi ye / (1 + kappa phi^2)`` with ``kappa = gamma1 C B / bandwidth``,
+            which caps the rate of the adaptation loop (about ``gamma1 phi^2 C B``, 1e7
+            1/s for a sliding car wheel) at this bandwidth [1/s]. Without it theta_hat
+            jumps to a projection bound in one sample whenever a wheel starts to slide.
+            0 is the paper's law.
     """
 
     L: tuple[float, float, float]
@@ -152,8 +164,18 @@ class ObserverGains:
     boundary_layer_rad_s: float = 0.0
     max_substep_s: float = 0.005
     adapt_min_slip_m_s: float = 0.0
+    speed_ref_gain_per_s: float = 0.0
+    adapt_bandwidth_per_s: float = 0.0
 
     def __post_init__(self) -> None:
+        if not (math.isfinite(self.adapt_bandwidth_per_s) and self.adapt_bandwidth_per_s >= 0):
+            raise ValueError(
+                f"adapt_bandwidth_per_s must be >= 0, got {self.adapt_bandwidth_per_s!r}"
+            )
+        if not (math.isfinite(self.speed_ref_gain_per_s) and self.speed_ref_gain_per_s >= 0):
+            raise ValueError(
+                f"speed_ref_gain_per_s must be >= 0, got {self.speed_ref_gain_per_s!r}"
+            )
         if not (math.isfinite(self.adapt_min_slip_m_s) and self.adapt_min_slip_m_s >= 0):
             raise ValueError(f"adapt_min_slip_m_s must be >= 0, got {self.adapt_min_slip_m_s!r}")
         if len(self.L) != 3 or not all(math.isfinite(v) for v in self.L):
@@ -246,6 +268,17 @@ class RuleParams:
         min_speed_m_s: below this vehicle speed (r times the median wheel speed) neither
             rule is judged and the wheels are UNOBSERVABLE: near standstill slip is
             undefined and the model's g(vr) / |vr| terms carry no information [m/s].
+        common_mode_wheels: when this many wheels slip at once (ABS or traction control
+            on the whole car), the per-wheel quarter-car model of eq. (4) does not hold
+            and no wheel is judged or adapted; a tire fault shows as one wheel slipping
+            against the others.
+        differential_residual: rule 1 compares ``|(y - y_hat)_i - (y - y_hat)_mate|``
+            against the threshold, the mate being the other wheel of the same axle, so
+            that a bias both wheels of an axle share (drive torque on one axle, the
+            vehicle deceleration the quarter-car model gets wrong) cancels.
+        arm_learning_s: rule 1 is armed once the wheel has adapted theta_hat for this
+            long in all (excited time, summed): before that the residual mostly says
+            that theta_hat has not learnt the road yet, not that the tire changed [s].
     """
 
     residual_threshold_rad_s: float
@@ -257,18 +290,24 @@ class RuleParams:
     excitation_hold_s: float = 0.5
     stale_timeout_s: float = 0.1
     min_speed_m_s: float = 3.0
+    common_mode_wheels: int = 2
+    differential_residual: bool = True
+    arm_learning_s: float = 0.3
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.residual_threshold_rad_s) and self.residual_threshold_rad_s > 0):
             raise ValueError(
                 f"residual_threshold_rad_s must be > 0, got {self.residual_threshold_rad_s!r}"
             )
-        for name in ("jump_trigger_samples", "shift_trigger_samples", "clear_samples"):
+        for name in (
+            "jump_trigger_samples", "shift_trigger_samples", "clear_samples", "common_mode_wheels"
+        ):
             v = getattr(self, name)
             if not (isinstance(v, int) and v >= 1):
                 raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
         for name in (
-            "excitation_min_slip_m_s", "excitation_hold_s", "stale_timeout_s", "min_speed_m_s"
+            "excitation_min_slip_m_s", "excitation_hold_s", "stale_timeout_s", "min_speed_m_s",
+            "arm_learning_s",
         ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):

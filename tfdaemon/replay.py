@@ -1,0 +1,242 @@
+"""Offline replay: a logged drive through the daemon's own pipeline, in virtual time.
+
+Time is the log's: each frame's timestamp is the engine time, and staleness is
+checked at frame times (every ``tick_s`` of log time), so a replay runs as fast
+as the machine allows and gives the events the live daemon gives for the same
+frames. Every frame read is accounted for: used, rejected by the codec (by
+reason), unmapped, or on another channel; every line that is not a frame is a
+counted skip of the log reader (with its line number).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from tfdaemon.core.engine import Engine, FaultEvent
+from tfdaemon.core.types import WHEELS, Rule, WheelState
+from tfdaemon.logio import LogFrame, LogStats, open_log
+from tfdaemon.pipeline import Pipeline
+
+
+def event_record(ev: FaultEvent, t0: float) -> dict[str, Any]:
+    """The ``--json`` line of one state change (the output contract)."""
+    rec: dict[str, Any] = {
+        "t": round(ev.t_s, 6),
+        "t_rel": round(ev.t_s - t0, 6),
+        "wheel": ev.wheel_name,
+        "state": ev.new.name,
+        "old": ev.old.name,
+        "theta_hat": _finite(ev.theta_hat),
+        "residual": _finite(ev.residual_rad_s),
+    }
+    if ev.rule != Rule.NONE:
+        rec["rule"] = ev.rule.name.lower()
+    return rec
+
+
+def _finite(x: float) -> float | None:
+    return round(x, 6) if math.isfinite(x) else None
+
+
+@dataclass
+class ReplayResult:
+    """What one replay found."""
+
+    path: str
+    events: list[dict[str, Any]] = field(default_factory=list)
+    summary: dict[str, Any] = field(default_factory=dict)
+    final_states: list[WheelState] = field(default_factory=list)
+    trace: dict[str, list[float]] | None = None
+
+
+class Replayer:
+    """Replays frames through a :class:`Pipeline` in virtual time."""
+
+    def __init__(
+        self,
+        codec: Any,
+        engine: Engine,
+        *,
+        channel: str | None,
+        tick_s: float = 0.01,
+        on_event: Callable[[FaultEvent], None] | None = None,
+        trace_every_s: float | None = None,
+    ) -> None:
+        self.pipeline = Pipeline(codec, engine)
+        self.engine = engine
+        self.channel = channel
+        self.tick_s = tick_s
+        self.on_event = on_event
+        self.events: list[FaultEvent] = []
+        self.t_first: float | None = None
+        self.t_last: float | None = None
+        self.other_channel = 0
+        self.channels_seen: dict[str, int] = {}
+        self._next_tick = -math.inf
+        self._trace_every = trace_every_s
+        self._next_trace = -math.inf
+        self.trace: dict[str, list[float]] = {"t": []}
+        if trace_every_s:
+            for w in WHEELS:
+                self.trace[f"theta_{w}"] = []
+                self.trace[f"residual_{w}"] = []
+                self.trace[f"state_{w}"] = []
+
+    def feed(self, f: LogFrame) -> None:
+        ch = f.channel
+        self.channels_seen[ch] = self.channels_seen.get(ch, 0) + 1
+        if self.channel is not None and ch != self.channel:
+            self.other_channel += 1
+            return
+        t = f.t_s
+        if self.t_first is None:
+            self.t_first = t
+        self.t_last = t
+        _inp, events = self.pipeline.feed(
+            t,
+            f.arbitration_id,
+            f.data,
+            is_extended=f.is_extended,
+            is_fd=f.is_fd,
+            is_remote=f.is_remote,
+            is_error=f.is_error,
+        )
+        if t >= self._next_tick:
+            self._next_tick = t + self.tick_s
+            events = events + self.engine.tick(t)
+        for ev in events:
+            self.events.append(ev)
+            if self.on_event is not None:
+                self.on_event(ev)
+        if self._trace_every and t >= self._next_trace:
+            self._next_trace = t + self._trace_every
+            self.trace["t"].append(t)
+            for i, w in enumerate(WHEELS):
+                s = self.engine.snapshot(i)
+                self.trace[f"theta_{w}"].append(s.theta_hat)
+                self.trace[f"residual_{w}"].append(s.residual_rad_s)
+                self.trace[f"state_{w}"].append(float(int(s.state)))
+
+    def summary(self, stats: LogStats | None, wall_s: float) -> dict[str, Any]:
+        c = self.pipeline.counts
+        codec = self.pipeline.codec
+        rejected = self.pipeline.rejections()
+        t0 = self.t_first if self.t_first is not None else 0.0
+        t1 = self.t_last if self.t_last is not None else t0
+        alarms = {
+            w: {
+                "jump": self.engine.alarms[(i, Rule.JUMP)],
+                "shift": self.engine.alarms[(i, Rule.SHIFT)],
+            }
+            for i, w in enumerate(WHEELS)
+        }
+        read = (stats.frames if stats is not None else c.frames + self.other_channel)
+        out: dict[str, Any] = {
+            "frames_read": read,
+            "frames_used": c.used,
+            "frames_rejected": rejected,
+            "frames_unmapped": int(getattr(codec, "unmapped", 0)),
+            "frames_other_channel": self.other_channel,
+            "wheel_samples": {w: self.engine.samples[i] for i, w in enumerate(WHEELS)},
+            "time_anomalies": dict(self.engine.anomalies),
+            "duration_s": round(t1 - t0, 6),
+            "alarms": alarms,
+            "final_states": {w: s.name for w, s in zip(WHEELS, self.engine.states)},
+            "final_theta_hat": {
+                w: _finite(self.engine.snapshot(i).theta_hat) for i, w in enumerate(WHEELS)
+            },
+            "wall_s": round(wall_s, 4),
+            "speed_x_realtime": round((t1 - t0) / wall_s, 1) if wall_s > 0 else None,
+            "channels_seen": dict(self.channels_seen),
+        }
+        if stats is not None:
+            out["lines"] = stats.lines
+            out["lines_skipped"] = dict(stats.skipped)
+            if stats.dropped_frames:
+                out["recorder_dropped_frames"] = stats.dropped_frames
+        # Every frame is accounted for: used + rejected + unmapped + other channel
+        # (+ frames whose only content was a torque part, counted used by the codec).
+        return out
+
+
+def replay_log(
+    path: str | Path,
+    codec: Any,
+    engine: Engine,
+    *,
+    channel: str | None,
+    on_event: Callable[[FaultEvent], None] | None = None,
+    progress: bool = False,
+    trace_every_s: float | None = None,
+    frames: Iterable[LogFrame] | None = None,
+) -> ReplayResult:
+    """Replay one log (streamed: constant memory). Raises LogFormatError for bad files."""
+    rp = Replayer(codec, engine, channel=channel, on_event=on_event, trace_every_s=trace_every_s)
+    wall0 = time.perf_counter()
+    stats: LogStats | None = None
+    size = 0
+    if frames is None:
+        stream = open_log(path)
+        stats = stream.stats
+        try:
+            size = Path(path).stat().st_size
+        except OSError:
+            size = 0
+        src: Iterable[LogFrame] = stream
+    else:
+        stream = None
+        src = frames
+    bar = _Progress(str(path), size) if progress and size > 5_000_000 and sys.stderr.isatty() else None
+    try:
+        n = 0
+        for f in src:
+            rp.feed(f)
+            n += 1
+            if bar is not None and n % 50000 == 0:
+                bar.update(f.line)
+    finally:
+        if stream is not None:
+            stream.close()
+        if bar is not None:
+            bar.done()
+    wall = time.perf_counter() - wall0
+    t0 = rp.t_first if rp.t_first is not None else 0.0
+    res = ReplayResult(
+        path=str(path),
+        events=[event_record(ev, t0) for ev in rp.events],
+        summary=rp.summary(stats, wall),
+        final_states=engine.states,
+        trace=rp.trace if trace_every_s else None,
+    )
+    if stats is not None and rp.pipeline.counts.frames == 0 and rp.channels_seen:
+        res.summary["warning"] = (
+            f"no frame on channel {channel!r}; channels in the log: "
+            + ", ".join(sorted(rp.channels_seen))
+        )
+    return res
+
+
+class _Progress:
+    """A minimal stderr progress bar by lines read (a terminal only)."""
+
+    def __init__(self, name: str, size: int) -> None:
+        self.name = name
+        self.size = size
+        self.t0 = time.perf_counter()
+
+    def update(self, line: int) -> None:
+        # lines are ~40 bytes in candump logs: an estimate is enough for a bar
+        frac = min(line * 41 / self.size, 1.0) if self.size else 0.0
+        n = int(frac * 30)
+        sys.stderr.write(f"\r{self.name}: [{'#' * n}{'.' * (30 - n)}] {frac * 100:5.1f}%")
+        sys.stderr.flush()
+
+    def done(self) -> None:
+        sys.stderr.write("\r" + " " * (len(self.name) + 45) + "\r")
+        sys.stderr.flush()
