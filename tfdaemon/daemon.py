@@ -173,6 +173,7 @@ class Daemon:
         self._lock = threading.Lock()
         self._samples_published = [0] * len(WHEELS)
         self._own_ids = frozenset(getattr(alarm, "frame_ids", ()) or ())
+        self._link_warned = False
 
     # -- life cycle ----------------------------------------------------------------
 
@@ -201,8 +202,12 @@ class Daemon:
         if self.link_up() is False:  # interface absent or down: opening would only fail later
             self._next_open = now + self._backoff
             self._backoff = min(self._backoff * 2.0, self.max_backoff_s)
+            if self.bus_up or not self._link_warned:
+                log.warning("CAN interface absent or down; waiting for it")
+                self._link_warned = True
             self._set_bus_up(False)
             return False
+        self._link_warned = False
         try:
             self.bus = self.bus_factory()
         except Exception as err:  # OSError, can.CanError, ValueError from a bad channel
