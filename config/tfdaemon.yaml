@@ -120,7 +120,8 @@ rules:
   jump_trigger_samples: 3       # consecutive rule-1 violations that raise JUMP_FAULT
   shift_trigger_samples: 10     # consecutive rule-2 violations that raise SHIFT_FAULT
   clear_samples: 100            # consecutive clean samples that clear a fault
-  latch: false                  # keep a fault until reset (persisted in state_dir)
+  latch: true                   # keep a fault until reset (persisted in state_dir); false:
+  #                             # clear after clear_samples clean excited samples
   excitation_min_slip_m_s: 0.5  # slip against the median wheel that counts as excited [m/s]
   min_speed_m_s: 3.0            # below this vehicle speed no rule is judged [m/s]
   common_mode_wheels: 2         # this many wheels slipping at once (ABS/TCS on the car):

@@ -252,7 +252,7 @@ class RulesConfig:
     jump_trigger_samples: int = 3
     shift_trigger_samples: int = 10
     clear_samples: int = 100
-    latch: bool = False
+    latch: bool = True
     excitation_min_slip_m_s: float = 0.5
     excitation_hold_s: float = 0.5
     stale_timeout_s: float = 0.1

@@ -156,9 +156,15 @@ class WheelRules:
         return RuleUpdate(self.state(t_s), tuple(raised), tuple(cleared))
 
     def check_stale(self, now_s: float) -> WheelState:
-        """Mark the wheel STALE when its last sample is older than ``stale_timeout_s``."""
+        """Mark the wheel STALE when its last sample is older than ``stale_timeout_s``.
+
+        Only staleness depends on ``now_s``; every other state is the one at the last
+        sample, so the clock that ticks (log time in replay, the monotonic clock live)
+        cannot change what the samples say.
+        """
         if self.started and self.last_sample_s is not None:
             self.stale = now_s - self.last_sample_s > self._p.stale_timeout_s
+            return self.state(self.last_sample_s)
         return self.state(now_s)
 
     def reset(self) -> None:

@@ -1,0 +1,97 @@
+"""The paper's two faults and the fault-free drives, as assertions on alarm events.
+
+The drives come from the plant simulator (separate code from the observer, its
+own L-stable integrator) through the sensor model (10 ms frames with jitter,
+drops, noise and 0.01 km/h quantisation), into the engine built from the
+default configuration: the same path as the daemon minus the CAN framing
+(tests/system/test_replay_paths.py covers the framing).
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from tfdaemon.core.types import WHEELS, Rule
+
+
+def alarms_of(engine, drive) -> list[tuple[float, str, str]]:
+    """(t, wheel, rule) for every alarm the rules raise, in order."""
+    out = []
+    for inp in drive.wheel_inputs():
+        before = dict(engine.alarms)
+        engine.on_inputs(inp)
+        for (w, rule), n in engine.alarms.items():
+            if n > before.get((w, rule), 0):
+                out.append((inp.t_s, WHEELS[w], rule.name.lower()))
+    return out
+
+
+def test_paper_jump_alarm_on_the_faulty_wheel_within_half_a_second(drive, engine_for) -> None:
+    sc, d = drive("paper-jump")
+    (fault,) = sc.expect.faults
+    assert (fault.wheel, fault.type, fault.onset_s) == ("FL", "jump", 5.0)
+    eng = engine_for()
+    alarms = alarms_of(eng, d)
+    assert alarms, "no alarm at all"
+    assert all(t >= fault.onset_s for t, _w, _r in alarms), f"alarm before the fault: {alarms}"
+    assert {w for _t, w, _r in alarms} == {"FL"}, f"alarm on a healthy wheel: {alarms}"
+    t_first, _w, rule = alarms[0]
+    assert rule in ("jump", "shift")
+    assert t_first - fault.onset_s <= 0.5, f"first alarm {t_first - fault.onset_s:.2f} s late"
+
+
+def test_paper_shift_rule2_within_one_second_of_leaving_the_band(drive, engine_for) -> None:
+    sc, d = drive("paper-shift")
+    (fault,) = sc.expect.faults
+    assert fault.type == "shift" and fault.leaves_band_s is not None
+    eng = engine_for()
+    alarms = alarms_of(eng, d)
+    assert all(t >= fault.onset_s for t, _w, _r in alarms), f"alarm before the drift: {alarms}"
+    assert {w for _t, w, _r in alarms} <= {fault.wheel}, f"alarm on a healthy wheel: {alarms}"
+    shifts = [t for t, w, r in alarms if w == fault.wheel and r == "shift"]
+    assert shifts, f"rule 2 never fired: {alarms}"
+    lag = shifts[0] - fault.leaves_band_s
+    assert -1.0 <= lag <= 1.0, f"rule 2 {lag:+.2f} s from theta leaving the band"
+    # theta_hat followed theta out of the band on the faulty wheel only
+    i = WHEELS.index(fault.wheel)
+    assert eng.snapshot(i).theta_hat > sc.expect.band.high
+    for k in range(4):
+        if k != i:
+            assert sc.expect.band.low <= eng.snapshot(k).theta_hat <= sc.expect.band.high
+
+
+@pytest.mark.parametrize("name", ["brake-accel", "dry-wet-snow"])
+def test_fault_free_drives_raise_nothing(drive, engine_for, name: str) -> None:
+    sc, d = drive(name)
+    assert sc.expect.fault_free
+    eng = engine_for()
+    assert alarms_of(eng, d) == []
+    assert sum(eng.alarms.values()) == 0
+
+
+def test_demo_scenario_alarms_fl_within_the_first_half_minute(drive, engine_for) -> None:
+    sc, d = drive("demo")
+    eng = engine_for()
+    alarms = alarms_of(eng, d)
+    assert alarms and alarms[0][1] == "FL" and 20.0 <= alarms[0][0] <= 21.0, alarms
+    assert {w for _t, w, _r in alarms} == {"FL"}
+
+
+def test_latched_alarm_stays_and_unlatched_clears_once_theta_hat_has_tracked(
+    drive, engine_for, cfg
+) -> None:
+    """Latched (the default) the jump stays raised to the end of the drive; unlatched,
+    it clears after clear_samples clean samples, once theta_hat has learnt the new
+    theta (3 is inside the normal band, so rule 2 rightly stays quiet)."""
+    import dataclasses
+
+    _sc, d = drive("paper-jump")
+    assert cfg.rules.latch
+    eng = engine_for()
+    alarms_of(eng, d)
+    assert eng.alarms[(0, Rule.JUMP)] == 1 and eng.states[0].name == "JUMP_FAULT"
+    unlatched = dataclasses.replace(cfg, rules=dataclasses.replace(cfg.rules, latch=False))
+    eng2 = engine_for(unlatched)
+    alarms_of(eng2, d)
+    assert eng2.alarms[(0, Rule.JUMP)] >= 1 and eng2.states[0].name == "OK"
+    assert 2.5 < eng2.snapshot(0).theta_hat < 3.5
