@@ -16,7 +16,9 @@ from tfdaemon import __version__
 from tfdaemon.errors import TfdError
 
 #: Subcommand modules under tfdaemon.cli, in help order.
-SUBCOMMANDS: tuple[str, ...] = ("run", "demo", "replay", "simulate", "design", "check_config")
+SUBCOMMANDS: tuple[str, ...] = (
+    "run", "demo", "replay", "simulate", "design", "figures", "check_config",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
