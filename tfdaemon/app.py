@@ -11,6 +11,7 @@ import json
 import logging
 from dataclasses import dataclass
 from pathlib import Path
+
 from tfdaemon.config import Config, GivenGains
 from tfdaemon.core.engine import Engine
 from tfdaemon.core.model import StateSpace, state_space
@@ -66,7 +67,10 @@ def resolve_gains(cfg: Config, cache_dir: Path | None = None) -> Gains:
         d = evaluate_gains(ss, cfg.band, og.gamma1, og.gains.L, og.gains.P, og.gains.gamma2)
         if not d.check.ok:
             raise ConfigError(
-                [f"observer.gains: the given L, P, gamma2 fail Theorem 1: {r}" for r in d.check.reasons]
+                [
+                    f"observer.gains: the given L, P, gamma2 fail Theorem 1: {r}"
+                    for r in d.check.reasons
+                ]
             )
         return Gains(
             L=tuple(float(v) for v in d.L),  # type: ignore[arg-type]
@@ -82,7 +86,7 @@ def resolve_gains(cfg: Config, cache_dir: Path | None = None) -> Gains:
         try:
             c = json.loads(cache.read_text())
             return Gains(
-                L=tuple(c["L"]),  # type: ignore[arg-type]
+                L=(float(c["L"][0]), float(c["L"][1]), float(c["L"][2])),
                 P=tuple(tuple(r) for r in c["P"]),
                 gamma2=float(c["gamma2"]),
                 dbar=float(c["dbar"]),
@@ -109,8 +113,13 @@ def resolve_gains(cfg: Config, cache_dir: Path | None = None) -> Gains:
 
             write_json_atomic(
                 cache,
-                {"L": g.L, "P": g.P, "gamma2": g.gamma2, "dbar": g.dbar,
-                 "residual_threshold": g.theory_threshold_rad_s},
+                {
+                    "L": g.L,
+                    "P": g.P,
+                    "gamma2": g.gamma2,
+                    "dbar": g.dbar,
+                    "residual_threshold": g.theory_threshold_rad_s,
+                },
             )
         except OSError as err:
             log.warning("cannot cache the gain design in %s: %s", cache, err)

@@ -256,7 +256,9 @@ class Daemon:
             self._reader_error = err
 
     def _bus_lost(self, err: BaseException) -> None:
-        code = getattr(err, "errno", None) or getattr(getattr(err, "__cause__", None), "errno", None)
+        code = getattr(err, "errno", None) or getattr(
+            getattr(err, "__cause__", None), "errno", None
+        )
         name = errno.errorcode.get(code, "") if isinstance(code, int) else ""
         log.warning("CAN bus lost (%s%s); reopening with backoff", name + ": " if name else "", err)
         self._close_bus()
@@ -410,12 +412,17 @@ class Daemon:
             self.metrics.alarms.labels(ev.wheel_name, ev.rule.name.lower()).inc()
             log.warning(
                 "ALARM %s %s (rule %s) theta_hat=%.3f residual=%.3f rad/s",
-                ev.wheel_name, ev.new.name, ev.rule.name.lower(), ev.theta_hat, ev.residual_rad_s,
+                ev.wheel_name,
+                ev.new.name,
+                ev.rule.name.lower(),
+                ev.theta_hat,
+                ev.residual_rad_s,
             )
         else:
             log.info("%s %s -> %s", ev.wheel_name, ev.old.name, ev.new.name)
         if ev.new in (WheelState.JUMP_FAULT, WheelState.SHIFT_FAULT) or ev.old in (
-            WheelState.JUMP_FAULT, WheelState.SHIFT_FAULT
+            WheelState.JUMP_FAULT,
+            WheelState.SHIFT_FAULT,
         ):
             self._state_dirty = True  # an alarm raised or cleared is never lost
         self._publish_wheel(ev.wheel)
@@ -467,5 +474,5 @@ class Daemon:
 
     def _status_line(self) -> str:
         states = self.engine.states
-        parts = " ".join(f"{w}={s.name}" for w, s in zip(WHEELS, states))
+        parts = " ".join(f"{w}={s.name}" for w, s in zip(WHEELS, states, strict=False))
         return f"bus {'up' if self.bus_up else 'DOWN'}; {parts}; frames {self.stats.frames}"

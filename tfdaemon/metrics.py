@@ -26,7 +26,18 @@ from tfdaemon.core.types import WHEELS, Rule, WheelState
 
 #: Loop-latency buckets [s]: sub-millisecond resolution where the daemon lives.
 LATENCY_BUCKETS_S = (
-    10e-6, 25e-6, 50e-6, 100e-6, 250e-6, 500e-6, 1e-3, 2.5e-3, 5e-3, 10e-3, 25e-3, 100e-3,
+    10e-6,
+    25e-6,
+    50e-6,
+    100e-6,
+    250e-6,
+    500e-6,
+    1e-3,
+    2.5e-3,
+    5e-3,
+    10e-3,
+    25e-3,
+    100e-3,
 )
 
 
@@ -37,7 +48,9 @@ class Metrics:
         self.registry = registry if registry is not None else CollectorRegistry()
         r = self.registry
         self.theta_hat = Gauge(
-            "tfdaemon_theta_hat", "Estimated tire/road parameter theta per wheel.", ["wheel"],
+            "tfdaemon_theta_hat",
+            "Estimated tire/road parameter theta per wheel.",
+            ["wheel"],
             registry=r,
         )
         self.residual = Gauge(
@@ -66,11 +79,15 @@ class Metrics:
             registry=r,
         )
         self.alarms = Counter(
-            "tfdaemon_alarms_total", "Alarms raised, by wheel and rule.", ["wheel", "rule"],
+            "tfdaemon_alarms_total",
+            "Alarms raised, by wheel and rule.",
+            ["wheel", "rule"],
             registry=r,
         )
         self.samples = Counter(
-            "tfdaemon_wheel_samples_total", "Wheel-speed samples used, by wheel.", ["wheel"],
+            "tfdaemon_wheel_samples_total",
+            "Wheel-speed samples used, by wheel.",
+            ["wheel"],
             registry=r,
         )
         self.frames_received = Counter(
@@ -80,7 +97,9 @@ class Metrics:
             "tfdaemon_frames_used_total", "CAN frames decoded into engine inputs.", registry=r
         )
         self.frames_rejected = Counter(
-            "tfdaemon_frames_rejected_total", "CAN frames rejected, by reason.", ["reason"],
+            "tfdaemon_frames_rejected_total",
+            "CAN frames rejected, by reason.",
+            ["reason"],
             registry=r,
         )
         self.frames_dropped = Counter(
@@ -155,7 +174,9 @@ class Metrics:
         }
         self._rejected_seen: dict[str, int] = {}
 
-    def set_config(self, info: Mapping[str, str], threshold: float, low: float, high: float) -> None:
+    def set_config(
+        self, info: Mapping[str, str], threshold: float, low: float, high: float
+    ) -> None:
         self.config_info.info(dict(info))
         self.residual_threshold.set(threshold)
         self.theta_band_low.set(low)

@@ -31,7 +31,7 @@ def _pyplot() -> Any:
 
 def _shade_alarms(ax: Any, t: list[float], codes: list[float]) -> None:
     start = None
-    for tk, c in zip(t, codes):
+    for tk, c in zip(t, codes, strict=False):
         on = int(c) in FAULT_CODES
         if on and start is None:
             start = tk

@@ -136,7 +136,7 @@ class Replayer:
             }
             for i, w in enumerate(WHEELS)
         }
-        read = (stats.frames if stats is not None else c.frames + self.other_channel)
+        read = stats.frames if stats is not None else c.frames + self.other_channel
         out: dict[str, Any] = {
             "frames_read": read,
             "frames_used": c.used,
@@ -147,7 +147,7 @@ class Replayer:
             "time_anomalies": dict(self.engine.anomalies),
             "duration_s": round(t1 - t0, 6),
             "alarms": alarms,
-            "final_states": {w: s.name for w, s in zip(WHEELS, self.engine.states)},
+            "final_states": {w: s.name for w, s in zip(WHEELS, self.engine.states, strict=False)},
             "final_theta_hat": {
                 w: _finite(self.engine.snapshot(i).theta_hat) for i, w in enumerate(WHEELS)
             },
@@ -192,7 +192,11 @@ def replay_log(
     else:
         stream = None
         src = frames
-    bar = _Progress(str(path), size) if progress and size > 5_000_000 and sys.stderr.isatty() else None
+    bar = (
+        _Progress(str(path), size)
+        if progress and size > 5_000_000 and sys.stderr.isatty()
+        else None
+    )
     try:
         n = 0
         for f in src:

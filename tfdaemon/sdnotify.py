@@ -70,7 +70,9 @@ class Notifier:
         """Whether a WATCHDOG ping is due at monotonic time ``now_s``."""
         if self.watchdog_interval_s is None or self.address is None:
             return False
-        return self._last_watchdog is None or now_s - self._last_watchdog >= self.watchdog_interval_s
+        return (
+            self._last_watchdog is None or now_s - self._last_watchdog >= self.watchdog_interval_s
+        )
 
     def watchdog(self, now_s: float) -> bool:
         self._last_watchdog = now_s

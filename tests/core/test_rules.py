@@ -12,6 +12,7 @@ P = RuleParams(
     excitation_min_slip_m_s=0.05,
     excitation_hold_s=0.1,
     stale_timeout_s=0.05,
+    latch=False,
 )
 
 

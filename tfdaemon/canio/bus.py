@@ -37,7 +37,9 @@ def open_bus(cfg: Config, can_filters: list[dict[str, Any]] | None = None) -> ca
     return can.Bus(**bus_kwargs(cfg, can_filters))
 
 
-def link_watch(cfg: Config, sys_class_net: Path = Path("/sys/class/net")) -> Callable[[], bool | None]:
+def link_watch(
+    cfg: Config, sys_class_net: Path = Path("/sys/class/net")
+) -> Callable[[], bool | None]:
     """A callable telling whether a socketcan interface is present and up.
 
     Returns None (unknown) for other interfaces. Reads ``/sys/class/net/<if>/flags``,

@@ -17,14 +17,21 @@ from tfdaemon.errors import TfdError
 
 #: Subcommand modules under tfdaemon.cli, in help order.
 SUBCOMMANDS: tuple[str, ...] = (
-    "run", "demo", "replay", "simulate", "design", "figures", "check_config",
+    "run",
+    "demo",
+    "replay",
+    "simulate",
+    "design",
+    "figures",
+    "check_config",
 )
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="tfdaemon",
-        description="Tire fault detection from ABS wheel speed and torque (LuGre adaptive observer).",
+        description="Tire fault detection from ABS wheel speed and torque "
+        "(LuGre adaptive observer).",
     )
     parser.add_argument("--version", action="version", version=f"tfdaemon {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")

@@ -31,8 +31,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("-c", "--config", type=Path, default=None, help="configuration file")
     p.add_argument("--speed", type=float, default=1.0, help="time scale (2 = twice real time)")
     p.add_argument("--forever", action="store_true", help="repeat the drive with new seeds")
-    p.add_argument("--duration", type=float, default=None,
-                   help="stop after this many seconds of wall time")
+    p.add_argument(
+        "--duration", type=float, default=None, help="stop after this many seconds of wall time"
+    )
     p.add_argument("--port", type=int, default=None, help="metrics port (default: config's)")
     p.add_argument("--no-metrics", action="store_true", help="do not serve metrics")
     p.add_argument("--quiet", action="store_true", help="no live view, events and summary only")
@@ -68,8 +69,11 @@ class _Sender(threading.Thread):
                 delay = due - time.monotonic()
                 if delay > 0:
                     time.sleep(delay)
-                self.bus.send(can.Message(arbitration_id=f.arbitration_id, data=f.data,
-                                          is_extended_id=f.is_extended))
+                self.bus.send(
+                    can.Message(
+                        arbitration_id=f.arbitration_id, data=f.data, is_extended_id=f.is_extended
+                    )
+                )
                 self.sent += 1
                 self.sim_t = f.t_s - t0
         finally:
@@ -82,8 +86,9 @@ def _view(daemon: Any, sim_t: float) -> str:
     for i, w in enumerate(WHEELS):
         s = eng.snapshot(i)
         mark = "!" if s.state in (WheelState.JUMP_FAULT, WheelState.SHIFT_FAULT) else " "
-        cells.append(f"{w} theta={s.theta_hat:4.2f} res={s.residual_rad_s:+6.2f} "
-                     f"{s.state.name:12}{mark}")
+        cells.append(
+            f"{w} theta={s.theta_hat:4.2f} res={s.residual_rad_s:+6.2f} {s.state.name:12}{mark}"
+        )
     return f"t={sim_t:5.1f}s | " + " | ".join(cells)
 
 
@@ -105,8 +110,10 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_config(args.config or default_config_path(), overrides=overrides)
     scenario = load_scenario(args.scenario)
     out = sys.stdout
-    out.write(f"tfdaemon demo: scenario {scenario.name!r}, {scenario.duration_s:.0f} s at "
-              f"{args.speed:g}x real time on a python-can virtual bus\n")
+    out.write(
+        f"tfdaemon demo: scenario {scenario.name!r}, {scenario.duration_s:.0f} s at "
+        f"{args.speed:g}x real time on a python-can virtual bus\n"
+    )
     out.write("  " + " ".join(scenario.description.split()) + "\n")
     out.flush()
 
@@ -114,14 +121,17 @@ def run(args: argparse.Namespace) -> int:
 
     def on_event(ev: Any) -> None:
         if ev.new in (WheelState.JUMP_FAULT, WheelState.SHIFT_FAULT):
-            out.write(f"\n*** ALARM {ev.wheel_name}: {ev.new.name} (rule {ev.rule.name.lower()}) "
-                      f"theta_hat={ev.theta_hat:.2f} residual={ev.residual_rad_s:+.2f} rad/s\n")
+            out.write(
+                f"\n*** ALARM {ev.wheel_name}: {ev.new.name} (rule {ev.rule.name.lower()}) "
+                f"theta_hat={ev.theta_hat:.2f} residual={ev.residual_rad_s:+.2f} rad/s\n"
+            )
             out.flush()
 
     with tempfile.TemporaryDirectory(prefix="tfdaemon-demo-") as state_dir:
         try:
             daemon, server = build_daemon(
-                cfg, Path(state_dir),
+                cfg,
+                Path(state_dir),
                 bus_factory=lambda: can.Bus(interface="virtual", channel=DEMO_CHANNEL),
                 on_event=on_event,
             )
@@ -129,10 +139,13 @@ def run(args: argparse.Namespace) -> int:
             if "metrics" not in str(err):
                 raise
             out.write(f"warning: {err}; running without metrics\n")
-            cfg = load_config(args.config or default_config_path(),
-                              overrides={**overrides, "metrics.enabled": False})
+            cfg = load_config(
+                args.config or default_config_path(),
+                overrides={**overrides, "metrics.enabled": False},
+            )
             daemon, server = build_daemon(
-                cfg, Path(state_dir),
+                cfg,
+                Path(state_dir),
                 bus_factory=lambda: can.Bus(interface="virtual", channel=DEMO_CHANNEL),
                 on_event=on_event,
             )
@@ -177,14 +190,18 @@ def run(args: argparse.Namespace) -> int:
         st = daemon.stats
         eng = daemon.engine
         out.write("\nsummary\n")
-        out.write(f"  frames received {st.frames}, used {st.used}, dropped {st.dropped}, "
-                  f"rejected {sum(daemon.codec.rejections.values())}\n")
+        out.write(
+            f"  frames received {st.frames}, used {st.used}, dropped {st.dropped}, "
+            f"rejected {sum(daemon.codec.rejections.values())}\n"
+        )
         for i, w in enumerate(WHEELS):
             s = eng.snapshot(i)
             a = sum(n for (k, _r), n in eng.alarms.items() if k == i)
             alarms_seen += a
-            out.write(f"  {w}: {s.state.name:12} theta_hat {s.theta_hat:4.2f}  alarms {a}  "
-                      f"samples {s.samples}\n")
+            out.write(
+                f"  {w}: {s.state.name:12} theta_hat {s.theta_hat:4.2f}  alarms {a}  "
+                f"samples {s.samples}\n"
+            )
         out.write(f"  alarm frames sent {int(daemon.metrics.alarm_frames_sent._value.get())}\n")
         faults = ", ".join(f"{f.wheel} {f.type} at {f.onset_s:g} s" for f in scenario.expect.faults)
         out.write(f"  injected: {faults or 'none'}\n")

@@ -23,23 +23,46 @@ from tfdaemon.errors import TfdError
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("replay", help="replay logged drives (offline, or paced onto a bus)")
-    p.add_argument("logs", nargs="+", type=Path, metavar="LOG",
-                   help="candump -L .log, .asc, .blf, .trc or .csv, optionally .gz")
+    p.add_argument(
+        "logs",
+        nargs="+",
+        type=Path,
+        metavar="LOG",
+        help="candump -L .log, .asc, .blf, .trc or .csv, optionally .gz",
+    )
     p.add_argument("-c", "--config", type=Path, default=None, help="configuration file")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a config value (dotted key), e.g. --set dbc=/path/x.dbc")
-    p.add_argument("--channel", default=None,
-                   help="log channel to use (default: the config's bus.channel; 'all': every "
-                        "channel)")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a config value (dotted key), e.g. --set dbc=/path/x.dbc",
+    )
+    p.add_argument(
+        "--channel",
+        default=None,
+        help="log channel to use (default: the config's bus.channel; 'all': every channel)",
+    )
     p.add_argument("--json", action="store_true", help="JSON lines: events, then the summary")
-    p.add_argument("--plot", type=Path, default=None, metavar="OUT.png",
-                   help="plot theta_hat and the residual per wheel (needs tfdaemon[plot])")
+    p.add_argument(
+        "--plot",
+        type=Path,
+        default=None,
+        metavar="OUT.png",
+        help="plot theta_hat and the residual per wheel (needs tfdaemon[plot])",
+    )
     p.add_argument("-j", "--jobs", type=int, default=1, help="replay N logs in parallel")
-    p.add_argument("--realtime", action="store_true",
-                   help="pace frames onto --bus by their timestamps instead of replaying offline")
+    p.add_argument(
+        "--realtime",
+        action="store_true",
+        help="pace frames onto --bus by their timestamps instead of replaying offline",
+    )
     p.add_argument("--bus", default=None, help="with --realtime: the channel to send on")
-    p.add_argument("--interface", default=None,
-                   help="with --realtime: python-can interface (default: the config's)")
+    p.add_argument(
+        "--interface",
+        default=None,
+        help="with --realtime: python-can interface (default: the config's)",
+    )
     p.add_argument("--speed", type=float, default=1.0, help="with --realtime: time scale")
     p.set_defaults(func=run)
 
@@ -72,8 +95,9 @@ def _replay_one(cfg: Any, gains: Any, path: Path, channel: str | None, trace: bo
 
     engine, _ = build_engine(cfg, gains=gains)
     codec = Codec.from_config(cfg)
-    return replay_log(path, codec, engine, channel=channel, progress=True,
-                      trace_every_s=0.02 if trace else None)
+    return replay_log(
+        path, codec, engine, channel=channel, progress=True, trace_every_s=0.02 if trace else None
+    )
 
 
 def _worker(job: tuple[Path | None, dict[str, Any], Any, Path, str | None, bool]) -> Any:
@@ -128,8 +152,14 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _total(summaries: list[dict[str, Any]]) -> dict[str, Any]:
-    keys = ("frames_read", "frames_used", "frames_unmapped", "frames_other_channel",
-            "duration_s", "wall_s")
+    keys = (
+        "frames_read",
+        "frames_used",
+        "frames_unmapped",
+        "frames_other_channel",
+        "duration_s",
+        "wall_s",
+    )
     tot: dict[str, Any] = {k: sum(s.get(k, 0) or 0 for s in summaries) for k in keys}
     alarms = 0
     for s in summaries:
@@ -143,12 +173,16 @@ def _print_table(res: Any, out: Any) -> None:
     s = res.summary
     out.write(f"== {res.path}\n")
     if res.events:
-        out.write(f"{'t_rel [s]':>10}  {'wheel':5} {'state':13} {'rule':5} {'theta_hat':>9} "
-                  f"{'residual':>9}\n")
+        out.write(
+            f"{'t_rel [s]':>10}  {'wheel':5} {'state':13} {'rule':5} {'theta_hat':>9} "
+            f"{'residual':>9}\n"
+        )
         for ev in res.events:
-            out.write(f"{ev['t_rel']:10.3f}  {ev['wheel']:5} {ev['state']:13} "
-                      f"{ev.get('rule', ''):5} {ev['theta_hat'] or math.nan:9.3f} "
-                      f"{ev['residual'] or math.nan:9.3f}\n")
+            out.write(
+                f"{ev['t_rel']:10.3f}  {ev['wheel']:5} {ev['state']:13} "
+                f"{ev.get('rule', ''):5} {ev['theta_hat'] or math.nan:9.3f} "
+                f"{ev['residual'] or math.nan:9.3f}\n"
+            )
     else:
         out.write("no state changes\n")
     rej = ", ".join(f"{k}={v}" for k, v in sorted(s["frames_rejected"].items())) or "none"
@@ -197,8 +231,10 @@ def _realtime(args: argparse.Namespace, cfg: Any) -> int:
                     if delay > 0:
                         time.sleep(delay)
                     msg = can.Message(
-                        arbitration_id=f.arbitration_id, data=f.data,
-                        is_extended_id=f.is_extended, is_fd=f.is_fd,
+                        arbitration_id=f.arbitration_id,
+                        data=f.data,
+                        is_extended_id=f.is_extended,
+                        is_fd=f.is_fd,
                         is_remote_frame=f.is_remote,
                         dlc=f.remote_dlc if f.is_remote else None,
                     )

@@ -22,21 +22,35 @@ log = logging.getLogger("tfdaemon")
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("run", help="run the daemon on the configured CAN bus")
-    p.add_argument("-c", "--config", type=Path, default=None,
-                   help="configuration file (default: config/tfdaemon.yaml of a checkout, "
-                        "else /etc/tfdaemon/tfdaemon.yaml)")
-    p.add_argument("--state-dir", type=Path, default=None,
-                   help="state directory (default: config state_dir, $STATE_DIRECTORY, "
-                        "/var/lib/tfdaemon)")
+    p.add_argument(
+        "-c",
+        "--config",
+        type=Path,
+        default=None,
+        help="configuration file (default: config/tfdaemon.yaml of a checkout, "
+        "else /etc/tfdaemon/tfdaemon.yaml)",
+    )
+    p.add_argument(
+        "--state-dir",
+        type=Path,
+        default=None,
+        help="state directory (default: config state_dir, $STATE_DIRECTORY, /var/lib/tfdaemon)",
+    )
     p.add_argument("--channel", default=None, help="override bus.channel")
     p.add_argument("--interface", default=None, help="override bus.interface")
     p.add_argument("--log-level", default="info", choices=("debug", "info", "warning", "error"))
     p.set_defaults(func=run)
 
 
-def build_daemon(cfg: Any, state_dir: Path | None, *, bus_factory: Any = None,
-                 serve_metrics: bool = True, on_event: Any = None,
-                 notifier: Any = None) -> tuple[Any, Any]:
+def build_daemon(
+    cfg: Any,
+    state_dir: Path | None,
+    *,
+    bus_factory: Any = None,
+    serve_metrics: bool = True,
+    on_event: Any = None,
+    notifier: Any = None,
+) -> tuple[Any, Any]:
     """The daemon for a config; returns (daemon, metrics HTTP server or None)."""
     from tfdaemon.app import build_engine, config_info
     from tfdaemon.canio.alarm import AlarmEncoder
@@ -50,8 +64,12 @@ def build_daemon(cfg: Any, state_dir: Path | None, *, bus_factory: Any = None,
     codec = Codec.from_config(cfg)
     alarm = AlarmEncoder.from_config(cfg) if cfg.alarm.enabled else None
     metrics = Metrics()
-    metrics.set_config(config_info(cfg, gains), engine.rule_params.residual_threshold_rad_s,
-                       cfg.band.low, cfg.band.high)
+    metrics.set_config(
+        config_info(cfg, gains),
+        engine.rule_params.residual_threshold_rad_s,
+        cfg.band.low,
+        cfg.band.high,
+    )
     server = None
     if serve_metrics and cfg.metrics.enabled:
         try:
@@ -76,9 +94,11 @@ def build_daemon(cfg: Any, state_dir: Path | None, *, bus_factory: Any = None,
         link_up=link_watch(cfg) if bus_factory is None else None,
     )
     log.info(
-        "tfdaemon on %s:%s, gains %s (theory threshold %.3f rad/s, in use %.3f rad/s), "
-        "metrics %s",
-        cfg.bus.interface, cfg.bus.channel, gains.source, gains.theory_threshold_rad_s,
+        "tfdaemon on %s:%s, gains %s (theory threshold %.3f rad/s, in use %.3f rad/s), metrics %s",
+        cfg.bus.interface,
+        cfg.bus.channel,
+        gains.source,
+        gains.theory_threshold_rad_s,
         engine.rule_params.residual_threshold_rad_s,
         f"http://{cfg.metrics.address}:{cfg.metrics.port}/metrics" if server else "off",
     )
@@ -113,6 +133,10 @@ def run(args: argparse.Namespace) -> int:
         if server is not None:
             server.shutdown()
             server.server_close()
-    log.info("stopped: %d frames, %d used, %d dropped", daemon.stats.frames,
-             daemon.stats.used, daemon.stats.dropped)
+    log.info(
+        "stopped: %d frames, %d used, %d dropped",
+        daemon.stats.frames,
+        daemon.stats.used,
+        daemon.stats.dropped,
+    )
     return 0

@@ -12,10 +12,17 @@ from tfdaemon.cli._common import default_config_path
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("simulate", help="simulate a scenario and write it as a CAN log")
-    p.add_argument("scenario", help="a scenario file, or the name of a shipped one "
-                                    "(tfdaemon simulate --list)", nargs="?")
-    p.add_argument("-o", "--output", type=Path, help="output log: .log (candump -L), .asc or "
-                                                     ".blf, optionally .gz")
+    p.add_argument(
+        "scenario",
+        help="a scenario file, or the name of a shipped one (tfdaemon simulate --list)",
+        nargs="?",
+    )
+    p.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        help="output log: .log (candump -L), .asc or .blf, optionally .gz",
+    )
     p.add_argument("-c", "--config", type=Path, default=None, help="configuration file")
     p.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     p.add_argument("--list", action="store_true", help="list the shipped scenarios")

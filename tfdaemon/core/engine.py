@@ -196,8 +196,9 @@ class Engine:
         self.common_mode = common
         adapt = excited  # every slipping wheel learns, common-mode slip included
         excited = excited and not common  # but only a wheel slipping alone is judged
-        if adapt and self.t_last[i] is not None:
-            self.learned_s[i] += max(0.0, min(t - self.t_last[i], 0.1))
+        t_prev = self.t_last[i]
+        if adapt and t_prev is not None:
+            self.learned_s[i] += max(0.0, min(t - t_prev, 0.1))
         self.slip_measured_m_s[i] = meas if meas is not None else 0.0
         if obs is None:
             theta = self._theta_restored[i]
@@ -271,7 +272,9 @@ class Engine:
         return WheelSnapshot(
             state=self._state[i],
             rule=r.active_rule(),
-            theta_hat=obs.theta_hat if obs is not None else (self._theta_restored[i] or self.theta0),
+            theta_hat=obs.theta_hat
+            if obs is not None
+            else (self._theta_restored[i] or self.theta0),
             residual_rad_s=obs.residual_rad_s if obs is not None else 0.0,
             slip_m_s=obs.x3_m_s if obs is not None else 0.0,
             samples=self.samples[i],
@@ -324,7 +327,9 @@ class Engine:
                 continue
             th = w.get("theta_hat")
             if isinstance(th, (int, float)) and math.isfinite(th):
-                self._theta_restored[i] = min(max(float(th), self.model.theta_min), self.model.theta_max)
+                self._theta_restored[i] = min(
+                    max(float(th), self.model.theta_min), self.model.theta_max
+                )
             else:
                 problems.append(f"state.wheels.{name}.theta_hat: not a finite number")
             for rule, key in ((Rule.JUMP, "alarms_jump"), (Rule.SHIFT, "alarms_shift")):
@@ -335,5 +340,7 @@ class Engine:
                 r = self.rules[i]
                 r.jump_active = bool(w.get("jump_active", False))
                 r.shift_active = bool(w.get("shift_active", False))
-                self._state[i] = r.state(0.0) if (r.jump_active or r.shift_active) else self._state[i]
+                self._state[i] = (
+                    r.state(0.0) if (r.jump_active or r.shift_active) else self._state[i]
+                )
         return problems

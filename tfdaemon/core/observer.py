@@ -137,12 +137,15 @@ class ObserverModel:
         if abs(C[0]) > 0:
             raise ValueError("C must have C[0] = 0 (y = (x2 - x3) / r)")
         t = ss.tire
+        a = [float(v) for v in A.ravel()]
         return cls(
-            *(float(v) for v in A.ravel()),
-            *(float(v) for v in B),
-            float(C[1]),
-            float(C[2]),
-            *(float(v) for v in gains.L),
+            a11=a[0], a12=a[1], a13=a[2],
+            a21=a[3], a22=a[4], a23=a[5],
+            a31=a[6], a32=a[7], a33=a[8],
+            b1=float(B[0]), b2=float(B[1]), b3=float(B[2]),
+            c2=float(C[1]),
+            c3=float(C[2]),
+            l1=float(gains.L[0]), l2=float(gains.L[1]), l3=float(gains.L[2]),
             u_per_torque=float(ss.u_per_torque),
             mu_c=t.mu_c,
             dmu=t.mu_s - t.mu_c,

@@ -189,7 +189,9 @@ class ObserverGains:
                 f"need 0 < theta_min < theta_max, got {self.theta_min!r}, {self.theta_max!r}"
             )
         if not (math.isfinite(self.boundary_layer_rad_s) and self.boundary_layer_rad_s >= 0):
-            raise ValueError(f"boundary_layer_rad_s must be >= 0, got {self.boundary_layer_rad_s!r}")
+            raise ValueError(
+                f"boundary_layer_rad_s must be >= 0, got {self.boundary_layer_rad_s!r}"
+            )
         if not (math.isfinite(self.max_substep_s) and 0 < self.max_substep_s <= 0.1):
             raise ValueError(f"max_substep_s must be in (0, 0.1], got {self.max_substep_s!r}")
 
@@ -218,9 +220,7 @@ PAPER_SECTION4 = ModelParams(
     tire=TireParams(
         sigma0_per_m=20.0, sigma1_s_per_m=5.0, sigma2_s_per_m=0.2, mu_c=0.5, mu_s=0.9, vs_m_s=12.5
     ),
-    vehicle=VehicleParams(
-        mass_kg=5.0, wheel_radius_m=0.25, wheel_inertia_kg_m2=0.25, sigma_v=0.5
-    ),
+    vehicle=VehicleParams(mass_kg=5.0, wheel_radius_m=0.25, wheel_inertia_kg_m2=0.25, sigma_v=0.5),
     name="paper-section4",
 )
 
@@ -285,7 +285,7 @@ class RuleParams:
     jump_trigger_samples: int = 3
     shift_trigger_samples: int = 10
     clear_samples: int = 100
-    latch: bool = False
+    latch: bool = True
     excitation_min_slip_m_s: float = 0.5
     excitation_hold_s: float = 0.5
     stale_timeout_s: float = 0.1
@@ -300,13 +300,19 @@ class RuleParams:
                 f"residual_threshold_rad_s must be > 0, got {self.residual_threshold_rad_s!r}"
             )
         for name in (
-            "jump_trigger_samples", "shift_trigger_samples", "clear_samples", "common_mode_wheels"
+            "jump_trigger_samples",
+            "shift_trigger_samples",
+            "clear_samples",
+            "common_mode_wheels",
         ):
             v = getattr(self, name)
             if not (isinstance(v, int) and v >= 1):
                 raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
         for name in (
-            "excitation_min_slip_m_s", "excitation_hold_s", "stale_timeout_s", "min_speed_m_s",
+            "excitation_min_slip_m_s",
+            "excitation_hold_s",
+            "stale_timeout_s",
+            "min_speed_m_s",
             "arm_learning_s",
         ):
             v = getattr(self, name)
