@@ -100,7 +100,8 @@ observer:
   theta_min: 0.2                # projection bounds of theta_hat
   theta_max: 6.0
   # theta_init: 2.5             # initial theta_hat; default band.theta_bar
-  max_substep_s: 0.005          # largest integration sub-step [s], in (0, 0.1]
+  max_substep_s: 0.01           # largest integration sub-step [s], in (0, 0.1]: one per
+  #                             # 10 ms ABS frame (L-stable, so accuracy, not stability, sets it)
   adapt_min_slip_m_s: 0.05      # adaptation dead-zone: theta_hat frozen while |vr_hat| < this
   speed_ref_gain_per_s: 30.0    # pull v_hat to r x median wheel speed at this rate [1/s]
   #                             # (0: the paper's single-wheel observer exactly)

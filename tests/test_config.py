@@ -81,7 +81,7 @@ def test_defaults_are_the_passenger_car() -> None:
     assert (o.gamma1, o.k_sgn, o.boundary_layer_rad_s) == (200.0, 0.05, 0.1)
     assert (o.speed_ref_gain_per_s, o.adapt_bandwidth_per_s) == (30.0, 300.0)
     assert o.design_objective == "printed"
-    assert (o.theta_min, o.theta_max, o.max_substep_s) == (0.2, 6.0, 0.005)
+    assert (o.theta_min, o.theta_max, o.max_substep_s) == (0.2, 6.0, 0.01)
     assert o.theta_init == PAPER_BAND.theta_bar and o.gains == DESIGN
     assert cfg.rules.residual_threshold_rad_s == 5.0
     assert cfg.alarm.enabled and cfg.alarm.cycle_s == 0.1 and cfg.alarm.send_on_change

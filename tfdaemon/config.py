@@ -234,7 +234,7 @@ class ObserverConfig:
     theta_min: float = 0.2
     theta_max: float = 6.0
     theta_init: float = PAPER_BAND.theta_bar
-    max_substep_s: float = 0.005
+    max_substep_s: float = 0.01
     gains: Literal["design"] | GivenGains = DESIGN
     adapt_min_slip_m_s: float = 0.05
     design_objective: str = "printed"

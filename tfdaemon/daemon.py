@@ -172,6 +172,8 @@ class Daemon:
         self._last_status = ""
         self._lock = threading.Lock()
         self._samples_published = [0] * len(WHEELS)
+        self._dirty = [False] * len(WHEELS)
+        self._synced = [0, 0, 0]  # frames, used, unmapped already in the counters
         self._own_ids = frozenset(getattr(alarm, "frame_ids", ()) or ())
         self._link_warned = False
 
@@ -285,6 +287,7 @@ class Daemon:
         self._shut = True
         self.notifier.stopping()
         self._drain()
+        self._publish_dirty()
         self._write_state()
         self._close_bus()
         self._set_bus_up(False)
@@ -308,6 +311,7 @@ class Daemon:
         """
         self._update_clock_offset()
         n = self._drain(wait_s)
+        self._publish_dirty()
         now = self.clock()
         if self._reader_error is not None:
             err, self._reader_error = self._reader_error, None
@@ -370,8 +374,7 @@ class Daemon:
 
     def _frame(self, msg: Any) -> None:
         m = self.metrics
-        self.stats.frames += 1
-        m.frames_received.inc()
+        self.stats.frames += 1  # the Prometheus counters follow once per tick
         if getattr(msg, "is_error_frame", False):
             m.bus_errors.labels(classify_error_frame(msg.arbitration_id, bytes(msg.data))).inc()
             self.codec.rejections["error_frame"] += 1  # counted like replay counts it
@@ -391,19 +394,36 @@ class Daemon:
         if inp is None:
             return
         self.stats.used += 1
-        m.frames_used.inc()
         for ev in events:
             self._event(ev)
         for i, om in enumerate(inp.omega_rad_s):
             if om is not None:
-                self._publish_wheel(i)
+                self._dirty[i] = True  # gauges are set once per tick, not per frame
         m.loop_latency.observe(max(self.clock() - t, 0.0))
+
+    def _publish_dirty(self) -> None:
+        st = self.stats
+        synced = self._synced
+        if st.frames != synced[0]:
+            self.metrics.frames_received.inc(st.frames - synced[0])
+            synced[0] = st.frames
+        if st.used != synced[1]:
+            self.metrics.frames_used.inc(st.used - synced[1])
+            synced[1] = st.used
+        unmapped = int(getattr(self.codec, "unmapped", 0))
+        if unmapped != synced[2]:
+            self.metrics.frames_unmapped.inc(unmapped - synced[2])
+            synced[2] = unmapped
+        for i, dirty in enumerate(self._dirty):
+            if dirty:
+                self._dirty[i] = False
+                self._publish_wheel(i)
 
     def _publish_wheel(self, i: int) -> None:
         s = self.engine.snapshot(i)
         self.metrics.set_wheel(i, s.theta_hat, s.residual_rad_s, s.slip_m_s, s.state)
         if s.samples > self._samples_published[i]:
-            self.metrics.samples.labels(WHEELS[i]).inc(s.samples - self._samples_published[i])
+            self.metrics.sample_counter(i).inc(s.samples - self._samples_published[i])
             self._samples_published[i] = s.samples
 
     def _event(self, ev: FaultEvent) -> None:

@@ -173,6 +173,10 @@ class Metrics:
             for w in WHEELS
         }
         self._rejected_seen: dict[str, int] = {}
+        self._sample_children = [self.samples.labels(w) for w in WHEELS]
+
+    def sample_counter(self, wheel: int) -> Any:
+        return self._sample_children[wheel]
 
     def set_config(
         self, info: Mapping[str, str], threshold: float, low: float, high: float

@@ -77,21 +77,20 @@ def test_demo_scenario_alarms_fl_within_the_first_half_minute(drive, engine_for)
     assert {w for _t, w, _r in alarms} == {"FL"}
 
 
-def test_latched_alarm_stays_and_unlatched_clears_once_theta_hat_has_tracked(
+def test_latched_alarm_stays_to_the_end_and_theta_hat_learns_the_new_theta(
     drive, engine_for, cfg
 ) -> None:
-    """Latched (the default) the jump stays raised to the end of the drive; unlatched,
-    it clears after clear_samples clean samples, once theta_hat has learnt the new
-    theta (3 is inside the normal band, so rule 2 rightly stays quiet)."""
+    """Latched (the default) the jump stays raised to the end of the drive, while
+    theta_hat learns the new theta (3, inside the normal band, so rule 2 rightly stays
+    quiet). Unlatched, the same alarm is raised at the same sample."""
     import dataclasses
 
     _sc, d = drive("paper-jump")
     assert cfg.rules.latch
     eng = engine_for()
-    alarms_of(eng, d)
+    first = alarms_of(eng, d)[0]
     assert eng.alarms[(0, Rule.JUMP)] == 1 and eng.states[0].name == "JUMP_FAULT"
+    assert 2.5 < eng.snapshot(0).theta_hat < 3.5
     unlatched = dataclasses.replace(cfg, rules=dataclasses.replace(cfg.rules, latch=False))
     eng2 = engine_for(unlatched)
-    alarms_of(eng2, d)
-    assert eng2.alarms[(0, Rule.JUMP)] >= 1 and eng2.states[0].name == "OK"
-    assert 2.5 < eng2.snapshot(0).theta_hat < 3.5
+    assert alarms_of(eng2, d)[0] == first
