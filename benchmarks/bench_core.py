@@ -4,8 +4,8 @@ Prints figures (no pass/fail): the machine is noisy, so ratios are against
 baselines measured in the same run:
   * baseline A: the same kernel on numpy arrays of one wheel (what a naive
     "vectorised" per-wheel implementation costs);
-  * the scalar path (the daemon), with the sub-steps the default scheme needs
-    for a 10 ms frame period (max_substep_s = 5 ms -> 2 sub-steps);
+  * the scalar path (the daemon), with the sub-steps the shipped configuration
+    takes for a 10 ms frame period (max_substep_s = 10 ms -> 1 sub-step);
   * the batch path over 4096 wheels (fleet replay), per wheel-step.
 Run: python benchmarks/bench_core.py
 """
@@ -17,17 +17,18 @@ import time
 
 import numpy as np
 
-from tfdaemon.core import model as M
-from tfdaemon.core import params as P
 from tfdaemon.core.observer import BatchObserver, ObserverModel, WheelObserver
 
-L_CAR = (98.52779907, 53.05200877, 1984.00994172)
 
+def model() -> ObserverModel:
+    """The shipped configuration's observer (config/tfdaemon.yaml, gains designed)."""
+    from pathlib import Path
 
-def model(h: float) -> ObserverModel:
-    g = P.ObserverGains(L=L_CAR, gamma1=50.0, k_sgn=0.5, theta_min=0.2, theta_max=6.0,
-                        max_substep_s=h)
-    return ObserverModel.from_design(M.state_space(P.PASSENGER_CAR), g)
+    from tfdaemon.app import build_engine
+    from tfdaemon.config import load_config
+
+    cfg = load_config(Path(__file__).resolve().parents[1] / "config" / "tfdaemon.yaml")
+    return build_engine(cfg)[0].model
 
 
 def inputs(n: int, seed: int = 1) -> tuple[np.ndarray, np.ndarray]:
@@ -51,7 +52,7 @@ def main() -> None:
     dt = 0.01
     omega, torque = inputs(n)
     om_l, tq_l = omega.tolist(), torque.tolist()
-    m = model(0.005)
+    m = model()
     subs = math.ceil(dt / m.max_substep_s - 1e-9)
 
     def scalar() -> None:
@@ -68,7 +69,7 @@ def main() -> None:
     t_np1 = best_of(numpy_one, 3) / (n // 10)
     per_substep = t_scalar / subs
     core = 4 * 100 * t_scalar
-    print(f"scheme: linearly implicit Euler, {subs} sub-steps per 10 ms frame")
+    print(f"scheme: linearly implicit Euler, {subs} sub-step(s) per 10 ms frame, FOH inputs")
     print(f"scalar (daemon) path   : {t_scalar * 1e6:8.2f} us per wheel-step "
           f"({per_substep * 1e6:.2f} us per sub-step)")
     print(f"baseline numpy 1-wheel : {t_np1 * 1e6:8.2f} us per wheel-step "
