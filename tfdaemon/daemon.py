@@ -176,6 +176,7 @@ class Daemon:
         self._synced = [0, 0, 0]  # frames, used, unmapped already in the counters
         self._own_ids = frozenset(getattr(alarm, "frame_ids", ()) or ())
         self._link_warned = False
+        self._ever_opened = False
 
     # -- life cycle ----------------------------------------------------------------
 
@@ -219,9 +220,10 @@ class Daemon:
                 log.warning("CAN bus not available: %s (retrying)", err)
             self._set_bus_up(False)
             return False
-        if self.stats.frames or self._reader is not None:
+        if self._ever_opened:
             self.stats.reconnects += 1
             self.metrics.bus_reconnects.inc()
+        self._ever_opened = True
         self._backoff = 0.1
         self._set_bus_up(True)
         self._reader_stop.clear()

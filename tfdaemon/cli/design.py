@@ -5,8 +5,8 @@
   fresh LMI design for the same matrices.
 * ``tfdaemon design --model passenger-car|paper-section4|paper-printed [--json]``:
   an LMI design for a named parameter set.
-* ``tfdaemon design -c CONFIG``: reserved for the configuration file (not wired yet;
-  the config code calls :func:`tfdaemon.core.design.design_report`).
+* ``tfdaemon design -c CONFIG``: the design the daemon uses for that configuration
+  (its vehicle, tire, band, gamma1 and design objective; given gains are verified).
 
 Errors are :class:`tfdaemon.errors.TfdError` (``DesignError`` for the design
 itself); :func:`tfdaemon.cli.main` prints them without a traceback.
@@ -42,7 +42,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="the paper's printed matrices: verify its L and P, and design afresh",
     )
     src.add_argument("--model", choices=MODEL_NAMES, help="design for a named parameter set")
-    src.add_argument("-c", "--config", help="configuration file (not wired yet)")
+    src.add_argument("-c", "--config", help="design for a configuration file's vehicle")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--gamma1", type=float, default=20000.0, help="adaptation gain (default 20000)")
     p.add_argument(
@@ -164,9 +164,43 @@ def _summary(rep: dict[str, Any], title: str, emit: Callable[[str], None]) -> No
         emit(f"  note: {note}")
 
 
+def config_report(args: argparse.Namespace) -> dict[str, Any]:
+    """The design the daemon uses for a configuration (its objective, its gamma1, and
+    its given gains verified instead of redesigned when the config gives them)."""
+    from tfdaemon.app import model_state_space
+    from tfdaemon.config import GivenGains, load_config
+    from tfdaemon.core.design import (
+        design_gains,
+        design_gains_margin,
+        design_report,
+        evaluate_gains,
+    )
+
+    cfg = load_config(args.config)
+    ss = model_state_space(cfg)
+    og = cfg.observer
+    if isinstance(og.gains, GivenGains):
+        d = evaluate_gains(ss, cfg.band, og.gamma1, og.gains.L, og.gains.P, og.gains.gamma2)
+        rep = design_report(ss, cfg.band, og.gamma1, design=d)
+    elif og.design_objective == "margin":
+        rep = design_report(ss, cfg.band, og.gamma1, designer=design_gains_margin)
+    else:
+        rep = design_report(ss, cfg.band, og.gamma1, designer=design_gains,
+                            objective=og.design_objective)
+    rep["config"] = str(args.config)
+    rep["threshold_in_use"] = cfg.rules.residual_threshold_rad_s
+    return rep
+
+
 def run(args: argparse.Namespace) -> int:
     if args.config:
-        raise TfdError("config support not wired yet")
+        rep = config_report(args)
+        if args.json:
+            print(json.dumps(rep, allow_nan=False))
+        else:
+            _summary(rep, f"Design for {args.config}", print)
+            print(f"  in use   : rule-1 threshold {rep['threshold_in_use']} (config)")
+        return 0
     if args.paper:
         rep = paper_report(args)
     elif args.model:

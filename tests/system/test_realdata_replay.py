@@ -1,0 +1,56 @@
+"""The real RAV4 and WRX logs replayed through the daemon's pipeline.
+
+They must replay with no exception, every frame accounted for (used, rejected by
+reason, unmapped, or on another channel), plausible theta_hat, and states that are
+honest about excitation: a healthy car on a highway is not a fault. Read from
+../shared/realdata/ (skipped with the reason where it is absent).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from tfdaemon.app import build_engine
+from tfdaemon.canio.codec import Codec
+from tfdaemon.config import load_config
+from tfdaemon.replay import replay_log
+
+REPO = Path(__file__).resolve().parents[2]
+REAL = REPO.parent / "shared" / "realdata"
+
+CARS = {
+    "rav4": ("toyota-rav4", "toyota_new_mc_pt_generated.dbc", "rav4-highway-seg40.candump.log"),
+    "wrx": ("subaru-wrx", "subaru_outback_2015_generated.dbc", "wrx-allgears.candump.log"),
+}
+
+
+@pytest.mark.parametrize("car", sorted(CARS))
+def test_real_log_replays_honestly(car: str) -> None:
+    folder, dbc, log = CARS[car]
+    log_path = REAL / folder / log
+    if not log_path.is_file():
+        pytest.skip(f"{log_path} absent: real-vehicle data lives in ../shared/realdata/")
+    cfg = load_config(REPO / "config" / f"{car}.yaml", overrides={"dbc": str(REAL / folder / dbc)})
+    eng, _ = build_engine(cfg)
+    res = replay_log(log_path, Codec.from_config(cfg), eng, channel=cfg.bus.channel)
+    s = res.summary
+    rejected = sum(s["frames_rejected"].values())
+    assert s["frames_read"] == (
+        s["frames_used"] + rejected + s["frames_unmapped"] + s["frames_other_channel"]
+    ), s
+    assert s["lines_skipped"] == {} or set(s["lines_skipped"]) <= {"comment", "blank"}
+    assert min(s["wheel_samples"].values()) > 500
+    # A healthy car: no alarm, and no wheel judged OK without slipping against the others.
+    assert all(a["jump"] == 0 and a["shift"] == 0 for a in s["alarms"].values()), s["alarms"]
+    assert set(s["final_states"].values()) <= {"UNOBSERVABLE", "OK"}
+    for th in s["final_theta_hat"].values():
+        assert cfg.band.low <= th <= cfg.band.high
+    if car == "rav4":  # a highway: the wheels rarely slip against each other (two brief
+        # differences over 0.5 m/s: 7 short excited moments in 60 s), so theta_hat barely
+        # moves from its prior
+        assert set(s["final_states"].values()) == {"UNOBSERVABLE"}
+        assert all(abs(th - cfg.observer.theta_init) < 0.5 for th in s["final_theta_hat"].values())
+        ok_events = [e for e in res.events if e["state"] == "OK"]
+        assert len(ok_events) <= 10, ok_events

@@ -1,0 +1,129 @@
+"""The daemon loop with injected collaborators: bus loss and reopen, error frames,
+own frames, the clock, alarm-frame retries, state on raise. In-process: a python-can
+``virtual`` bus and small fakes where a kernel behaviour cannot be had here (said
+per test); the real SocketCAN behaviour is tests/vcan."""
+
+from __future__ import annotations
+
+import errno
+import json
+import time
+from pathlib import Path
+
+import can
+import pytest
+
+from tfdaemon.cli import main
+from tfdaemon.cli.run import build_daemon
+from tfdaemon.config import load_config
+from tfdaemon.daemon import classify_error_frame
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return load_config(REPO / "config" / "tfdaemon.yaml")
+
+
+class FlakyBus:
+    """A bus whose recv fails like an interface going down (fake: no kernel here)."""
+
+    def __init__(self, fail_after: int) -> None:
+        self.n = 0
+        self.fail_after = fail_after
+        self.closed = False
+
+    def recv(self, timeout: float) -> None:
+        self.n += 1
+        if self.n > self.fail_after:
+            err = can.CanOperationError("Network is down", error_code=errno.ENETDOWN)
+            raise err
+        time.sleep(min(timeout, 0.005))
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        raise can.CanOperationError("No buffer space", error_code=errno.ENOBUFS)
+
+    def shutdown(self) -> None:
+        self.closed = True
+
+
+def test_bus_lost_is_reopened_with_backoff_and_never_ends_the_daemon(cfg) -> None:
+    opened: list[FlakyBus] = []
+    fail_open = {"n": 2}
+
+    def factory():
+        if opened and fail_open["n"] > 0:
+            fail_open["n"] -= 1
+            raise OSError(errno.ENODEV, "No such device")
+        b = FlakyBus(fail_after=3)
+        opened.append(b)
+        return b
+
+    d, _ = build_daemon(cfg, None, bus_factory=factory, serve_metrics=False)
+    d.start()
+    deadline = time.monotonic() + 10
+    while len(opened) < 3 and time.monotonic() < deadline:
+        d.tick(0.02)
+    d.shutdown()
+    assert len(opened) >= 3, "the bus was not reopened"
+    assert all(b.closed for b in opened)
+    assert d.stats.reconnects >= 2
+    assert d.metrics.bus_reconnects._value.get() >= 2
+    # ENOBUFS on every alarm send: counted, retried, never raised
+    assert d.metrics.alarm_send_failures._value.get() >= 1
+
+
+def test_error_frames_are_classified_and_counted(cfg) -> None:
+    assert classify_error_frame(0x40, bytes(8)) == "bus_off"
+    assert classify_error_frame(0x04, bytes([0, 0x10, 0, 0, 0, 0, 0, 0])) == "error_passive"
+    assert classify_error_frame(0x04, bytes([0, 0x08, 0, 0, 0, 0, 0, 0])) == "error_warning"
+    assert classify_error_frame(0x02, bytes(8)) == "other"
+    ch = f"t-{time.monotonic_ns()}"
+    d, _ = build_daemon(cfg, None, serve_metrics=False,
+                        bus_factory=lambda: can.Bus(interface="virtual", channel=ch))
+    tx = can.Bus(interface="virtual", channel=ch)
+    d.start()
+    tx.send(can.Message(arbitration_id=0x40, is_error_frame=True, data=bytes(8),
+                        is_extended_id=True))
+    tx.send(can.Message(arbitration_id=0x6E1, data=bytes(8), is_extended_id=False))  # own ID
+    deadline = time.monotonic() + 5
+    while d.stats.frames < 2 and time.monotonic() < deadline:
+        d.tick(0.02)
+    tx.shutdown()
+    d.shutdown()
+    assert d.metrics.bus_errors.labels("bus_off")._value.get() == 1
+    assert d.codec.rejections["error_frame"] == 1
+    assert d.stats.used == 0  # the looped-back alarm ID is ignored, not decoded
+
+
+def test_wall_clock_jump_does_not_reach_the_engine(cfg) -> None:
+    """A step of the wall clock re-anchors the time base (fake clocks: no NTP here)."""
+    mono = {"t": 100.0}
+    wall = {"t": 1_700_000_000.0}
+    d, _ = build_daemon(cfg, None, serve_metrics=False, bus_factory=lambda: None)
+    d.clock = lambda: mono["t"]
+    d.wall_clock = lambda: wall["t"]
+    d._update_clock_offset()
+    t1 = d._engine_time(1_700_000_000.5)
+    wall["t"] += 3600.0  # the clock is set forward one hour
+    d._update_clock_offset()
+    t2 = d._engine_time(1_700_003_600.51)  # a frame 10 ms later, stamped on the new clock
+    assert t2 - t1 == pytest.approx(0.01, abs=1e-6)
+    assert d.stats.clock_jumps == 1
+
+
+def test_design_for_the_config_satisfies_theorem1(capsys) -> None:
+    pytest.importorskip("cvxpy")
+    import numpy as np
+
+    assert main(["design", "-c", str(REPO / "config" / "tfdaemon.yaml"), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    P, B, C = np.array(rep["P"]), np.array(rep["B"]), np.array(rep["C"])
+    A, L = np.array(rep["A"]), np.array(rep["L"])
+    Q = -((A + np.outer(L, C)).T @ P + P @ (A + np.outer(L, C)))
+    assert np.all(np.linalg.eigvalsh(P) > 0) and np.all(np.linalg.eigvalsh(Q) > 0)
+    assert np.linalg.norm(P @ B - rep["gamma2"] * C) <= 1e-6 * np.linalg.norm(P @ B)
+    for key in ("A", "B", "C", "L", "P", "gamma2", "eig_P", "eig_Q", "dbar",
+                "residual_threshold"):
+        assert key in rep
