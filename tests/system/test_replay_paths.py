@@ -63,12 +63,24 @@ def test_every_frame_is_accounted_for(jump_logs, cfg, gains) -> None:
     assert s["wheel_samples"]["FL"] > 900
 
 
-def test_offline_replay_equals_the_live_loop_on_a_virtual_bus(drive, cfg, gains) -> None:
-    """The daemon's own loop (reader thread -> queue -> tick) on a virtual bus."""
-    from tfdaemon.cli.run import build_daemon
+LIBRARY = ["paper-jump", "paper-shift", "brake-accel", "dry-wet-snow", "demo",
+           pytest.param("highway-1h", marks=pytest.mark.slow)]
+#: highway-1h on the virtual bus: its first 10 minutes (240,000 frames). The whole hour
+#: takes about 4 min through python-can's virtual bus on these machines; the whole hour
+#: is replayed offline by benchmarks/bench_replay.py.
+PREFIX_FRAMES = {"highway-1h": 240_000}
 
-    _sc, d = drive("paper-jump")
-    frames = list(drive_frames(d, cfg))
+
+@pytest.mark.parametrize("name", LIBRARY)
+def test_offline_replay_equals_the_live_loop_on_a_virtual_bus(drive, cfg, gains, name) -> None:
+    """The daemon's own loop (reader thread -> queue -> tick) on a virtual bus, for
+    every scenario in the library: the same events and the same final states."""
+    from tfdaemon.cli.run import build_daemon
+    from tfdaemon.scenario import list_scenarios
+
+    assert set(list_scenarios()) == {p if isinstance(p, str) else p.values[0] for p in LIBRARY}
+    _sc, d = drive(name)
+    frames = list(drive_frames(d, cfg))[: PREFIX_FRAMES.get(name)]
     eng, _ = build_engine(cfg, gains=gains)
     offline = replay_log("<frames>", Codec.from_config(cfg), eng, channel=cfg.bus.channel,
                          frames=frames)
@@ -90,7 +102,7 @@ def test_offline_replay_equals_the_live_loop_on_a_virtual_bus(drive, cfg, gains)
                                 is_extended_id=f.is_extended, timestamp=f.t_s + shift))
             if k % 200 == 0:
                 live.tick(0.0)  # drain as we go: the queue is bounded
-        deadline = time.monotonic() + 30
+        deadline = time.monotonic() + 120
         while live.stats.frames < len(frames) and time.monotonic() < deadline:
             live.tick(0.05)
     finally:
