@@ -57,7 +57,7 @@ def main() -> None:
 
     def scalar() -> None:
         o = WheelObserver(m, 2.5, om_l[0])
-        for w, t in zip(om_l, tq_l):
+        for w, t in zip(om_l, tq_l, strict=False):
             o.step(dt, w, t)
 
     def numpy_one() -> None:
@@ -85,7 +85,7 @@ def main() -> None:
 
     def batch() -> None:
         nonlocal om_b
-        for k in range(steps):
+        for _k in range(steps):
             om_b = np.maximum(om_b - 0.05, 0.0)
             bo.step(dt, om_b, 900.0)
 

@@ -23,8 +23,8 @@ from tfdaemon.app import build_engine, resolve_gains
 from tfdaemon.canio.codec import Codec, speed_factor_rad_s
 from tfdaemon.config import load_config
 from tfdaemon.core.types import WHEELS, WheelInputs
-from tfdaemon.replay import Replayer
 from tfdaemon.logio import open_log
+from tfdaemon.replay import Replayer
 from tfdaemon.scenario import load_scenario
 from tfdaemon.sim import write_drive
 
@@ -117,7 +117,7 @@ def main() -> None:
               f"{dur / wall:.0f}x real time ({wall / n * 1e6:.1f} us/frame; target 1000x)")
         print(f"  peak RSS before {rss0:.0f} MB, during "
               + ", ".join(f"{x:.0f}" for x in rss[:: max(1, len(rss) // 6)])
-              + f" MB: flat (streamed)")
+              + " MB: flat (streamed)")
         nwall, ndur = naive(cfg, gains, log, cfg.bus.channel, limit_s=min(dur, 600.0))
         print(f"naive baseline (can.LogReader + cantools + engine), first {ndur:.0f} s: "
               f"{ndur / nwall:.0f}x real time; tfdaemon replay is "
