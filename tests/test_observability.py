@@ -595,7 +595,10 @@ def _prom_query(base: str, q: str) -> list[dict[str, Any]]:
 @pytest.mark.slow
 def test_prometheus_scrapes_demo_and_evaluates_rules(tmp_path: Path) -> None:
     prometheus = _tool("prometheus")
-    demo = Demo("--speed", "5", "--forever", "--duration", "40", "--quiet")
+    # Speed 2: the daemon runs on the frames' (compressed) kernel timestamps, and at 5x or
+    # more the demo's FL fault is not reliably detected in the first drive. --forever and
+    # --duration bound the run; the polls below end as soon as the alarm is seen.
+    demo = Demo("--speed", "2", "--forever", "--duration", "60", "--quiet")
     prom: subprocess.Popen[bytes] | None = None
     log = tmp_path / "prometheus.log"
     try:
