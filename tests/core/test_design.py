@@ -306,7 +306,7 @@ def test_cli_summary_and_errors(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["design", "--model", "paper-section4"]) == 0
     text = capsys.readouterr().out
     assert "dbar" in text and "rule 1" in text and "hold" in text
-    assert main(["design", "-c", "tfdaemon.yaml"]) == 1
-    assert "config support not wired yet" in capsys.readouterr().err
+    assert main(["design", "-c", "no-such-config.yaml"]) == 2  # a ConfigError, no traceback
+    assert "no-such-config.yaml" in capsys.readouterr().err
     assert main(["design"]) == 1
     assert "--paper" in capsys.readouterr().err

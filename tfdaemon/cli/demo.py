@@ -47,7 +47,10 @@ class _Sender(threading.Thread):
         super().__init__(name="demo-vehicle", daemon=True)
         import can
 
-        self.bus = can.Bus(interface="virtual", channel=DEMO_CHANNEL)
+        # Frames carry the drive's own time (mapped onto the wall clock at the start), as
+        # a kernel would stamp them in real time: at --speed 5 they arrive 5x faster but
+        # the observer still integrates the drive's 10 ms periods.
+        self.bus = can.Bus(interface="virtual", channel=DEMO_CHANNEL, preserve_timestamps=True)
         self.frames = frames
         self.speed = speed
         self.stop_ev = stop
@@ -62,6 +65,7 @@ class _Sender(threading.Thread):
                 return
             t0 = self.frames[0].t_s
             wall0 = time.monotonic()
+            stamp0 = time.time()
             for f in self.frames:
                 if self.stop_ev.is_set():
                     return
@@ -71,7 +75,10 @@ class _Sender(threading.Thread):
                     time.sleep(delay)
                 self.bus.send(
                     can.Message(
-                        arbitration_id=f.arbitration_id, data=f.data, is_extended_id=f.is_extended
+                        arbitration_id=f.arbitration_id,
+                        data=f.data,
+                        is_extended_id=f.is_extended,
+                        timestamp=stamp0 + (f.t_s - t0),
                     )
                 )
                 self.sent += 1

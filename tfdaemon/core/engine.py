@@ -54,6 +54,13 @@ from .rules import WheelRules
 from .types import WHEELS, Rule, WheelInputs, WheelState
 
 
+OMEGA_MAX_RAD_S = 1000.0
+"""Largest wheel speed accepted [rad/s] (1000 rad/s is 1080 km/h on a 0.3 m wheel)."""
+
+TORQUE_MAX_NM = 100_000.0
+"""Largest wheel torque accepted [N m] (a car brake gives a few thousand)."""
+
+
 @dataclass(frozen=True, slots=True)
 class FaultEvent:
     """A wheel changed state.
@@ -132,14 +139,20 @@ class Engine:
     # -- inputs --------------------------------------------------------------
 
     def on_inputs(self, inp: WheelInputs) -> list[FaultEvent]:
-        """Feed one decoded frame; returns the state changes it caused."""
+        """Feed one decoded frame; returns the state changes it caused.
+
+        Values outside the physical range (``|omega| > OMEGA_MAX_RAD_S``,
+        ``|T| > TORQUE_MAX_NM``, non-finite numbers or times) are counted in
+        ``anomalies`` and ignored: the codec rejects out-of-range signals already, this
+        is the engine's own guard for any other source.
+        """
         t = inp.t_s
-        if not math.isfinite(t):
+        if not (isinstance(t, (int, float)) and math.isfinite(t)):
             self.anomalies["time_invalid"] += 1
             return []
         for i, tq in enumerate(inp.torque_nm):
             if tq is not None:
-                if math.isfinite(tq):
+                if math.isfinite(tq) and abs(tq) <= TORQUE_MAX_NM:
                     self.torque_nm[i] = tq
                 else:
                     self.anomalies["torque_invalid"] += 1
@@ -147,7 +160,7 @@ class Engine:
         for i, om in enumerate(inp.omega_rad_s):
             if om is None:
                 continue
-            if not math.isfinite(om):
+            if not (math.isfinite(om) and abs(om) <= OMEGA_MAX_RAD_S):
                 self.anomalies["speed_invalid"] += 1
                 continue
             ev = self._speed_sample(i, t, om)
@@ -155,87 +168,86 @@ class Engine:
                 events.append(ev)
         return events
 
-    def _reference(self, i: int) -> tuple[float | None, int]:
-        """The median of the latest speeds of the live wheels [rad/s] and their count."""
-        ref = [
-            w
-            for k, w in enumerate(self.omega_last)
-            if w is not None and (k == i or not self.rules[k].stale)
-        ]
-        if not ref:
-            return None, 0
-        ref.sort()
-        n = len(ref)
-        return (ref[n // 2] if n % 2 else 0.5 * (ref[n // 2 - 1] + ref[n // 2])), n
-
     def _speed_sample(self, i: int, t: float, omega: float) -> FaultEvent | None:
         obs = self.observers[i]
-        judge = True
-        self.omega_last[i] = omega
         rp = self.rule_params
-        ref, n_live = self._reference(i)
-        r = self.model.r_m
-        thr = rp.excitation_min_slip_m_s
-        meas = r * (ref - omega) if (ref is not None and n_live >= 3) else None
-        # Near standstill nothing is judged (slip is undefined there).
-        moving = ref is not None and r * ref >= rp.min_speed_m_s
-        if meas is not None:
-            excited = moving and abs(meas) >= thr
-            assert ref is not None
-            n_slipping = sum(
-                1
-                for k, w in enumerate(self.omega_last)
-                if w is not None
-                and (k == i or not self.rules[k].stale)
-                and abs(r * (ref - w)) >= thr
-            )
-            common = n_slipping >= rp.common_mode_wheels
-        else:
-            excited = moving and obs is not None and abs(obs.x3_m_s) >= thr
-            common = False
-        self.common_mode = common
-        adapt = excited  # every slipping wheel learns, common-mode slip included
-        excited = excited and not common  # but only a wheel slipping alone is judged
-        t_prev = self.t_last[i]
-        if adapt and t_prev is not None:
-            self.learned_s[i] += max(0.0, min(t - t_prev, 0.1))
-        self.slip_measured_m_s[i] = meas if meas is not None else 0.0
-        if obs is None:
-            theta = self._theta_restored[i]
-            obs = WheelObserver(self.model, self.theta0 if theta is None else theta, omega)
-            self.observers[i] = obs
-            judge = False
-            residual = 0.0
-        else:
+        judge = True
+        resync = False
+        dt = 0.0
+        if obs is not None:
             t_prev = self.t_last[i]
             assert t_prev is not None
             dt = t - t_prev
             if abs(dt) > self.resync_gap_s:
                 self.anomalies["time_resync"] += 1
-                obs.resync(omega)
-                judge = False
-                residual = 0.0
+                resync = True
             elif dt == 0.0:
                 self.anomalies["time_repeat"] += 1
                 return None
             elif dt < 0.0:
                 self.anomalies["time_backwards"] += 1
                 return None
-            else:
-                vref = r * ref if (ref is not None and n_live >= 3) else None
-                residual = obs.step(dt, omega, self.torque_nm[i], adapt, vref)
+        self.omega_last[i] = omega
+
+        # The reference speed: the median of the latest speeds of the live wheels.
+        rules = self.rules
+        live = [
+            w for k, w in enumerate(self.omega_last)
+            if w is not None and (k == i or not rules[k].stale)
+        ]
+        live.sort()
+        n_live = len(live)
+        h = n_live // 2
+        ref = live[h] if n_live % 2 else 0.5 * (live[h - 1] + live[h])
+        r = self.model.r_m
+        thr = rp.excitation_min_slip_m_s
+        moving = r * ref >= rp.min_speed_m_s  # near standstill nothing is judged
+        if n_live >= 3:
+            meas = r * (ref - omega)
+            excited = moving and abs(meas) >= thr
+            lim = thr / r
+            n_slipping = sum(1 for w in live if abs(ref - w) >= lim)
+            common = n_slipping >= rp.common_mode_wheels
+            vref: float | None = r * ref
+        else:
+            meas = 0.0
+            excited = moving and obs is not None and abs(obs.x3_m_s) >= thr
+            common = False
+            vref = None
+        self.common_mode = common
+        adapt = excited  # every slipping wheel learns, common-mode slip included
+        excited = excited and not common  # but only a wheel slipping alone is judged
+        if adapt and obs is not None and not resync:
+            self.learned_s[i] += min(dt, 0.1)
+        self.slip_measured_m_s[i] = meas
+
+        if obs is None:
+            theta = self._theta_restored[i]
+            obs = WheelObserver(self.model, self.theta0 if theta is None else theta, omega)
+            self.observers[i] = obs
+            judge = False
+            residual = 0.0
+        elif resync:
+            obs.resync(omega)
+            judge = False
+            residual = 0.0
+        else:
+            residual = obs.step(dt, omega, self.torque_nm[i], adapt, vref)
         self.t_last[i] = t
         self.samples[i] += 1
         judged = residual
         if rp.differential_residual:
             mate = self.observers[i ^ 1]  # FL<->FR, RL<->RR
-            judged = residual - mate.residual_rad_s if mate is not None else residual
+            if mate is not None:
+                judged = residual - mate.residual_rad_s
         armed = self.learned_s[i] >= rp.arm_learning_s
-        upd = self.rules[i].update(
+        upd = rules[i].update(
             t, judged, obs.theta_hat, excited, judge_residual=judge and excited and armed
         )
         for rule in upd.raised:
             self.alarms[(i, rule)] += 1
+        if upd.state == self._state[i]:
+            return None
         return self._transition(i, t, upd.state)
 
     def tick(self, now_s: float) -> list[FaultEvent]:

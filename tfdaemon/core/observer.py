@@ -388,7 +388,7 @@ class WheelObserver:
         if not dt_s > 0.0:
             self.residual_rad_s = omega_rad_s - (m.c2 * x2 + m.c3 * x3)
             return self.residual_rad_s
-        n = math.ceil(dt_s / m.max_substep_s - 1e-9)
+        n = max(1, math.ceil(dt_s / m.max_substep_s - 1e-9))
         h = dt_s / n
         ye = 0.0
         gate = 1.0 if adapt else 0.0
