@@ -101,8 +101,12 @@ def test_offline_replay_equals_the_live_loop_on_a_virtual_bus(drive, cfg, gains,
             tx.send(can.Message(arbitration_id=f.arbitration_id, data=f.data,
                                 is_extended_id=f.is_extended, timestamp=f.t_s + shift))
             if k % 200 == 0:
-                live.tick(0.0)  # drain as we go: the queue is bounded
-        deadline = time.monotonic() + 120
+                # drain as we go, and let the loop catch up (the queue is bounded: this
+                # test is about equal answers, the drop-free rate is benchmarked)
+                stall = time.monotonic() + 30
+                while live.stats.frames < k - 1000 and time.monotonic() < stall:
+                    live.tick(0.01)
+        deadline = time.monotonic() + 60
         while live.stats.frames < len(frames) and time.monotonic() < deadline:
             live.tick(0.05)
     finally:
