@@ -339,7 +339,7 @@ class Daemon:
             self._write_state()
         rej = getattr(self.codec, "rejections", None)
         if rej:
-            self.metrics.sync_rejections(rej)
+            self.metrics.sync_rejections(rej, getattr(self.codec, "value_rejections", None))
         return n
 
     def _drain(self, wait_s: float = 0.0) -> int:

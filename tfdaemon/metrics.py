@@ -102,6 +102,12 @@ class Metrics:
             ["reason"],
             registry=r,
         )
+        self.values_rejected = Counter(
+            "tfdaemon_values_rejected_total",
+            "Signal values rejected (sna, out_of_range, decode_error) in frames used otherwise.",
+            ["reason"],
+            registry=r,
+        )
         self.frames_dropped = Counter(
             "tfdaemon_frames_dropped_total",
             "CAN frames lost to a full engine queue (overruns).",
@@ -160,6 +166,13 @@ class Metrics:
             self.samples.labels(w)
             for rule in (Rule.JUMP, Rule.SHIFT):
                 self.alarms.labels(w, rule.name.lower())
+        from tfdaemon.canio.codec import REJECTION_REASONS
+
+        # Every reason exists from the first scrape, so rate() sees the first rejection.
+        for reason in REJECTION_REASONS:
+            self.frames_rejected.labels(reason)
+        for reason in ("sna", "out_of_range", "decode_error"):
+            self.values_rejected.labels(reason)
         for kind in ("bus_off", "error_passive", "error_warning", "other"):
             self.bus_errors.labels(kind)
         self._children: dict[str, tuple[Any, ...]] = {
@@ -196,13 +209,21 @@ class Metrics:
         st.state(state.name)
         code.set(int(state))
 
-    def sync_rejections(self, counts: Mapping[str, int]) -> None:
+    def sync_rejections(
+        self, counts: Mapping[str, int], values: Mapping[str, int] | None = None
+    ) -> None:
         """Advance the rejection counters to the codec's running totals."""
         for reason, n in counts.items():
             seen = self._rejected_seen.get(reason, 0)
             if n > seen:
                 self.frames_rejected.labels(reason).inc(n - seen)
                 self._rejected_seen[reason] = n
+        for reason, n in (values or {}).items():
+            key = "value:" + reason
+            seen = self._rejected_seen.get(key, 0)
+            if n > seen:
+                self.values_rejected.labels(reason).inc(n - seen)
+                self._rejected_seen[key] = n
 
 
 def serve(metrics: Metrics, address: str = "127.0.0.1", port: int = 9712) -> Any:

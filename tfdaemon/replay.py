@@ -107,7 +107,8 @@ class Replayer:
             is_remote=f.is_remote,
             is_error=f.is_error,
         )
-        if t >= self._next_tick:
+        if t >= self._next_tick or t < self._next_tick - 2 * self.tick_s:
+            # (the second case: the log's time base went backwards; tick from there)
             self._next_tick = t + self.tick_s
             events = events + self.engine.tick(t)
         for ev in events:
@@ -142,6 +143,9 @@ class Replayer:
             "frames_used": c.used,
             "frames_rejected": rejected,
             "frames_unmapped": int(getattr(codec, "unmapped", 0)),
+            "values_rejected": {
+                k: v for k, v in getattr(codec, "value_rejections", {}).items() if v
+            },
             "frames_other_channel": self.other_channel,
             "wheel_samples": {w: self.engine.samples[i] for i, w in enumerate(WHEELS)},
             "time_anomalies": dict(self.engine.anomalies),

@@ -181,7 +181,15 @@ def test_sna_rejects_only_that_wheel(codec: Codec, ref_db) -> None:
     assert out is not None
     assert out.omega_rad_s[0] is None
     assert out.omega_rad_s[1] == pytest.approx(36.0 * KMH)
+    # the frame was used (for FR): its SNA value is a value rejection, not a frame one
+    assert rejected(codec) == {}
+    assert dict(codec.value_rejections) == {"sna": 1}
+    data[2:4] = b"\xff\xff"  # FR = SNA too: nothing usable, the frame is rejected once
+    data[6] = (data[6] & 0xF0) | 1  # next counter value
+    data[7] = crc8_sae_j1850_data_id(0x1A0, bytes(data), 7)
+    assert codec.decode(0x1A0, bytes(data), 0.01) is None
     assert rejected(codec) == {"sna": 1}
+    assert dict(codec.value_rejections) == {"sna": 3}
 
 
 def test_sna_signed_torque_from_val_table(codec: Codec, ref_db) -> None:
@@ -194,7 +202,8 @@ def test_sna_signed_torque_from_val_table(codec: Codec, ref_db) -> None:
 
     data[7] = crc8_sae_j1850_data_id(0x1A2, bytes(data), 7)
     assert codec.decode(0x1A2, bytes(data), 0.0) is None  # nothing usable left
-    assert rejected(codec) == {"sna": 2}
+    assert rejected(codec) == {"sna": 1}  # one frame rejected ...
+    assert dict(codec.value_rejections) == {"sna": 2}  # ... for two SNA values
 
 
 def test_out_of_range(codec: Codec, ref_db) -> None:
@@ -209,7 +218,8 @@ def test_out_of_range(codec: Codec, ref_db) -> None:
     data[7] = crc8_sae_j1850_data_id(0x1A0, bytes(data), 7)
     out = codec.decode(0x1A0, bytes(data), 0.0)
     assert out is not None and out.omega_rad_s[:2] == (None, 0.0)
-    assert rejected(codec) == {"out_of_range": 1}
+    assert rejected(codec) == {}  # the frame was used for FR
+    assert dict(codec.value_rejections) == {"out_of_range": 1}
 
 
 def test_timeout_and_recovery(codec: Codec, ref_db) -> None:

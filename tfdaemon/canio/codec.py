@@ -251,6 +251,7 @@ class _Plan:
         "frame_id",
         "last_counter",
         "last_rx_s",
+        "last_seen_counter",
         "layout",
         "length",
         "name",
@@ -279,6 +280,7 @@ class _Plan:
         self.checksum: tuple[int, ChecksumFn] | None = None  # (byte index, algorithm)
         self.timeout_s: float | None = None
         self.last_counter: int | None = None
+        self.last_seen_counter: int | None = None
         self.last_rx_s: float | None = None
         self.timed_out = False
 
@@ -315,6 +317,10 @@ class Codec:
         self.rejections: collections.Counter[str] = collections.Counter(
             dict.fromkeys(REJECTION_REASONS, 0)
         )
+        #: per-value rejections (sna, out_of_range, decode_error) of frames that were
+        #: still used for their other values; a frame is in ``rejections`` only when
+        #: nothing in it was usable, so frames read = used + rejected + unmapped.
+        self.value_rejections: collections.Counter[str] = collections.Counter()
         self.unmapped = 0
         self.accepted = 0
         self.wheel_radius_m = wheel_radius_m
@@ -457,44 +463,59 @@ class Codec:
                 return None
         c = p.counter
         if c is not None:
+            # Continuity against the last *accepted* frame, so a stray frame with a
+            # wrong counter cannot make the next genuine one be rejected; a sender that
+            # really skipped is followed again after two consecutive frames agree.
             cv = (be if c.big else le) >> c.shift & c.mask
-            last = p.last_counter
-            p.last_counter = cv
-            if last is not None and cv != (last + 1) % p.counter_mod:
+            last, seen = p.last_counter, p.last_seen_counter
+            p.last_seen_counter = cv
+            mod = p.counter_mod
+            if last is not None and cv != (last + 1) % mod and (
+                seen is None or cv != (seen + 1) % mod
+            ):
                 rej["counter"] += 1
                 p.last_rx_s = timestamp
                 return None
+            p.last_counter = cv
         p.last_rx_s = timestamp
         p.timed_out = False
 
-        # value checks: one physical value per distinct field, or None if rejected
+        # value checks: one physical value per distinct field, or None if rejected.
+        # Rejected values are counted in value_rejections; the frame counts as rejected
+        # (once, by its first value's reason) only when none of its values is usable.
+        vrej = self.value_rejections
+        first_bad: str | None = None
         phys: dict[str, float | None] = {}
         for f in p.values:
             r = (be if f.big else le) >> f.shift & f.mask
+            bad: str | None = None
             if f.float_fmt is not None:
                 v = float(struct.unpack(f.float_fmt, r.to_bytes(f.length // 8, "big"))[0])
                 if not math.isfinite(v):
-                    rej["decode_error"] += 1
-                    phys[f.name] = None
-                    continue
-                if (f.phys_lo is not None and v < f.phys_lo) or (
+                    bad = "decode_error"
+                elif (f.phys_lo is not None and v < f.phys_lo) or (
                     f.phys_hi is not None and v > f.phys_hi
                 ):
-                    rej["out_of_range"] += 1
-                    phys[f.name] = None
+                    bad = "out_of_range"
+                else:
+                    phys[f.name] = v * f.scale + f.offset
                     continue
-                phys[f.name] = v * f.scale + f.offset
-                continue
-            if f.signed and r >> (f.length - 1):
-                r -= f.mask + 1
-            if r == f.sna_raw:
-                rej["sna"] += 1
-                phys[f.name] = None
-            elif (f.raw_lo is not None and r < f.raw_lo) or (f.raw_hi is not None and r > f.raw_hi):
-                rej["out_of_range"] += 1
-                phys[f.name] = None
             else:
-                phys[f.name] = r * f.scale + f.offset
+                if f.signed and r >> (f.length - 1):
+                    r -= f.mask + 1
+                if r == f.sna_raw:
+                    bad = "sna"
+                elif (f.raw_lo is not None and r < f.raw_lo) or (
+                    f.raw_hi is not None and r > f.raw_hi
+                ):
+                    bad = "out_of_range"
+                else:
+                    phys[f.name] = r * f.scale + f.offset
+                    continue
+            vrej[bad] += 1
+            phys[f.name] = None
+            if first_bad is None:
+                first_bad = bad
 
         omega: list[float | None] = [None, None, None, None]
         for wi, f, k, _ in p.speeds:
@@ -509,6 +530,8 @@ class Codec:
                 if omega[wi] is not None:
                     torque[wi] = 0.0
         if omega == [None, None, None, None] and torque == [None, None, None, None]:
+            if first_bad is not None:
+                self.rejections[first_bad] += 1
             return None
         self.accepted += 1
         return WheelInputs(
@@ -564,6 +587,7 @@ class Codec:
             if now_s - since > p.timeout_s:
                 p.timed_out = True
                 p.last_counter = None
+                p.last_seen_counter = None
                 for latest in self._torque_latest:
                     latest.pop(key, None)
                 self.rejections["timeout"] += 1
