@@ -18,10 +18,12 @@ kind of frame the bus or a log can carry that must never become a sample:
 Asserted: the same list of event records, the same samples, final states and theta_hat,
 and every junk frame counted exactly once, by the reason predicted for it.
 
-Junk that *cannot* be told from the real sender without disturbing it is tested apart:
-a correct-CRC frame with a skipped counter (the codec resynchronises on it, so the next
-real frame is rejected: xfail, a finding), and a correct-CRC, correct-counter SNA frame
-(rejected as sna, which also consumes the counter value of the next real frame).
+Tested apart: correct-CRC frames with a skipped counter between the real ones lose no
+real frame (regression: the codec used to resynchronise on the stray frame and reject
+the next genuine one; fixed in 56cbb55); a correct-CRC, correct-counter SNA frame is
+rejected as sna (and, being indistinguishable from the sender's own next frame, consumes
+that counter value); frames with SNA values are counted once per frame in the summary
+(regression: sna/out_of_range used to be counted per value in frames_rejected).
 """
 
 from __future__ import annotations
@@ -227,13 +229,6 @@ def test_100k_junk_frames_change_nothing_and_are_all_counted(real_frames, clean,
         "frames_unmapped"] + s["frames_other_channel"]
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="codec resynchronises its rolling counter on a rejected frame (last_counter is "
-    "set before the continuity check): one injected frame with a correct CRC and a skipped "
-    "counter makes the next genuine frame of that ID be rejected as 'counter', so junk "
-    "makes real samples be lost",
-)
 def test_skipped_counter_junk_loses_no_real_frame(real_frames, clean, cfg, new_engine) -> None:
     rng = random.Random(7)
     junk = []
@@ -248,37 +243,33 @@ def test_skipped_counter_junk_loses_no_real_frame(real_frames, clean, cfg, new_e
             junk.append((t, k, LogFrame(t, f.channel, fid, bad, False, False, False, False, 0)))
     rp = _replay(interleave(real_frames, junk), cfg, new_engine())
     got = _result(rp)
-    assert got["used"] == clean["used"]  # fails: real frames were rejected
+    assert got["used"] == clean["used"]  # no real frame rejected
     assert got["samples"] == clean["samples"]
     assert rp.pipeline.codec.rejections["counter"] == len(junk)
 
 
 def test_sna_frame_with_valid_crc_and_counter_is_rejected_as_sna(cfg) -> None:
-    """A correct-CRC, next-counter frame whose speeds are SNA: rejected, counted per value
-    (two SNA values -> sna += 2, as the codec documents), and it consumes the counter: the
-    real frame sent with that counter value afterwards is a repeat (counter)."""
+    """A correct-CRC, next-counter frame whose speeds are SNA: rejected, each SNA value
+    counted (per value in ``codec.value_rejections`` where the codec has it, else in
+    ``rejections``), and it consumes the counter: the real frame sent with that counter
+    value afterwards is a repeat (counter)."""
     codec = Codec.from_config(cfg)
+    per_value = getattr(codec, "value_rejections", codec.rejections)
     fid = 0x1A0
     assert codec.decode(fid, ref_payload(fid, 3000, 3000, 4), 0.00) is not None
     assert codec.decode(fid, ref_payload(fid, 0xFFFF, 0xFFFF, 5), 0.005) is None
-    assert codec.rejections["sna"] == 2
+    assert codec.rejections["sna"] >= 1
+    assert per_value["sna"] == 2
     # one SNA value: the other wheel is still a sample
     inp = codec.decode(fid, ref_payload(fid, 0xFFFF, 3000, 6), 0.010)
     assert inp is not None and inp.omega_rad_s[0] is None and inp.omega_rad_s[1] is not None
-    assert codec.rejections["sna"] == 3
+    assert per_value["sna"] == 3
     # the genuine frame with counter 6 now repeats the junk's counter
     assert codec.decode(fid, ref_payload(fid, 3000, 3000, 6), 0.011) is None
     assert codec.rejections["counter"] == 1
     assert codec.decode(fid, ref_payload(fid, 3000, 3000, 7), 0.020) is not None
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="sna and out_of_range are counted per value, not per frame: a frame with two SNA "
-    "speeds adds 2 to frames_rejected, a frame with one SNA and one good speed counts as "
-    "used and rejected, so replay's 'frames_read == used + rejected + unmapped + "
-    "other_channel' (README: every frame is accounted for) does not hold",
-)
 def test_summary_accounts_for_frames_with_sna_values(cfg, new_engine) -> None:
     frames = []
     t = 1.0

@@ -46,11 +46,17 @@ def payloads(draw):
 @given(frames=st.lists(payloads(), min_size=1, max_size=8))
 def test_codec_decodes_within_dbc_ranges_or_counts_a_rejection(cfg, frames) -> None:
     codec = Codec.from_config(cfg)
+
+    def total() -> int:  # frame rejections, per-value rejections (if kept apart), unmapped
+        vals = getattr(codec, "value_rejections", None)
+        return sum(codec.rejections.values()) + codec.unmapped + (
+            sum(vals.values()) if vals is not None else 0)
+
     for k, (fid, data, fd, ext) in enumerate(frames):
-        before = sum(codec.rejections.values()) + codec.unmapped
+        before = total()
         inp = codec.decode(fid, data, 0.01 * k, is_fd=fd and k % 2 == 0,
                            is_extended=ext and k % 3 == 0)
-        counted = sum(codec.rejections.values()) + codec.unmapped - before
+        counted = total() - before
         wheels = (0, 1) if fid in (0x1A0, 0x1A2) else (2, 3)
         if inp is None:
             assert counted >= 1, (fid, data)

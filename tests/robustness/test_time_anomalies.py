@@ -106,13 +106,9 @@ def test_hours_gap_in_a_log_through_replay_log(frames, cfg, new_engine, tmp_path
     assert s["frames_used"] == len(fr)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="Replayer ticks only when t >= _next_tick (set from the last tick): after the "
-    "log's time base jumps backwards, no tick runs until log time catches up again, so a "
-    "wheel that stops sending is never reported STALE (for 2 h of log time here)",
-)
 def test_staleness_still_checked_after_time_jumps_backwards(cfg, new_engine) -> None:
+    """Regression (fixed in 56cbb55): Replayer ticked only when t >= _next_tick, so after
+    the time base jumped back no wheel was ever reported STALE until log time caught up."""
     from .conftest import ref_payload
 
     fr = []
