@@ -53,7 +53,6 @@ from .params import RuleParams, ThetaBand
 from .rules import WheelRules
 from .types import WHEELS, Rule, WheelInputs, WheelState
 
-
 OMEGA_MAX_RAD_S = 1000.0
 """Largest wheel speed accepted [rad/s] (1000 rad/s is 1080 km/h on a 0.3 m wheel)."""
 
