@@ -938,10 +938,12 @@ def design_gains_margin(
     with gamma2 free and ``L = P^{-1} Y``. Unlike :func:`design_gains` (which
     minimises Theorem 1's dbar and for the passenger car returns L close to 0, an
     observer that runs almost open loop) this gives real output injection: for the
-    car eig(A + LC) is about (-8200, -16, -0.2) 1/s, and the observer tracks the
-    wheel through braking transients. Its dbar is larger (the theoretical rule-1
-    threshold is not useful for the car either way: see :func:`dbar_floor`); a
-    threshold calibrated on fault-free drives is used beside it.
+    car eig(A + LC) is about (-8200, -16, -0.2) 1/s. On the plant simulator that
+    injection (L1 about 100) pushed x1_hat the wrong way while a wheel slid under
+    ABS, so the shipped configuration uses the dbar design with the reference-speed
+    injection instead; this design is kept as ``observer.design_objective: margin``.
+    Its dbar is larger (the theoretical rule-1 threshold is not useful for the car
+    either way: see :func:`dbar_floor`).
 
     Raises:
         DesignError: cvxpy missing; C B <= 0 or a zero with Re >= 0; infeasible; or
