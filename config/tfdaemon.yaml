@@ -3,7 +3,7 @@
 # Check it with `tfdaemon check-config -c config/tfdaemon.yaml`: every problem is reported
 # at once with its key path and line. Relative paths resolve against the directory of this
 # file. Installed, the daemon reads /etc/tfdaemon/tfdaemon.yaml; give `dbc` as an absolute
-# path there (e.g. /usr/share/tfdaemon/tfdaemon.dbc).
+# path there (installed from the wheel: /opt/tfdaemon/share/tfdaemon/dbc/tfdaemon.dbc).
 # Units are SI unless a key's name says otherwise (_rad_s, _m_s, _s, _kg, ...).
 
 bus:
