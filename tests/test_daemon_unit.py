@@ -127,3 +127,27 @@ def test_design_for_the_config_satisfies_theorem1(capsys) -> None:
     for key in ("A", "B", "C", "L", "P", "gamma2", "eig_P", "eig_Q", "dbar",
                 "residual_threshold"):
         assert key in rep
+
+
+def test_every_raised_rule_is_counted_logged_and_written(cfg, tmp_path) -> None:
+    """A SHIFT raised while the wheel already shows JUMP_FAULT makes no state change;
+    it must still reach tfdaemon_alarms_total and the state file at once (regression
+    test for a bug found on vcan)."""
+    from tfdaemon.core.types import Rule
+
+    d, _ = build_daemon(cfg, tmp_path, serve_metrics=False, bus_factory=lambda: None)
+    d.engine.alarms[(0, Rule.JUMP)] += 1
+    d._sync_alarms()
+    d.engine.alarms[(0, Rule.SHIFT)] += 1  # raised under the JUMP_FAULT already shown
+    d._sync_alarms()
+    assert d.metrics.alarms.labels("FL", "jump")._value.get() == 1
+    assert d.metrics.alarms.labels("FL", "shift")._value.get() == 1
+    assert d._state_dirty
+    d._write_state()
+    state = json.loads((tmp_path / "state.json").read_text())
+    assert state["wheels"]["FL"]["alarms_shift"] == 1
+    # a restart carries the totals on without announcing them again
+    d2, _ = build_daemon(cfg, tmp_path, serve_metrics=False, bus_factory=lambda: None)
+    d2.start()
+    assert d2.metrics.alarms.labels("FL", "shift")._value.get() == 1
+    d2.shutdown()

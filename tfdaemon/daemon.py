@@ -174,6 +174,7 @@ class Daemon:
         self._samples_published = [0] * len(WHEELS)
         self._dirty = [False] * len(WHEELS)
         self._synced = [0, 0, 0]  # frames, used, unmapped already in the counters
+        self._alarms_seen: dict[tuple[int, Any], int] = {}
         self._own_ids = frozenset(getattr(alarm, "frame_ids", ()) or ())
         self._link_warned = False
         self._ever_opened = False
@@ -190,6 +191,11 @@ class Daemon:
                 for p in self.engine.restore_state(data):
                     log.warning("restoring state: %s", p)
                 log.info("restored state from %s", self.state_dir)
+                # restored alarm totals carry on in the counter, without re-announcing them
+                for (i, rule), n in self.engine.alarms.items():
+                    if n:
+                        self.metrics.alarms.labels(WHEELS[i], rule.name.lower()).inc(n)
+                        self._alarms_seen[(i, rule)] = n
         for i in range(len(WHEELS)):
             self._publish_wheel(i)
         self._try_open()
@@ -398,6 +404,8 @@ class Daemon:
         self.stats.used += 1
         for ev in events:
             self._event(ev)
+        if self.engine.alarms != self._alarms_seen:
+            self._sync_alarms()
         for i, om in enumerate(inp.omega_rad_s):
             if om is not None:
                 self._dirty[i] = True  # gauges are set once per tick, not per frame
@@ -428,10 +436,24 @@ class Daemon:
             self.metrics.sample_counter(i).inc(s.samples - self._samples_published[i])
             self._samples_published[i] = s.samples
 
+    def _sync_alarms(self) -> None:
+        """Count every rule the engine raised, also one raised under a fault already
+        shown (a SHIFT while JUMP_FAULT is displayed gives no state change), log it, and
+        write the state at once: an alarm is never lost."""
+        for (i, rule), n in self.engine.alarms.items():
+            seen = self._alarms_seen.get((i, rule), 0)
+            if n > seen:
+                self.metrics.alarms.labels(WHEELS[i], rule.name.lower()).inc(n - seen)
+                self._alarms_seen[(i, rule)] = n
+                s = self.engine.snapshot(i)
+                log.warning("ALARM %s rule %s raised (state %s, theta_hat=%.3f)",
+                            WHEELS[i], rule.name.lower(), s.state.name, s.theta_hat)
+                self._state_dirty = True
+                self._alarm_pending = True
+
     def _event(self, ev: FaultEvent) -> None:
         self.stats.events.append(ev)
         if ev.new in (WheelState.JUMP_FAULT, WheelState.SHIFT_FAULT):
-            self.metrics.alarms.labels(ev.wheel_name, ev.rule.name.lower()).inc()
             log.warning(
                 "ALARM %s %s (rule %s) theta_hat=%.3f residual=%.3f rad/s",
                 ev.wheel_name,

@@ -661,13 +661,6 @@ def test_live_events_match_the_offline_replay(e2e: E2E, candump):
 # --------------------------------------------------------------------------- 3. faults
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="daemon bug: tfdaemon_alarms_total is counted per FaultEvent entering a fault "
-    "state (Daemon._event), the engine counts every rule raised (Engine.alarms, state.json "
-    "alarms_*, the replay summary): a SHIFT raised while the wheel is already JUMP_FAULT "
-    "gives no event, so the metric never counts it (nor is it logged or written at once)",
-)
 def test_alarm_metric_counts_every_alarm_the_engine_raised(e2e: E2E, candump):
     """tfdaemon_alarms_total ("Alarms raised, by wheel and rule") counts what the engine
     raised on these frames, as the offline replay's summary (the same engine) reports it,
