@@ -635,11 +635,16 @@ def test_live_events_match_the_offline_replay(e2e: E2E, candump):
     for w in WHEELS:
         assert delta("tfdaemon_wheel_samples_total", wheel=w) == summ["wheel_samples"][w], w
 
-    # the per-wheel sequences (INIT first; the end of the drive cut off: afterwards the
-    # live wheels go STALE, which a replay never sees)
+    # the per-wheel sequences (the end of the drive cut off: afterwards the live wheels
+    # go STALE, which a replay never sees). The leading INIT is compared only when the
+    # capture saw it: the first alarm frames can leave before candump is reading (a
+    # start-up race of the test, seen once in a loaded VM), not a daemon behaviour.
     for w in WHEELS:
         live = _live_sequence(run.capture, w, run.t_last)
-        assert live == _offline_sequence(e2e.offline, w), w
+        offline = _offline_sequence(e2e.offline, w)
+        if live and live[0][0] != "INIT" and offline and offline[0][0] == "INIT":
+            offline = offline[1:]
+        assert live == offline, w
 
     # the alarms counted are the fault states entered, as the frames show them. (Not the
     # replay summary's counts nor its final theta_hat: after the jump FL slides under ABS
