@@ -655,7 +655,12 @@ def test_live_events_match_the_offline_replay(e2e: E2E, candump):
         for state, rule in _live_sequence(run.capture, w, run.t_last):
             if state in FAULT_STATES:
                 entered[(w, rule.lower())] = entered.get((w, rule.lower()), 0.0) + 1.0
-    assert {wr: v for wr, v in _alarms(m1).items() if v} == entered
+    # Every fault state entered is counted; the counter may hold more (a rule raised
+    # under a fault already shown, e.g. SHIFT during JUMP_FAULT, counts too: see
+    # test_alarm_metric_counts_every_alarm_the_engine_raised), but only on those wheels.
+    counted = {wr: v for wr, v in _alarms(m1).items() if v}
+    assert all(counted.get(wr, 0.0) >= n for wr, n in entered.items()), (counted, entered)
+    assert {w for w, _r in counted} == {w for w, _r in entered}, (counted, entered)
     for w in WHEELS:
         last = _live_frames(run.capture, w, run.t_last)[-1]
         assert last.states[w] == summ["final_states"][w], w
