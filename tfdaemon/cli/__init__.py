@@ -24,6 +24,8 @@ SUBCOMMANDS: tuple[str, ...] = (
     "design",
     "figures",
     "check_config",
+    "evaluate",
+    "calibrate",
 )
 
 

@@ -1,0 +1,868 @@
+"""Detection quality: a seeded, randomized scenario matrix through the real replay path.
+
+``tfdaemon evaluate`` builds simulated drives (:mod:`tfdaemon.core.plant`, vectorised
+over vehicles with :func:`~tfdaemon.core.plant.simulate_batch`), turns each into the
+CAN frames of the configured DBC (:func:`tfdaemon.sim.drive_frames`) and replays them
+through :func:`tfdaemon.replay.replay_log` -- the codec and engine of the daemon, never
+a copy. Every drive is scored against the plant's truth.
+
+The matrix
+----------
+Each drive draws (from ``numpy.random.default_rng([seed, kind, index])``, so any drive
+is reproducible on its own):
+
+* the driving style: ``highway`` (cruise with overtakes and slow-downs in traffic),
+  ``city`` (stop-and-go), ``braking`` (cruise with hard and emergency stops, ABS);
+* the road: dry, wet or snow (theta 1, 2.5, 4), with probability 0.4 a change to
+  another surface at 0.05/s, plus a per-wheel bounded road variation (amplitude 0.2,
+  |theta_dot| <= 0.05/s): together |theta_dot| <= tau = 0.1 and theta inside the band,
+  the paper's modelled disturbance;
+* the sensors: speed noise 0 / 0.01 / 0.03 rad/s, resolution 0.01 or 0.05 km/h, jitter
+  0 / 0.3 / 1 ms, dropped frames 0 / 0.1 / 1 %, torque noise 0 / 1 / 5 N m;
+* for fault drives: the wheel, the onset (70 % inside a braking or acceleration
+  manoeuvre, else anywhere), and the fault: a ``jump`` of theta by |dtheta| in
+  [0.5, 3] (80 % upwards, i.e. less grip) or a ``shift`` (a drift at 0.2-1.0/s,
+  more than tau, 80 % upwards to 5.5-6, else downwards to 0.3).
+
+Excitation labelling (from the plant's truth, never from the observer)
+----------------------------------------------------------------------
+On the truth grid, with the engine's own settings (``rules.excitation_min_slip_m_s``,
+``rules.min_speed_m_s``, ``rules.common_mode_wheels``), a wheel ``i`` is *excited alone*
+at time t when
+
+    ref = median_k omega_k(t),   s_i = r (ref - omega_i(t)),
+    |s_i| >= excitation_min_slip,   r ref >= min_speed,
+    #{k : |s_k| >= excitation_min_slip} < common_mode_wheels
+
+(the engine's excitation test, on the true wheel speeds). A fault is **observable**
+when its wheel is excited alone for at least ``min_excited_s`` (0.1 s) in total within
+``[t_ref, t_ref + window_s]``: ``t_ref`` is the onset and ``window_s`` 0.5 s for a jump
+(the jump itself must make the wheel slip, "occurring while excited"); ``t_ref`` is the
+time the true theta leaves the band and ``window_s`` 2 s for a shift. The targets apply
+to observable faults; the others are reported separately (detected or not).
+
+Scoring
+-------
+* A fault is *detected* when its wheel enters JUMP_FAULT or SHIFT_FAULT at or after
+  the onset (either rule; the first rule is reported). Latency: alarm time minus onset
+  (jump) or minus the time theta leaves the band (shift).
+* A *wrong-wheel* alarm: an alarm on another wheel of a fault drive at or after the
+  onset. Alarms before the onset (any wheel) are false alarms of a healthy car and
+  are reported as ``early_alarm_drives`` (they are not in the false-alarm rate, which
+  comes from the fault-free hours only).
+* *False alarms*: alarms raised (``engine.alarms``, latched: at most one per wheel and
+  rule per drive) on fault-free drives, per 1000 simulated hours.
+* *UNOBSERVABLE share*: the time each wheel spends in UNOBSERVABLE, from the engine's
+  state changes, on the fault-free drives, by driving style.
+* The judged rule-1 residual (what rule 1 compares with the threshold) is recorded on
+  the fault-free drives (see :mod:`tfdaemon.calibrate`), and the threshold
+  ``tfdaemon calibrate`` would derive from them is reported next to the configured one
+  and the paper's ``(2/r) dbar``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from tfdaemon.core import profiles as pr
+from tfdaemon.core.params import GRAVITY_M_S2, ModelParams
+from tfdaemon.core.plant import (
+    Drive,
+    DriverSpec,
+    IntegratorOptions,
+    PlantCase,
+    SensorSpec,
+    SlipControl,
+    SpeedSensorSpec,
+    TorqueSensorSpec,
+    simulate_batch,
+)
+from tfdaemon.core.types import WHEELS
+
+Kind = Literal["jump", "shift", "none"]
+STYLES: tuple[str, ...] = ("highway", "city", "braking")
+SURFACES: tuple[str, ...] = ("dry", "wet", "snow")
+_KIND_CODE = {"none": 0, "jump": 1, "shift": 2}
+
+#: The plant's relative tolerance here (its default is 1e-5): ABS/TCS cycling on snow
+#: costs the integrator 5x more steps at 1e-5, and 1e-4 keeps the wheel speeds well
+#: below the 0.01 km/h sensor resolution of error in between.
+PLANT_RTOL = 1e-4
+
+#: Targets on the default configuration (issue 7).
+TARGET_JUMP_MIN_DTHETA = 1.5
+TARGET_DETECTION = 0.99
+TARGET_JUMP_P95_S = 0.5
+TARGET_SHIFT_LATENCY_S = 2.0
+
+
+@dataclass(frozen=True)
+class MatrixSpec:
+    """The size and shape of a matrix run.
+
+    Attributes:
+        seed: master seed; drive k of kind K uses ``default_rng([seed, K, k])``.
+        jump_drives, shift_drives: fault drives of each type.
+        fault_drive_s: duration of a fault drive [s].
+        hours: simulated fault-free hours (split into drives of ``free_drive_s``).
+        free_drive_s: duration of one fault-free drive [s].
+        batch: fault-free vehicles simulated together on one trip (vectorised plant).
+        jump_window_s, shift_window_s, min_excited_s: the observability label (module doc).
+    """
+
+    seed: int = 1
+    jump_drives: int = 150
+    shift_drives: int = 60
+    fault_drive_s: float = 40.0
+    hours: float = 2.0
+    free_drive_s: float = 600.0
+    batch: int = 8
+    jump_window_s: float = 0.5
+    shift_window_s: float = 2.0
+    min_excited_s: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name in ("jump_drives", "shift_drives", "batch"):
+            if getattr(self, name) < 0 or (name == "batch" and self.batch < 1):
+                raise ValueError(f"{name} must be >= {1 if name == 'batch' else 0}")
+        for name in ("fault_drive_s", "free_drive_s", "jump_window_s", "shift_window_s",
+                     "min_excited_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be > 0, got {v!r}")
+        if self.fault_drive_s < 20:
+            raise ValueError("fault_drive_s must be >= 20 s (onsets lie in [8 s, T - 6 s])")
+        if not (math.isfinite(self.hours) and self.hours >= 0):
+            raise ValueError(f"hours must be >= 0, got {self.hours!r}")
+
+    @property
+    def free_drives(self) -> int:
+        return math.ceil(self.hours * 3600.0 / self.free_drive_s - 1e-9) if self.hours else 0
+
+
+@dataclass(frozen=True)
+class FaultTruth:
+    """Ground truth of the fault of one drive (None on fault-free drives)."""
+
+    type: Literal["jump", "shift"]
+    wheel: int
+    onset_s: float
+    magnitude: float  # jump: dtheta (signed); shift: drift rate [1/s] (signed)
+    leaves_band_s: float | None  # shift: when the true theta leaves the band
+
+
+@dataclass(frozen=True)
+class DriveSpec:
+    """One drive of the matrix: how it was drawn and the plant case."""
+
+    kind: Kind
+    index: int
+    style: str
+    road: str
+    sensor: dict[str, float]
+    case: PlantCase
+    fault: FaultTruth | None
+    manoeuvres: tuple[tuple[float, float], ...]
+    vehicle: int = 0
+
+
+# ---------------------------------------------------------------------------
+# Drawing drives
+# ---------------------------------------------------------------------------
+
+
+def _speed_profile(style: str, duration: float, rng: np.random.Generator,
+                   a_brake_lim: float = 9.0, a_drive_lim: float = 3.0,
+                   ) -> tuple[float, list[tuple[float, float]], list[tuple[float, float]], float]:
+    """(v0, target-speed knots, manoeuvre windows (from, to), max decel) of a style.
+
+    ``a_brake_lim`` / ``a_drive_lim`` [m/s^2] are the decelerations/accelerations at
+    which the most loaded wheel reaches its friction limit on the drive's worst
+    surface. Highway and city drivers adapt to them: a manoeuvre asks
+    ``U(0.2, 0.9)`` of the limit, and one in seven ``U(0.9, 1.3)`` (ABS/TCS). The
+    ``braking`` style ignores them (hard and emergency stops).
+    """
+    knots: list[tuple[float, float]] = []
+    man: list[tuple[float, float]] = []
+
+    def frac() -> float:
+        return float(rng.uniform(0.9, 1.3) if rng.random() < 1 / 7 else rng.uniform(0.2, 0.9))
+
+    def brake(a: float) -> float:
+        return min(a, frac() * a_brake_lim) if style != "braking" else a
+
+    def drive(a: float) -> float:  # every style pulls away within the grip
+        return max(0.2, min(a, frac() * a_drive_lim))
+
+    if style == "highway":
+        v = float(rng.uniform(25.0, 33.0))
+        t = 0.0
+        knots.append((0.0, v))
+        t += float(rng.uniform(3.0, 10.0))
+        while t < duration:
+            knots.append((t, v))
+            if rng.random() < 0.5:  # slow-down in traffic, then back
+                dv = rng.uniform(6, 12)
+                a_dn, a_up = brake(rng.uniform(1.0, 3.0)), drive(rng.uniform(0.8, 1.8))
+            else:  # overtake
+                dv = -rng.uniform(3, 6)
+                a_dn, a_up = brake(rng.uniform(0.5, 1.2)), drive(rng.uniform(0.5, 1.2))
+            v1 = v - float(dv)
+            t1 = t + abs(float(dv)) / float(a_dn if dv > 0 else a_up)
+            knots.append((t1, v1))
+            man.append((t, t1 + 0.5))
+            t2 = t1 + float(rng.uniform(4.0, 15.0))
+            knots.append((t2, v1))
+            t3 = t2 + abs(float(dv)) / float(a_up if dv > 0 else a_dn)
+            knots.append((t3, v))
+            man.append((t2, t3 + 0.5))
+            t = t3 + float(rng.uniform(10.0, 60.0))
+        return v, knots, man, 9.0
+    if style == "city":
+        v = float(rng.uniform(8.0, 14.0))
+        knots.append((0.0, v))
+        t = float(rng.uniform(1.0, 4.0))
+        while t < duration:
+            knots.append((t, v))
+            a_brk = brake(float(rng.uniform(1.5, 3.5)))
+            t1 = t + v / a_brk
+            knots.append((t1, 0.0))
+            man.append((t, t1))
+            t2 = t1 + float(rng.uniform(2.0, 6.0))
+            knots.append((t2, 0.0))
+            v = float(rng.uniform(10.0, 16.0))
+            t3 = t2 + v / drive(float(rng.uniform(1.5, 2.8)))
+            knots.append((t3, v))
+            man.append((t2, t3 + 0.5))
+            t = t3 + float(rng.uniform(2.0, 12.0))
+        return knots[0][1], knots, man, 9.0
+    # braking: cruise, hard or emergency stops (ABS), pull away again
+    v = float(rng.uniform(20.0, 30.0))
+    knots.append((0.0, v))
+    t = float(rng.uniform(4.0, 8.0))
+    while t < duration:
+        knots.append((t, v))
+        a_brk = float(rng.choice([4.0, 6.0, 9.0, 12.0]))
+        v_to = float(rng.choice([0.0, v * 0.4]))
+        t1 = t + (v - v_to) / a_brk
+        knots.append((t1, v_to))
+        man.append((t, t1 + 0.5))
+        t2 = t1 + float(rng.uniform(1.0, 3.0))
+        knots.append((t2, v_to))
+        v = float(rng.uniform(20.0, 30.0))
+        t3 = t2 + (v - v_to) / drive(float(rng.uniform(2.0, 3.0)))
+        knots.append((t3, v))
+        man.append((t2, t3 + 0.5))
+        t = t3 + float(rng.uniform(5.0, 20.0))
+    return knots[0][1], knots, man, 9.0
+
+
+def _clip_knots(knots: list[tuple[float, float]], duration: float) -> list[tuple[float, float]]:
+    prof = pr.PiecewiseLinear.from_knots(knots)
+    out = [(t, v) for t, v in knots if t < duration]
+    out.append((duration, float(prof(duration))))
+    return out
+
+
+def _road(rng: np.random.Generator, duration: float) -> tuple[str, pr.PiecewiseLinear]:
+    s0 = str(rng.choice(SURFACES))
+    if rng.random() < 0.4:
+        s1 = str(rng.choice([s for s in SURFACES if s != s0]))
+        t1 = float(rng.uniform(0.1, 0.7) * duration)
+        return f"{s0}->{s1}", pr.road_profile([(0.0, s0), (t1, s1)], 0.05)
+    return s0, pr.PiecewiseLinear.constant(pr.SURFACE_THETA[s0])
+
+
+def _sensor(rng: np.random.Generator) -> tuple[dict[str, float], SensorSpec]:
+    d = {
+        "noise_rad_s": float(rng.choice([0.0, 0.01, 0.03])),
+        "resolution_km_h": float(rng.choice([0.01, 0.01, 0.05])),
+        "jitter_s": float(rng.choice([0.0, 0.0003, 0.001])),
+        "drop_prob": float(rng.choice([0.0, 0.001, 0.01])),
+        "torque_noise_nm": float(rng.choice([0.0, 1.0, 5.0])),
+    }
+    spec = SensorSpec(
+        speed=SpeedSensorSpec(period_s=0.01, jitter_s=d["jitter_s"], drop_prob=d["drop_prob"],
+                              noise_rad_s=d["noise_rad_s"],
+                              resolution_km_h=d["resolution_km_h"]),
+        torque=TorqueSensorSpec(period_s=0.01, jitter_s=d["jitter_s"],
+                                drop_prob=d["drop_prob"], noise_nm=d["torque_noise_nm"],
+                                resolution_nm=1.0),
+    )
+    return d, spec
+
+
+def draw_drive(spec: MatrixSpec, params: ModelParams, band_low: float, band_high: float,
+               kind: Kind, index: int, vehicle: int = 0) -> DriveSpec:
+    """Drive ``index`` of ``kind``, vehicle ``vehicle`` of its batch (deterministic).
+
+    The trip (style, speed profile, road surfaces) comes from
+    ``default_rng([seed, kind, index])`` and is shared by the vehicles of a fault-free
+    batch (a fleet on one route: the plant's shared step size is then efficient); the
+    vehicle (driveline, brake balance, sensors, road variation, the fault) from
+    ``default_rng([seed, kind, index, vehicle])``.
+    """
+    trip = np.random.default_rng([spec.seed, _KIND_CODE[kind], index])
+    rng = np.random.default_rng([spec.seed, _KIND_CODE[kind], index, vehicle])
+    duration = spec.free_drive_s if kind == "none" else spec.fault_drive_s
+    style = STYLES[index % len(STYLES)] if kind != "none" else str(trip.choice(STYLES))
+    road_name, base = _road(trip, duration)
+    grip = params.tire.mu_s / max(base.values) * GRAVITY_M_S2  # worst surface of the drive
+    # the limits of the most loaded wheel: brakes up to 70 % front, one driven axle
+    v0, knots, man, dmax = _speed_profile(style, duration, trip, a_brake_lim=grip / 1.4,
+                                          a_drive_lim=grip / 2.0)
+    sensor_d, sensor = _sensor(rng)
+    axle = str(rng.choice(["front", "front", "rear", "all"]))
+    f_brake = float(rng.uniform(0.55, 0.7))
+    variation = pr.RoadVariation(amplitude=0.2, tau_per_s=0.05, correlation_s=20.0)
+    thetas = [pr.ThetaSpec(base, variation) for _ in WHEELS]
+    fault: FaultTruth | None = None
+    if kind != "none":
+        wheel = int(rng.integers(4))
+        inside = [(a, b) for a, b in man if a >= 8.0 and a < duration - 8.0]
+        if inside and rng.random() < 0.85:
+            a, b = inside[int(rng.integers(len(inside)))]
+            t_ref = float(rng.uniform(a + 0.3, max(a + 0.4, min(b, a + 3.0))))
+        else:
+            t_ref = float(rng.uniform(8.0, duration - 8.0))
+        t_ref = min(t_ref, duration - 6.0)
+        theta_now = float(base(t_ref))
+        if kind == "jump":
+            up = rng.random() < 0.8
+            mag = float(rng.uniform(0.5, 3.0))
+            dtheta = mag if up else -mag
+            if theta_now + dtheta > 5.8 or theta_now + dtheta < 0.3:
+                dtheta = -dtheta
+            if theta_now + dtheta > 5.8 or theta_now + dtheta < 0.3:
+                dtheta = (5.8 if dtheta > 0 else 0.3) - theta_now
+            thetas[wheel] = pr.ThetaSpec(base, variation, (pr.Jump(t_ref, by=dtheta),))
+            fault = FaultTruth("jump", wheel, t_ref, dtheta, None)
+        else:
+            up = rng.random() < 0.8 or theta_now < 0.9
+            rate = float(rng.uniform(0.2, 1.0))
+            # t_ref is when theta should leave the band: start the drift before it
+            if up:
+                limit = float(rng.uniform(5.5, 6.0))
+                onset = t_ref - (band_high - theta_now) / rate
+            else:
+                limit = 0.3
+                onset = t_ref - (theta_now - band_low) / rate
+                rate = -rate
+            onset = max(1.0, onset)
+            thetas[wheel] = pr.ThetaSpec(base, variation, (pr.Drift(onset, rate, limit),))
+            fault = FaultTruth("shift", wheel, onset, rate, None)
+    driver = DriverSpec(
+        target_speed_m_s=pr.PiecewiseLinear.from_knots(_clip_knots(knots, duration)),
+        driven_axle=axle,  # type: ignore[arg-type]
+        brake_front_share=f_brake,
+        max_accel_m_s2=3.0,
+        max_decel_m_s2=dmax,
+    )
+    case = PlantCase(
+        params=params, duration_s=duration, v0_m_s=v0,
+        theta=(thetas[0], thetas[1], thetas[2], thetas[3]),
+        driver=driver, slip_control=SlipControl(), sensor=sensor,
+        seed=int(rng.integers(2**31)),
+    )
+    if fault is not None and fault.type == "shift":
+        from tfdaemon.core.plant import compile_thetas
+
+        prof = compile_thetas([case])[0][fault.wheel]
+        exit_t = pr.first_exit(prof, band_low, band_high)
+        fault = dataclasses.replace(fault, leaves_band_s=exit_t)
+    return DriveSpec(kind, index, style, road_name, sensor_d, case, fault, tuple(man), vehicle)
+
+
+# ---------------------------------------------------------------------------
+# Truth labelling
+# ---------------------------------------------------------------------------
+
+
+def excited_alone(drive: Drive, slip_min_m_s: float, min_speed_m_s: float,
+                  common_mode_wheels: int) -> np.ndarray:
+    """(k, 4) bool on the truth grid: each wheel excited alone (module doc)."""
+    r = drive.params.vehicle.wheel_radius_m
+    om = np.asarray(drive.truth.omega_rad_s)
+    ref = np.median(om, axis=1)
+    s = r * (ref[:, None] - om)
+    slipping = np.abs(s) >= slip_min_m_s
+    moving = r * ref >= min_speed_m_s
+    common = slipping.sum(axis=1) >= common_mode_wheels
+    return slipping & moving[:, None] & ~common[:, None]
+
+
+def _excited_time(t: np.ndarray, alone: np.ndarray, wheel: int, t0: float, t1: float
+                  ) -> tuple[float, float | None]:
+    """Excited-alone time of ``wheel`` in [t0, t1] and the first excited instant."""
+    dt = float(t[1] - t[0]) if t.size > 1 else 0.0
+    sel = (t >= t0) & (t <= t1)
+    a = alone[sel, wheel]
+    first = float(t[sel][a][0]) if a.any() else None
+    return float(a.sum()) * dt, first
+
+
+# ---------------------------------------------------------------------------
+# Running drives (worker side)
+# ---------------------------------------------------------------------------
+
+
+@dataclass
+class _Ctx:
+    cfg: Any
+    gains: Any
+    spec: MatrixSpec
+
+
+_CTX: _Ctx | None = None
+
+
+def _init_worker(cfg_path: str, overrides: dict[str, Any] | None, gains: Any,
+                 spec: MatrixSpec) -> None:
+    global _CTX
+    from tfdaemon.config import load_config
+
+    _CTX = _Ctx(load_config(cfg_path, overrides=overrides), gains, spec)
+
+
+def state_shares(events: Sequence[dict[str, Any]], t_end: float) -> dict[str, dict[str, float]]:
+    """Seconds per wheel in each state, from the replay's state changes (INIT at 0)."""
+    out: dict[str, dict[str, float]] = {w: {} for w in WHEELS}
+    cur: dict[str, tuple[str, float]] = {w: ("INIT", 0.0) for w in WHEELS}
+    for ev in events:
+        w = ev["wheel"]
+        st, t0 = cur[w]
+        t = float(ev["t"])
+        out[w][st] = out[w].get(st, 0.0) + max(0.0, t - t0)
+        cur[w] = (ev["state"], t)
+    for w, (st, t0) in cur.items():
+        out[w][st] = out[w].get(st, 0.0) + max(0.0, t_end - t0)
+    return out
+
+
+def run_drives(ctx: _Ctx, drives: Sequence[DriveSpec]) -> list[dict[str, Any]]:
+    """Simulate a batch (same duration), replay each drive, score it against its truth."""
+    from tfdaemon.app import build_engine
+    from tfdaemon.calibrate import ResidualRecorder, replay_probed
+    from tfdaemon.canio.codec import Codec
+    from tfdaemon.replay import replay_log
+    from tfdaemon.sim import drive_frames
+
+    cfg = ctx.cfg
+    rp = cfg.rules
+    faulty = drives[0].kind != "none"
+    opts = IntegratorOptions(truth_rate_hz=100.0 if faulty else 10.0, rtol=PLANT_RTOL)
+    t0 = time.perf_counter()
+    sims = simulate_batch([d.case for d in drives], opts)
+    sim_wall = time.perf_counter() - t0
+    out = []
+    for d, drive in zip(drives, sims, strict=True):
+        engine, _ = build_engine(cfg, gains=ctx.gains)
+        codec = Codec.from_config(cfg)
+        t1 = time.perf_counter()
+        name = f"<{d.kind}-{d.index}>"
+        rec = ResidualRecorder(60.0, cfg.band.theta_bar)
+        if d.kind == "none":
+            res = replay_probed(name, codec, engine, rec, channel=cfg.bus.channel,
+                                frames=drive_frames(drive, cfg))
+        else:
+            res = replay_log(name, codec, engine, channel=cfg.bus.channel,
+                             frames=drive_frames(drive, cfg))
+        replay_wall = time.perf_counter() - t1
+        alarms = [
+            {"t": ev["t"], "wheel": ev["wheel"], "rule": ev.get("rule", ev["state"])}
+            for ev in res.events if ev["state"] in ("JUMP_FAULT", "SHIFT_FAULT")
+        ]
+        n_alarms = sum(v["jump"] + v["shift"] for v in res.summary["alarms"].values())
+        row: dict[str, Any] = {
+            "kind": d.kind,
+            "index": d.index if d.kind != "none" else f"{d.index}.{d.vehicle}",
+            "style": d.style, "road": d.road,
+            "sensor": d.sensor, "duration_s": d.case.duration_s, "alarms": alarms,
+            "alarms_raised": n_alarms,
+            "states_s": state_shares(res.events, d.case.duration_s),
+            "sim_wall_s": sim_wall / len(drives), "replay_wall_s": replay_wall,
+        }
+        if d.kind == "none":
+            row["residual_peaks"] = rec.peaks(60.0)
+            row["theta_dev_max"] = rec.theta_dev_max
+            row["judged_samples"] = rec.judged
+        else:
+            f = d.fault
+            assert f is not None
+            alone = excited_alone(drive, rp.excitation_min_slip_m_s, rp.min_speed_m_s,
+                                  rp.common_mode_wheels)
+            tt = np.asarray(drive.truth.t_s)
+            if f.type == "jump":
+                t_ref: float | None = f.onset_s
+                win = ctx.spec.jump_window_s
+            else:
+                t_ref = f.leaves_band_s
+                win = ctx.spec.shift_window_s
+            if t_ref is None:
+                exc_s, first = 0.0, None
+            else:
+                exc_s, first = _excited_time(tt, alone, f.wheel, t_ref, t_ref + win)
+            later_s, later_first = _excited_time(
+                tt, alone, f.wheel, t_ref if t_ref is not None else f.onset_s, 1e9)
+            th = np.asarray(drive.truth.theta)
+            i_on = int(np.searchsorted(tt, f.onset_s))
+            row["fault"] = {
+                "type": f.type, "wheel": WHEELS[f.wheel], "onset_s": round(f.onset_s, 4),
+                "magnitude": round(f.magnitude, 4),
+                "leaves_band_s": None if f.leaves_band_s is None else round(f.leaves_band_s, 4),
+                "theta_before": round(float(th[max(0, i_on - 2), f.wheel]), 4),
+                "excited_s_in_window": round(exc_s, 4),
+                "first_excited_s": None if first is None else round(first, 4),
+                "observable": t_ref is not None and exc_s >= ctx.spec.min_excited_s - 1e-9,
+                "excited_later": later_s >= ctx.spec.min_excited_s - 1e-9,
+                "first_excited_later_s": None if later_first is None else round(later_first, 4),
+            }
+            row["score"] = score_fault(row["fault"], alarms)
+        out.append(row)
+    return out
+
+
+def _run_job(job: tuple[Kind, int, int]) -> list[dict[str, Any]]:
+    assert _CTX is not None
+    kind, index, vehicles = job
+    ctx = _CTX
+    params = ModelParams(tire=ctx.cfg.tire, vehicle=ctx.cfg.vehicle, name="config")
+    b = ctx.cfg.band
+    drives = [draw_drive(ctx.spec, params, b.theta_bar - b.dtheta_max,
+                         b.theta_bar + b.dtheta_max, kind, index, v) for v in range(vehicles)]
+    return run_drives(ctx, drives)
+
+
+def score_fault(fault: dict[str, Any], alarms: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Detection, latency, wrong wheel and early alarm of one fault drive."""
+    w = fault["wheel"]
+    onset = fault["onset_s"]
+    ref = onset if fault["type"] == "jump" else fault["leaves_band_s"]
+    mine = sorted((a for a in alarms if a["wheel"] == w and a["t"] >= onset),
+                  key=lambda a: a["t"])
+    early = [a for a in alarms if a["t"] < onset]
+    wrong = sorted({a["wheel"] for a in alarms if a["wheel"] != w and a["t"] >= onset})
+    det = mine[0] if mine else None
+    return {
+        "detected": det is not None,
+        "rule": det["rule"] if det else None,
+        "latency_s": None if det is None or ref is None else round(det["t"] - ref, 4),
+        "wrong_wheels": wrong,
+        "early_alarm": bool(early),
+        "early_alarms": len(early),
+    }
+
+
+# ---------------------------------------------------------------------------
+# The whole matrix
+# ---------------------------------------------------------------------------
+
+
+def _jobs(spec: MatrixSpec) -> list[tuple[Kind, int, int]]:
+    """(kind, index, vehicles): fault drives one by one, fault-free ones as fleets."""
+    jobs: list[tuple[Kind, int, int]] = []
+    for i in range(spec.jump_drives):
+        jobs.append(("jump", i, 1))
+    for i in range(spec.shift_drives):
+        jobs.append(("shift", i, 1))
+    n = spec.free_drives
+    for b, s in enumerate(range(0, n, spec.batch)):
+        jobs.append(("none", b, min(spec.batch, n - s)))
+    return jobs
+
+
+def run_matrix(cfg_path: Path, spec: MatrixSpec, *, jobs: int = 1,
+               overrides: dict[str, Any] | None = None,
+               progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
+    """Run the matrix with ``jobs`` worker processes; returns the report (JSON-able)."""
+    from tfdaemon.app import resolve_gains
+    from tfdaemon.config import load_config
+
+    wall0 = time.perf_counter()
+    cfg = load_config(cfg_path, overrides=overrides)
+    gains = resolve_gains(cfg)
+    work = _jobs(spec)
+    # the long fault-free batches first, so the pool's tail is short
+    work.sort(key=lambda j: 0 if j[0] == "none" else 1)
+    rows: list[dict[str, Any]] = []
+    done = 0
+    if jobs > 1 and len(work) > 1:
+        with ProcessPoolExecutor(max_workers=jobs, initializer=_init_worker,
+                                 initargs=(str(cfg_path), overrides, gains, spec)) as ex:
+            for part in ex.map(_run_job, work):
+                rows.extend(part)
+                done += 1
+                if progress:
+                    progress(done, len(work))
+    else:
+        _init_worker(str(cfg_path), overrides, gains, spec)
+        for job in work:
+            rows.extend(_run_job(job))
+            done += 1
+            if progress:
+                progress(done, len(work))
+    wall = time.perf_counter() - wall0
+    return build_report(rows, spec, cfg, gains, wall=wall, jobs=jobs)
+
+
+def _pct(xs: Sequence[float], q: float) -> float | None:
+    return round(float(np.percentile(np.asarray(xs), q)), 4) if xs else None
+
+
+def _rate(n: int, d: int) -> float | None:
+    return round(n / d, 4) if d else None
+
+
+def _fault_stats(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    det = [r for r in rows if r["score"]["detected"]]
+    lat = [r["score"]["latency_s"] for r in det if r["score"]["latency_s"] is not None]
+    wrong = [r for r in rows if r["score"]["wrong_wheels"]]
+    rules: dict[str, int] = {}
+    for r in det:
+        rules[r["score"]["rule"]] = rules.get(r["score"]["rule"], 0) + 1
+    return {
+        "drives": len(rows),
+        "detected": len(det),
+        "detection_rate": _rate(len(det), len(rows)),
+        "latency_p50_s": _pct(lat, 50),
+        "latency_p95_s": _pct(lat, 95),
+        "latency_max_s": round(max(lat), 4) if lat else None,
+        "wrong_wheel_drives": len(wrong),
+        "wrong_wheel_rate": _rate(len(wrong), len(rows)),
+        "early_alarm_drives": sum(1 for r in rows if r["score"]["early_alarm"]),
+        "first_rule": rules,
+    }
+
+
+def build_report(rows: Sequence[dict[str, Any]], spec: MatrixSpec, cfg: Any, gains: Any, *,
+                 wall: float, jobs: int) -> dict[str, Any]:
+    from tfdaemon.calibrate import CalibrationError, fit_threshold
+
+    faults = [r for r in rows if r["kind"] != "none"]
+    free = [r for r in rows if r["kind"] == "none"]
+    by_type: dict[str, Any] = {}
+    for typ in ("jump", "shift"):
+        fr = [r for r in faults if r["fault"]["type"] == typ]
+        obs = [r for r in fr if r["fault"]["observable"]]
+        unobs = [r for r in fr if not r["fault"]["observable"]]
+        entry: dict[str, Any] = {
+            "all": _fault_stats(fr),
+            "observable": _fault_stats(obs),
+            "unobservable": _fault_stats(unobs),
+            "unobservable_excited_later": _fault_stats(
+                [r for r in unobs if r["fault"]["excited_later"]]),
+        }
+        if typ == "jump":
+            big = [r for r in obs if abs(r["fault"]["magnitude"]) >= TARGET_JUMP_MIN_DTHETA]
+            entry["observable_dtheta_ge_1.5"] = _fault_stats(big)
+            entry["observable_dtheta_lt_1.5"] = _fault_stats(
+                [r for r in obs if abs(r["fault"]["magnitude"]) < TARGET_JUMP_MIN_DTHETA])
+            entry["observable_downward"] = _fault_stats(
+                [r for r in obs if r["fault"]["magnitude"] < 0])
+        else:
+            within = [r for r in obs if r["score"]["detected"]
+                      and (r["score"]["latency_s"] or 0.0) <= TARGET_SHIFT_LATENCY_S]
+            entry["observable_detected_within_2s"] = len(within)
+        by_type[typ] = entry
+
+    hours = sum(r["duration_s"] for r in free) / 3600.0
+    n_fa = sum(r["alarms_raised"] for r in free)
+    fa_drives = [r for r in free if r["alarms_raised"]]
+    far = round(n_fa / hours * 1000.0, 3) if hours else None
+    # UNOBSERVABLE share by style (fault-free drives)
+    unobs_share: dict[str, Any] = {}
+    for style in STYLES:
+        rs = [r for r in free if r["style"] == style]
+        if not rs:
+            continue
+        tot = sum(r["duration_s"] for r in rs)
+        unobs_share[style] = {
+            "hours": round(tot / 3600.0, 3),
+            **{w: round(sum(r["states_s"][w].get("UNOBSERVABLE", 0.0) for r in rs) / tot, 4)
+               for w in WHEELS},
+        }
+    # thresholds
+    peaks: list[float] = []
+    for r in free:
+        peaks.extend(r.get("residual_peaks", []))
+    thr_cfg = cfg.rules.residual_threshold_rad_s
+    calibrated: dict[str, Any]
+    try:
+        fit = fit_threshold(peaks, hours=hours, target_per_1000h=1.0, block_s=60.0)
+        calibrated = fit.as_dict()
+    except CalibrationError as err:
+        calibrated = {"error": str(err)}
+    judged_max = max(peaks) if peaks else None
+    thresholds = {
+        "theory_rad_s": round(gains.theory_threshold_rad_s, 4),
+        "dbar": round(gains.dbar, 6),
+        "configured_rad_s": thr_cfg if isinstance(thr_cfg, str) else round(float(thr_cfg), 4),
+        "fault_free_judged_residual_max_rad_s": None if judged_max is None
+        else round(judged_max, 4),
+        "fault_free_judged_samples": sum(r.get("judged_samples", 0) for r in free),
+        "calibrated_from_this_run": calibrated,
+        "theta_dev_max_judged": round(max((r.get("theta_dev_max") or 0.0) for r in free), 4)
+        if free else None,
+        "dtheta_max": cfg.band.dtheta_max,
+    }
+    wrong_total = sum(1 for r in faults if r["score"]["wrong_wheels"])
+    targets = _targets(by_type, n_fa, hours, wrong_total, len(faults))
+    sim_wall = sum(r["sim_wall_s"] for r in rows)
+    replay_wall = sum(r["replay_wall_s"] for r in rows)
+    sim_s = sum(r["duration_s"] for r in rows)
+    return {
+        "matrix": {**dataclasses.asdict(spec), "free_drives": len(free),
+                   "fault_drives": len(faults)},
+        "config": str(cfg.source),
+        "run": {"wall_s": round(wall, 1), "jobs": jobs,
+                "simulated_hours": round(sim_s / 3600.0, 3),
+                "cpu_sim_s": round(sim_wall, 1), "cpu_replay_s": round(replay_wall, 1),
+                "replay_x_realtime": round(sim_s / replay_wall, 1) if replay_wall else None,
+                "cpus": os.cpu_count()},
+        "faults": by_type,
+        "false_alarms": {
+            "fault_free_hours": round(hours, 3), "drives": len(free),
+            "alarms": n_fa, "drives_with_alarm": len(fa_drives),
+            "per_1000h": far,
+            "examples": [{"index": r["index"], "style": r["style"], "road": r["road"],
+                          "alarms": r["alarms"]} for r in fa_drives[:10]],
+        },
+        "wrong_wheel": {"fault_drives": len(faults), "drives_with_wrong_wheel": wrong_total},
+        "unobservable_share": unobs_share,
+        "thresholds": thresholds,
+        "targets": targets,
+        "drives": [_slim(r) for r in faults],
+    }
+
+
+def _slim(r: dict[str, Any]) -> dict[str, Any]:
+    return {k: r[k] for k in ("kind", "index", "style", "road", "sensor", "fault", "score",
+                              "alarms")}
+
+
+def _targets(by_type: dict[str, Any], n_fa: int, hours: float, wrong: int, n_faults: int
+             ) -> list[dict[str, Any]]:
+    j = by_type["jump"]["observable_dtheta_ge_1.5"]
+    s = by_type["shift"]["observable"]
+    s_within = by_type["shift"]["observable_detected_within_2s"]
+    out = []
+
+    def add(name: str, value: Any, goal: str, ok: bool | None, note: str = "") -> None:
+        out.append({"target": name, "measured": value, "goal": goal,
+                    "result": "n/a" if ok is None else ("PASS" if ok else "FAIL"),
+                    "note": note})
+
+    n = j["drives"]
+    add("jump |dtheta|>=1.5 while excited: detection", f"{j['detected']}/{n}",
+        ">= 99 %", None if not n else j["detected"] / n >= TARGET_DETECTION,
+        "" if n else "no observable jump of that size in the matrix")
+    add("jump |dtheta|>=1.5 while excited: p95 latency", j["latency_p95_s"], "<= 0.5 s",
+        None if j["latency_p95_s"] is None else j["latency_p95_s"] <= TARGET_JUMP_P95_S)
+    ns = s["drives"]
+    add("shift (observable): detected within 2 s of leaving the band", f"{s_within}/{ns}",
+        ">= 99 %", None if not ns else s_within / ns >= TARGET_DETECTION)
+    add("false alarms in fault-free hours", f"{n_fa} in {hours:.1f} h", "0 in 200 h",
+        n_fa == 0 and hours >= 200.0 if n_fa == 0 else False,
+        "" if hours >= 200.0 or n_fa else f"only {hours:.1f} h simulated: run --hours 200")
+    add("wrong-wheel alarms", f"{wrong}/{n_faults} fault drives", "0", wrong == 0)
+    return out
+
+
+# ---------------------------------------------------------------------------
+# The table
+# ---------------------------------------------------------------------------
+
+
+def format_report(rep: dict[str, Any]) -> str:
+    lines: list[str] = []
+    m, run = rep["matrix"], rep["run"]
+    lines.append(
+        f"matrix: seed {m['seed']}, {m['jump_drives']} jump + {m['shift_drives']} shift drives "
+        f"of {m['fault_drive_s']:g} s, {m['free_drives']} fault-free drives of "
+        f"{m['free_drive_s']:g} s ({rep['false_alarms']['fault_free_hours']:.2f} h); "
+        f"{run['simulated_hours']:.2f} simulated h in {run['wall_s']:.0f} s wall with "
+        f"-j {run['jobs']} (replay {run['replay_x_realtime']}x real time per process)")
+    lines.append("")
+    hdr = (f"{'fault':7} {'subset':34} {'drives':>6} {'detect':>8} {'p50 s':>7} "
+           f"{'p95 s':>7} {'wrong wheel':>11} {'pre-onset FA':>12}  first rule")
+    lines.append(hdr)
+    lines.append("-" * len(hdr))
+    for typ in ("jump", "shift"):
+        e = rep["faults"][typ]
+        subsets = ["all", "observable"]
+        if typ == "jump":
+            subsets += ["observable_dtheta_ge_1.5", "observable_dtheta_lt_1.5",
+                        "observable_downward"]
+        subsets += ["unobservable", "unobservable_excited_later"]
+        for sub in subsets:
+            st = e[sub]
+            lines.append(
+                f"{typ:7} {sub:34} {st['drives']:6d} {_pc(st['detection_rate']):>8} "
+                f"{_f(st['latency_p50_s']):>7} {_f(st['latency_p95_s']):>7} "
+                f"{_pc(st['wrong_wheel_rate']):>11} {st['early_alarm_drives']:12d}  "
+                + ", ".join(f"{k} {v}" for k, v in sorted(st["first_rule"].items())))
+    fa = rep["false_alarms"]
+    lines.append("")
+    lines.append(f"false alarms: {fa['alarms']} in {fa['fault_free_hours']:.2f} fault-free h "
+                 f"({fa['drives_with_alarm']} of {fa['drives']} drives) = "
+                 f"{_f(fa['per_1000h'])} per 1000 h")
+    for ex in fa["examples"]:
+        lines.append(f"  drive none-{ex['index']} ({ex['style']}, {ex['road']}): "
+                     + ", ".join(f"{a['wheel']} {a['rule']} at {a['t']:.2f} s"
+                                 for a in ex["alarms"]))
+    lines.append("")
+    lines.append("UNOBSERVABLE share of time (fault-free drives):")
+    lines.append(f"  {'style':8} {'hours':>7} " + " ".join(f"{w:>6}" for w in WHEELS))
+    for style, u in rep["unobservable_share"].items():
+        lines.append(f"  {style:8} {u['hours']:7.2f} "
+                     + " ".join(f"{u[w] * 100:5.1f}%" for w in WHEELS))
+    th = rep["thresholds"]
+    lines.append("")
+    cal = th["calibrated_from_this_run"]
+    cal_s = (f"{cal['threshold_rad_s']:.3g} rad/s (POT fit, 1 per 1000 h)"
+             if "threshold_rad_s" in cal else f"not fitted: {cal.get('error')}")
+    lines.append(
+        f"rule-1 threshold: theory (2/r) dbar = {th['theory_rad_s']:.3g} rad/s "
+        f"(dbar {th['dbar']:.4g}); configured {th['configured_rad_s']}; "
+        f"calibrated on these fault-free drives {cal_s}; largest judged residual "
+        f"{_f(th['fault_free_judged_residual_max_rad_s'])} rad/s over "
+        f"{th['fault_free_judged_samples']} judged samples")
+    lines.append(f"rule 2: largest |theta_hat - theta_bar| judged on fault-free drives "
+                 f"{_f(th['theta_dev_max_judged'])} (dtheta_max {th['dtheta_max']})")
+    lines.append("")
+    lines.append("targets (default config):")
+    for t in rep["targets"]:
+        lines.append(f"  {t['result']:5} {t['target']:58} {t['measured']!s:>16} "
+                     f"(goal {t['goal']})" + (f"  -- {t['note']}" if t["note"] else ""))
+    return "\n".join(lines)
+
+
+def _pc(x: float | None) -> str:
+    return "-" if x is None else f"{x * 100:.1f}%"
+
+
+def _f(x: float | None) -> str:
+    return "-" if x is None else f"{x:.3g}"
+
+
+__all__ = [
+    "DriveSpec",
+    "FaultTruth",
+    "MatrixSpec",
+    "draw_drive",
+    "excited_alone",
+    "format_report",
+    "run_matrix",
+    "score_fault",
+    "state_shares",
+]
