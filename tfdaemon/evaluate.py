@@ -742,6 +742,11 @@ def build_report(rows: Sequence[dict[str, Any]], spec: MatrixSpec, cfg: Any, gai
         "thresholds": thresholds,
         "targets": targets,
         "drives": [_slim(r) for r in faults],
+        "free_drives": [
+            {k: r.get(k) for k in ("index", "style", "road", "sensor", "alarms", "states_s",
+                                   "judged_samples", "theta_dev_max", "residual_peaks")}
+            for r in free
+        ],
     }
 
 
