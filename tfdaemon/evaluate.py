@@ -85,6 +85,7 @@ from tfdaemon.core.plant import (
     SlipControl,
     SpeedSensorSpec,
     TorqueSensorSpec,
+    compile_thetas,
     simulate_batch,
 )
 from tfdaemon.core.types import WHEELS
@@ -98,6 +99,9 @@ _KIND_CODE = {"none": 0, "jump": 1, "shift": 2}
 #: costs the integrator 5x more steps at 1e-5, and 1e-4 keeps the wheel speeds well
 #: below the 0.01 km/h sensor resolution of error in between.
 PLANT_RTOL = 1e-4
+
+#: Lowest true theta a fault may give (below, the fault is flipped upwards).
+THETA_FLOOR = 0.2
 
 #: Targets on the default configuration (issue 7).
 TARGET_JUMP_MIN_DTHETA = 1.5
@@ -374,12 +378,27 @@ def draw_drive(spec: MatrixSpec, params: ModelParams, band_low: float, band_high
         driver=driver, slip_control=SlipControl(), sensor=sensor,
         seed=int(rng.integers(2**31)),
     )
-    if fault is not None and fault.type == "shift":
-        from tfdaemon.core.plant import compile_thetas
-
+    if fault is not None:
         prof = compile_thetas([case])[0][fault.wheel]
-        exit_t = pr.first_exit(prof, band_low, band_high)
-        fault = dataclasses.replace(fault, leaves_band_s=exit_t)
+        if min(prof.values) < THETA_FLOOR:
+            # a fault towards more grip on a road that then gets grippier still would take
+            # theta below 0 (not physical): flip the fault upwards
+            fl = thetas[fault.wheel].faults[0]
+            flipped: pr.Fault
+            if isinstance(fl, pr.Jump):
+                assert fl.by is not None
+                flipped = pr.Jump(fl.at_s, by=abs(fl.by))
+                fault = dataclasses.replace(fault, magnitude=abs(fault.magnitude))
+            else:
+                flipped = pr.Drift(fl.onset_s, abs(fl.rate_per_s),
+                                   float(rng.uniform(5.5, 6.0)))
+                fault = dataclasses.replace(fault, magnitude=abs(fault.magnitude))
+            thetas[fault.wheel] = pr.ThetaSpec(base, variation, (flipped,))
+            case = dataclasses.replace(case, theta=(thetas[0], thetas[1], thetas[2], thetas[3]))
+            prof = compile_thetas([case])[0][fault.wheel]
+        if fault.type == "shift":
+            exit_t = pr.first_exit(prof, band_low, band_high)
+            fault = dataclasses.replace(fault, leaves_band_s=exit_t)
     return DriveSpec(kind, index, style, road_name, sensor_d, case, fault, tuple(man), vehicle)
 
 
@@ -417,13 +436,15 @@ def _excited_time(t: np.ndarray, alone: np.ndarray, wheel: int, t0: float, t1: f
 
 
 @dataclass
-class _Ctx:
+class EvalContext:
+    """What a worker needs: the config, the resolved gains, the matrix spec."""
+
     cfg: Any
     gains: Any
     spec: MatrixSpec
 
 
-_CTX: _Ctx | None = None
+_CTX: EvalContext | None = None
 
 
 def _init_worker(cfg_path: str, overrides: dict[str, Any] | None, gains: Any,
@@ -431,7 +452,7 @@ def _init_worker(cfg_path: str, overrides: dict[str, Any] | None, gains: Any,
     global _CTX
     from tfdaemon.config import load_config
 
-    _CTX = _Ctx(load_config(cfg_path, overrides=overrides), gains, spec)
+    _CTX = EvalContext(load_config(cfg_path, overrides=overrides), gains, spec)
 
 
 def state_shares(events: Sequence[dict[str, Any]], t_end: float) -> dict[str, dict[str, float]]:
@@ -449,7 +470,7 @@ def state_shares(events: Sequence[dict[str, Any]], t_end: float) -> dict[str, di
     return out
 
 
-def run_drives(ctx: _Ctx, drives: Sequence[DriveSpec]) -> list[dict[str, Any]]:
+def run_drives(ctx: EvalContext, drives: Sequence[DriveSpec]) -> list[dict[str, Any]]:
     """Simulate a batch (same duration), replay each drive, score it against its truth."""
     from tfdaemon.app import build_engine
     from tfdaemon.calibrate import ResidualRecorder, replay_probed
@@ -652,7 +673,8 @@ def build_report(rows: Sequence[dict[str, Any]], spec: MatrixSpec, cfg: Any, gai
     free = [r for r in rows if r["kind"] == "none"]
     by_type: dict[str, Any] = {}
     for typ in ("jump", "shift"):
-        fr = [r for r in faults if r["fault"]["type"] == typ]
+        fr = [r for r in faults if r["fault"]["type"] == typ
+              and (typ == "jump" or r["fault"]["leaves_band_s"] is not None)]
         obs = [r for r in fr if r["fault"]["observable"]]
         unobs = [r for r in fr if not r["fault"]["observable"]]
         entry: dict[str, Any] = {
@@ -670,6 +692,8 @@ def build_report(rows: Sequence[dict[str, Any]], spec: MatrixSpec, cfg: Any, gai
             entry["observable_downward"] = _fault_stats(
                 [r for r in obs if r["fault"]["magnitude"] < 0])
         else:
+            entry["never_left_band"] = sum(1 for r in faults if r["fault"]["type"] == "shift"
+                                           and r["fault"]["leaves_band_s"] is None)
             within = [r for r in obs if r["score"]["detected"]
                       and (r["score"]["latency_s"] or 0.0) <= TARGET_SHIFT_LATENCY_S]
             entry["observable_detected_within_2s"] = len(within)
@@ -862,11 +886,13 @@ def _f(x: float | None) -> str:
 
 __all__ = [
     "DriveSpec",
+    "EvalContext",
     "FaultTruth",
     "MatrixSpec",
     "draw_drive",
     "excited_alone",
     "format_report",
+    "run_drives",
     "run_matrix",
     "score_fault",
     "state_shares",
