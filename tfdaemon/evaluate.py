@@ -46,6 +46,9 @@ Scoring
 * A fault is *detected* when its wheel enters JUMP_FAULT or SHIFT_FAULT at or after
   the onset (either rule; the first rule is reported). Latency: alarm time minus onset
   (jump) or minus the time theta leaves the band (shift).
+* A fault is *masked* when its wheel already carries a (latched) false alarm from
+  before the onset: the fault cannot change the wheel's state. The targets are
+  computed on unmasked faults; the masked ones are counted next to them.
 * A *wrong-wheel* alarm: an alarm on another wheel of a fault drive at or after the
   onset. Alarms before the onset (any wheel) are false alarms of a healthy car and
   are reported as ``early_alarm_drives`` (they are not in the false-alarm rate, which
@@ -581,6 +584,8 @@ def score_fault(fault: dict[str, Any], alarms: Sequence[dict[str, Any]]) -> dict
         "wrong_wheels": wrong,
         "early_alarm": bool(early),
         "early_alarms": len(early),
+        # a latched alarm on the faulty wheel before the onset hides the fault
+        "masked": any(a["wheel"] == w for a in early),
     }
 
 
@@ -661,6 +666,7 @@ def _fault_stats(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "wrong_wheel_drives": len(wrong),
         "wrong_wheel_rate": _rate(len(wrong), len(rows)),
         "early_alarm_drives": sum(1 for r in rows if r["score"]["early_alarm"]),
+        "masked_drives": sum(1 for r in rows if r["score"].get("masked")),
         "first_rule": rules,
     }
 
@@ -687,16 +693,22 @@ def build_report(rows: Sequence[dict[str, Any]], spec: MatrixSpec, cfg: Any, gai
         if typ == "jump":
             big = [r for r in obs if abs(r["fault"]["magnitude"]) >= TARGET_JUMP_MIN_DTHETA]
             entry["observable_dtheta_ge_1.5"] = _fault_stats(big)
+            entry["observable_dtheta_ge_1.5_unmasked"] = _fault_stats(
+                [r for r in big if not r["score"]["masked"]])
             entry["observable_dtheta_lt_1.5"] = _fault_stats(
                 [r for r in obs if abs(r["fault"]["magnitude"]) < TARGET_JUMP_MIN_DTHETA])
             entry["observable_downward"] = _fault_stats(
                 [r for r in obs if r["fault"]["magnitude"] < 0])
         else:
+            entry["observable_unmasked"] = _fault_stats(
+                [r for r in obs if not r["score"]["masked"]])
             entry["never_left_band"] = sum(1 for r in faults if r["fault"]["type"] == "shift"
                                            and r["fault"]["leaves_band_s"] is None)
             within = [r for r in obs if r["score"]["detected"]
                       and (r["score"]["latency_s"] or 0.0) <= TARGET_SHIFT_LATENCY_S]
             entry["observable_detected_within_2s"] = len(within)
+            entry["observable_unmasked_detected_within_2s"] = sum(
+                1 for r in within if not r["score"]["masked"])
         by_type[typ] = entry
 
     hours = sum(r["duration_s"] for r in free) / 3600.0
@@ -765,25 +777,31 @@ def build_report(rows: Sequence[dict[str, Any]], spec: MatrixSpec, cfg: Any, gai
         "unobservable_share": unobs_share,
         "thresholds": thresholds,
         "targets": targets,
-        "drives": [_slim(r) for r in faults],
-        "free_drives": [
-            {k: r.get(k) for k in ("index", "style", "road", "sensor", "alarms", "states_s",
-                                   "judged_samples", "theta_dev_max", "residual_peaks")}
-            for r in free
-        ],
+        "drives": list(faults),
+        "free_drives": list(free),
     }
 
 
-def _slim(r: dict[str, Any]) -> dict[str, Any]:
-    return {k: r[k] for k in ("kind", "index", "style", "road", "sensor", "fault", "score",
-                              "alarms")}
+def rescore(rep: dict[str, Any], cfg: Any, gains: Any) -> dict[str, Any]:
+    """The report again from the drive rows of an earlier report (scoring changes)."""
+    rows = [dict(r) for r in rep["drives"]] + [dict(r) for r in rep["free_drives"]]
+    for r in rows:
+        if r["kind"] != "none":
+            r["score"] = score_fault(r["fault"], r["alarms"])
+    m = {k: v for k, v in rep["matrix"].items() if k not in ("free_drives", "fault_drives")}
+    return build_report(rows, MatrixSpec(**m), cfg, gains, wall=rep["run"]["wall_s"],
+                        jobs=rep["run"]["jobs"])
 
 
 def _targets(by_type: dict[str, Any], n_fa: int, hours: float, wrong: int, n_faults: int
              ) -> list[dict[str, Any]]:
-    j = by_type["jump"]["observable_dtheta_ge_1.5"]
-    s = by_type["shift"]["observable"]
-    s_within = by_type["shift"]["observable_detected_within_2s"]
+    # on faults not hidden by a false alarm latched on their wheel before the onset (the
+    # false alarms are their own target); the masked ones are in the note
+    j = by_type["jump"]["observable_dtheta_ge_1.5_unmasked"]
+    j_masked = by_type["jump"]["observable_dtheta_ge_1.5"]["masked_drives"]
+    s = by_type["shift"]["observable_unmasked"]
+    s_masked = by_type["shift"]["observable"]["masked_drives"]
+    s_within = by_type["shift"]["observable_unmasked_detected_within_2s"]
     out = []
 
     def add(name: str, value: Any, goal: str, ok: bool | None, note: str = "") -> None:
@@ -794,12 +812,14 @@ def _targets(by_type: dict[str, Any], n_fa: int, hours: float, wrong: int, n_fau
     n = j["drives"]
     add("jump |dtheta|>=1.5 while excited: detection", f"{j['detected']}/{n}",
         ">= 99 %", None if not n else j["detected"] / n >= TARGET_DETECTION,
-        "" if n else "no observable jump of that size in the matrix")
+        (f"{j_masked} more masked by a false alarm latched before the onset" if j_masked
+         else "") if n else "no observable jump of that size in the matrix")
     add("jump |dtheta|>=1.5 while excited: p95 latency", j["latency_p95_s"], "<= 0.5 s",
         None if j["latency_p95_s"] is None else j["latency_p95_s"] <= TARGET_JUMP_P95_S)
     ns = s["drives"]
     add("shift (observable): detected within 2 s of leaving the band", f"{s_within}/{ns}",
-        ">= 99 %", None if not ns else s_within / ns >= TARGET_DETECTION)
+        ">= 99 %", None if not ns else s_within / ns >= TARGET_DETECTION,
+        f"{s_masked} more masked by a false alarm latched before the onset" if s_masked else "")
     add("false alarms in fault-free hours", f"{n_fa} in {hours:.1f} h", "0 in 200 h",
         n_fa == 0 and hours >= 200.0 if n_fa == 0 else False,
         "" if hours >= 200.0 or n_fa else f"only {hours:.1f} h simulated: run --hours 200")
@@ -823,22 +843,25 @@ def format_report(rep: dict[str, Any]) -> str:
         f"-j {run['jobs']} (replay {run['replay_x_realtime']}x real time per process)")
     lines.append("")
     hdr = (f"{'fault':7} {'subset':34} {'drives':>6} {'detect':>8} {'p50 s':>7} "
-           f"{'p95 s':>7} {'wrong wheel':>11} {'pre-onset FA':>12}  first rule")
+           f"{'p95 s':>7} {'wrong wheel':>11} {'pre-onset FA':>12} {'masked':>6}  first rule")
     lines.append(hdr)
     lines.append("-" * len(hdr))
     for typ in ("jump", "shift"):
         e = rep["faults"][typ]
         subsets = ["all", "observable"]
         if typ == "jump":
-            subsets += ["observable_dtheta_ge_1.5", "observable_dtheta_lt_1.5",
-                        "observable_downward"]
+            subsets += ["observable_dtheta_ge_1.5", "observable_dtheta_ge_1.5_unmasked",
+                        "observable_dtheta_lt_1.5", "observable_downward"]
+        else:
+            subsets += ["observable_unmasked"]
         subsets += ["unobservable", "unobservable_excited_later"]
         for sub in subsets:
             st = e[sub]
             lines.append(
                 f"{typ:7} {sub:34} {st['drives']:6d} {_pc(st['detection_rate']):>8} "
                 f"{_f(st['latency_p50_s']):>7} {_f(st['latency_p95_s']):>7} "
-                f"{_pc(st['wrong_wheel_rate']):>11} {st['early_alarm_drives']:12d}  "
+                f"{_pc(st['wrong_wheel_rate']):>11} {st['early_alarm_drives']:12d} "
+                f"{st['masked_drives']:6d}  "
                 + ", ".join(f"{k} {v}" for k, v in sorted(st["first_rule"].items())))
     fa = rep["false_alarms"]
     lines.append("")
