@@ -1,26 +1,29 @@
-"""Cost of the observer: per wheel-step, the core share at 4 wheels x 100 Hz, and batched.
+"""Cost of the observer: per wheel-step and the core share at 4 wheels x 100 Hz.
 
-Prints figures (no pass/fail): the machine is noisy, so ratios are against
-baselines measured in the same run:
-  * baseline A: the same kernel on numpy arrays of one wheel (what a naive
-    "vectorised" per-wheel implementation costs);
-  * the scalar path (the daemon), with the sub-steps the shipped configuration
-    takes for a 10 ms frame period (max_substep_s = 10 ms -> 1 sub-step);
-  * the batch path over 4096 wheels (fleet replay), per wheel-step.
+Prints figures (no pass/fail): the machine is noisy, so ratios are against a
+baseline measured in the same run:
+  * the built kernel (setup.py compiles tfdaemon/core/observer.py with mypyc), with
+    the sub-steps the shipped configuration takes for a 10 ms frame period
+    (max_substep_s = 10 ms -> 1 sub-step);
+  * baseline: the same source interpreted (tfdaemon._pure.interpreted_module), the
+    cost without the build (TFDAEMON_PURE=1).
 Run: python benchmarks/bench_core.py
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
+from typing import Any
 
 import numpy as np
 
-from tfdaemon.core.observer import BatchObserver, ObserverModel, WheelObserver
+from tfdaemon._pure import build_status, interpreted_module
+from tfdaemon.core import observer as built
 
 
-def model() -> ObserverModel:
+def model() -> built.ObserverModel:
     """The shipped configuration's observer (config/tfdaemon.yaml, gains designed)."""
     from pathlib import Path
 
@@ -47,6 +50,15 @@ def best_of(fn, repeat: int = 5) -> float:
     return best
 
 
+def per_step(mod: Any, m: Any, om_l: list[float], tq_l: list[float], dt: float) -> float:
+    def run() -> None:
+        o = mod.WheelObserver(m, 2.5, om_l[0])
+        for w, t in zip(om_l, tq_l, strict=False):
+            o.step(dt, w, t)
+
+    return best_of(run) / len(om_l)
+
+
 def main() -> None:
     n = 20000
     dt = 0.01
@@ -54,44 +66,19 @@ def main() -> None:
     om_l, tq_l = omega.tolist(), torque.tolist()
     m = model()
     subs = math.ceil(dt / m.max_substep_s - 1e-9)
-
-    def scalar() -> None:
-        o = WheelObserver(m, 2.5, om_l[0])
-        for w, t in zip(om_l, tq_l, strict=False):
-            o.step(dt, w, t)
-
-    def numpy_one() -> None:
-        o = BatchObserver(m, 2.5, np.array([om_l[0]]))
-        for k in range(n // 10):
-            o.step(dt, omega[k : k + 1], torque[k : k + 1])
-
-    t_scalar = best_of(scalar) / n
-    t_np1 = best_of(numpy_one, 3) / (n // 10)
-    per_substep = t_scalar / subs
-    core = 4 * 100 * t_scalar
-    print(f"scheme: linearly implicit Euler, {subs} sub-step(s) per 10 ms frame, FOH inputs")
-    print(f"scalar (daemon) path   : {t_scalar * 1e6:8.2f} us per wheel-step "
-          f"({per_substep * 1e6:.2f} us per sub-step)")
-    print(f"baseline numpy 1-wheel : {t_np1 * 1e6:8.2f} us per wheel-step "
-          f"(scalar is {t_np1 / t_scalar:.1f}x faster)")
-    print(f"4 wheels x 100 Hz      : {core * 100:8.3f} % of one core (target <= 0.5 %)")
-
-    nb = 4096
-    steps = 200
-    rng = np.random.default_rng(2)
-    om0 = rng.uniform(20, 90, nb)
-    bo = BatchObserver(m, 2.5, om0)
-    om_b = om0.copy()
-
-    def batch() -> None:
-        nonlocal om_b
-        for _k in range(steps):
-            om_b = np.maximum(om_b - 0.05, 0.0)
-            bo.step(dt, om_b, 900.0)
-
-    t_batch = best_of(batch, 3) / (steps * nb)
-    print(f"batch over {nb} wheels : {t_batch * 1e6:8.3f} us per wheel-step "
-          f"({t_scalar / t_batch:.0f}x the scalar path's throughput)")
+    src = interpreted_module("tfdaemon.core.observer")
+    m_src = src.ObserverModel(**{f.name: getattr(m, f.name) for f in dataclasses.fields(m)})
+    t_built = per_step(built, m, om_l, tq_l, dt)
+    t_src = per_step(src, m_src, om_l, tq_l, dt)
+    core = 4 * 100 * t_built
+    print(f"build: {build_status()}; scheme: linearly implicit Euler, {subs} sub-step(s) "
+          f"per 10 ms frame, FOH inputs")
+    print(f"built kernel (daemon)   : {t_built * 1e6:8.3f} us per wheel-step "
+          f"({t_built / subs * 1e6:.3f} us per sub-step)")
+    print(f"interpreted (baseline)  : {t_src * 1e6:8.3f} us per wheel-step "
+          f"(the build is {t_src / t_built:.1f}x faster)")
+    print(f"4 wheels x 100 Hz       : {core * 100:8.4f} % of one core (target <= 0.5 %); "
+          f"interpreted {4 * 100 * t_src * 100:.3f} %")
 
 
 if __name__ == "__main__":

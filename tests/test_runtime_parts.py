@@ -84,5 +84,10 @@ def test_metrics_real_scrape_on_loopback() -> None:
     assert 'tfdaemon_wheel_state{tfdaemon_wheel_state="JUMP_FAULT",wheel="FL"} 1.0' in body
     assert 'tfdaemon_alarms_total{rule="jump",wheel="FL"} 1.0' in body
     assert 'tfdaemon_loop_latency_seconds_bucket{le="5e-05"} 1.0' in body
-    assert "tfdaemon_build_info{version=" in body
+    from tfdaemon import __version__
+    from tfdaemon._pure import build_status
+
+    assert (
+        f'tfdaemon_build_info{{build="{build_status()}",version="{__version__}"}} 1.0' in body
+    )
     json.dumps(body)  # text exposition, nothing binary

@@ -1,3 +1,10 @@
 """tfdaemon: tire fault detection from ABS wheel speed and torque on the CAN bus."""
 
 __version__ = "0.1.0"
+
+import os as _os
+
+if _os.environ.get("TFDAEMON_PURE") == "1":
+    from tfdaemon._pure import install as _install
+
+    _install()

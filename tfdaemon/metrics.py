@@ -22,6 +22,7 @@ from prometheus_client import (
 )
 
 from tfdaemon import __version__
+from tfdaemon._pure import build_status
 from tfdaemon.core.types import WHEELS, Rule, WheelState
 
 #: Loop-latency buckets [s]: sub-millisecond resolution where the daemon lives.
@@ -153,9 +154,13 @@ class Metrics:
         self.theta_band_high = Gauge(
             "tfdaemon_theta_band_high", "Rule-2 band: theta_bar + dtheta_max.", registry=r
         )
-        self.build_info = Info("tfdaemon_build", "tfdaemon version.", registry=r)
+        self.build_info = Info(
+            "tfdaemon_build",
+            "tfdaemon version; build: compiled (mypyc), interpreted or mixed.",
+            registry=r,
+        )
         self.config_info = Info("tfdaemon_config", "The configuration in use.", registry=r)
-        self.build_info.info({"version": __version__})
+        self.build_info.info({"version": __version__, "build": build_status()})
         # Pre-create labelled children so every series exists from the first scrape.
         for w in WHEELS:
             self.theta_hat.labels(w)

@@ -18,7 +18,8 @@ from hypothesis import strategies as st
 
 from tfdaemon.core import model as M
 from tfdaemon.core import params as P
-from tfdaemon.core.observer import BatchObserver, ObserverModel, WheelObserver
+from tfdaemon._pure import interpreted_module
+from tfdaemon.core.observer import ObserverModel, WheelObserver
 
 # A stabilising L for the passenger car (A + LC Hurwitz; P B = gamma2 C^T holds
 # for it with gamma2 = 0.555): from a max lambda_min(Q) LMI solve, frozen here
@@ -143,40 +144,37 @@ def test_discrete_matches_continuous_reference() -> None:
     assert np.all((ratio > 1.6) & (ratio < 4.0)), ratio
 
 
-def test_batch_equals_scalar_to_1e12() -> None:
-    rng = np.random.default_rng(7)
-    model = make_model(gamma1=200.0, k=0.5, eps=0.0)
-    n = 16
-    omega0 = rng.uniform(10, 90, n)
-    batch = BatchObserver(model, 2.5, omega0)
-    scal = [WheelObserver(model, 2.5, w) for w in omega0]
-    omega = omega0.copy()
-    for step in range(200):
-        dt = rng.uniform(0.005, 0.02, n)
-        omega = omega + rng.normal(0, 0.3, n)
-        tq = rng.uniform(-800, 1500, n)
-        # per-wheel sub-step counts must match for bit-level comparison:
-        for i, o in enumerate(scal):
-            o.step(dt[i], omega[i], tq[i])
-        # run the batch one wheel-group at a time with the same n_sub as each scalar
-        ns = np.ceil(dt / model.max_substep_s - 1e-9).astype(int)
-        for nsub in np.unique(ns):
-            sel = ns == nsub
-            sub = BatchObserver(model, 2.5, omega0[sel])
-            sub.x1, sub.x2_m_s = batch.x1[sel], batch.x2_m_s[sel]
-            sub.x3_m_s, sub.theta_hat = batch.x3_m_s[sel], batch.theta_hat[sel]
-            sub.step(dt[sel], omega[sel], tq[sel], n_sub=int(nsub))
-            batch.x1[sel], batch.x2_m_s[sel] = sub.x1, sub.x2_m_s
-            batch.x3_m_s[sel], batch.theta_hat[sel] = sub.x3_m_s, sub.theta_hat
-        if step == 0:  # one step: the two forms agree to rounding
-            for i, o in enumerate(scal):
-                assert o.theta_hat == pytest.approx(batch.theta_hat[i], abs=1e-12, rel=1e-12)
-                assert o.x3_m_s == pytest.approx(batch.x3_m_s[i], abs=1e-12, rel=1e-12)
-    # 200 stiff steps amplify libm-vs-numpy exp differences (1 ulp) a little
-    for i, o in enumerate(scal):
-        assert o.theta_hat == pytest.approx(batch.theta_hat[i], abs=1e-8, rel=1e-8)
-        assert o.x2_m_s == pytest.approx(batch.x2_m_s[i], abs=1e-8, rel=1e-8)
-        assert o.x3_m_s == pytest.approx(batch.x3_m_s[i], abs=1e-8, rel=1e-8)
+def test_compiled_kernel_equals_its_interpreted_source() -> None:
+    """The mypyc build (setup.py) is the same source compiled: same numbers.
+
+    On x86-64 the C code does the same IEEE operations in the same order and calls
+    the same libm, so the states agree to the last bit over 2000 stiff steps; the
+    tolerance leaves room for a compiler that contracts a*b+c into an FMA (aarch64).
+    """
+    import tfdaemon.core.observer as built
+
+    pure = interpreted_module("tfdaemon.core.observer")
+    assert not pure.__file__.endswith(".so")
+    rng = np.random.default_rng(11)
+    model_b = make_model(gamma1=200.0, k=0.5, eps=0.1)
+    fields = {f.name: getattr(model_b, f.name) for f in dataclasses.fields(model_b)}
+    model_p = pure.ObserverModel(**fields)
+    ob = built.WheelObserver(model_b, 2.5, 60.0)
+    op = pure.WheelObserver(model_p, 2.5, 60.0)
+    omega = 60.0
+    worst = 0.0
+    for k in range(2000):
+        dt = float(rng.uniform(0.005, 0.025))
+        omega = max(0.0, omega + float(rng.normal(-0.05, 0.4)))
+        tq = float(rng.uniform(-800, 2500))
+        adapt = bool(k % 7)
+        vref = None if k % 11 == 0 else 0.3 * omega + float(rng.normal(0, 0.1))
+        rb = ob.step(dt, omega, tq, adapt, vref)
+        rp = op.step(dt, omega, tq, adapt, vref)
+        for a, b in ((rb, rp), (ob.theta_hat, op.theta_hat), (ob.x1, op.x1),
+                     (ob.x2_m_s, op.x2_m_s), (ob.x3_m_s, op.x3_m_s)):
+            worst = max(worst, abs(a - b) / max(1.0, abs(b)))
+    assert worst <= 1e-9, worst
 
 
 def test_explicit_euler_would_diverge_but_this_scheme_does_not() -> None:

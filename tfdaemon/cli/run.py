@@ -14,6 +14,7 @@ import threading
 from pathlib import Path
 from typing import Any
 
+from tfdaemon._pure import build_status
 from tfdaemon.cli._common import default_config_path, setup_logging
 from tfdaemon.errors import TfdError
 
@@ -93,6 +94,13 @@ def build_daemon(
         on_event=on_event,
         link_up=link_watch(cfg) if bus_factory is None else None,
     )
+    build = build_status()
+    if build != "compiled":
+        log.warning(
+            "the hot path runs %s (no complete mypyc build): expect several times the CPU "
+            "(see README, 'The compiled hot path')",
+            build,
+        )
     log.info(
         "tfdaemon on %s:%s, gains %s (theory threshold %.3f rad/s, in use %.3f rad/s), metrics %s",
         cfg.bus.interface,

@@ -38,9 +38,9 @@ where ``J = df/dxi`` is the exact Jacobian of (11)-(12) without the switching
 term, evaluated at ``xi_k``. For a linear system this is backward Euler: it is
 L-stable, so every fast mode above is damped for any ``h`` instead of blowing up.
 It costs one 4x4 solve per sub-step, done by block elimination of theta_hat
-(``J_theta,theta = 0``) and Cramer's rule on the 3x3 Schur complement, so the
-same branch-free code runs on Python floats (one wheel) and numpy arrays (a
-batch of wheels).
+(``J_theta,theta = 0``) and Cramer's rule on the 3x3 Schur complement, in
+straight-line float arithmetic (no numpy: on 3-vectors its call overhead costs
+more than the arithmetic).
 
 The switching term ``k B sgn(y - y_hat)`` is discretised *implicitly*
 (Acary & Brogliato, 2010): ``s`` is the value of ``sgn`` at the new output error.
@@ -63,26 +63,23 @@ Sample intervals come from timestamps: ``dt`` is split into
 newest sample, ``y`` and ``u`` follow a first-order hold (``y`` taken at the end
 of each sub-step, ``u`` at its middle): an ABS modulates brake torque at
 1e4 N m/s, and holding the newest torque over a 10 ms frame would put half a
-frame of that ramp, about 30 m/s^2 of wheel acceleration, into the model. The
-:class:`BatchObserver` (and ``foh=False``) hold the newest sample instead.
+frame of that ramp, about 30 m/s^2 of wheel acceleration, into the model
+(``foh=False`` holds the newest sample instead).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
-
-import numpy as np
+from typing import Final
 
 from .model import StateSpace
 from .params import ObserverGains
 
-V_MAX_M_S = 150.0
+V_MAX_M_S: Final = 150.0
 """Bound on |v_hat| and |vr_hat| [m/s] (540 km/h): the admissible box of x2, x3."""
 
-X1_MAX_FACTOR = 2.0
+X1_MAX_FACTOR: Final = 2.0
 """|x1_hat| <= X1_MAX_FACTOR * mu_s / theta_min: twice the physical bristle bound."""
 
 
@@ -177,20 +174,10 @@ def k_from_bound(theta_max: float, phi_max: float) -> float:
 
 # -- the kernel ---------------------------------------------------------------
 #
-# ``_substep`` is written once, branch-free, with arithmetic operators only and
-# the few elementwise functions passed in through ``ops``: the same code runs on
-# Python floats (the daemon, ~1 us per operation beats numpy on 3-vectors) and on
-# numpy arrays of any shape (fleet replay, thousands of wheels at once).
-
-
-@dataclass(frozen=True)
-class _Ops:
-    exp: Callable[[Any], Any]
-    sqrt: Callable[[Any], Any]
-    clip: Callable[[Any, Any, Any], Any]
-    sign: Callable[[Any], Any]
-    maximum: Callable[[Any, Any], Any]
-    where: Callable[[Any, Any, Any], Any]
+# ``_substep`` is written once, on Python floats, with every annotation a plain
+# ``float``: interpreted it costs a few microseconds; built with mypyc (see
+# setup.py and :mod:`tfdaemon.accel`) the same source becomes C on unboxed
+# doubles, about 15x faster, with no JIT (the unit sets MemoryDenyWriteExecute).
 
 
 def _clip_scalar(v: float, lo: float, hi: float) -> float:
@@ -205,35 +192,22 @@ def _where_scalar(c: bool, a: float, b: float) -> float:
     return a if c else b
 
 
-SCALAR_OPS = _Ops(
-    exp=math.exp,
-    sqrt=math.sqrt,
-    clip=_clip_scalar,
-    sign=_sign_scalar,
-    maximum=max,
-    where=_where_scalar,
-)
-ARRAY_OPS = _Ops(
-    exp=np.exp, sqrt=np.sqrt, clip=np.clip, sign=np.sign, maximum=np.maximum, where=np.where
-)
-
-_TINY = 1e-300
+_TINY: Final = 1e-300
 
 
 def _substep(
     m: ObserverModel,
-    ops: _Ops,
-    x1: Any,
-    x2: Any,
-    x3: Any,
-    th: Any,
-    y: Any,
-    u: Any,
-    h: Any,
-    gate: Any = 1.0,
-    vref: Any = 0.0,
-    kv: Any = 0.0,
-) -> tuple[Any, Any, Any, Any, Any]:
+    x1: float,
+    x2: float,
+    x3: float,
+    th: float,
+    y: float,
+    u: float,
+    h: float,
+    gate: float = 1.0,
+    vref: float = 0.0,
+    kv: float = 0.0,
+) -> tuple[float, float, float, float, float]:
     """One linearly implicit Euler sub-step of (11)-(12); returns (x1, x2, x3, th, ye).
 
     ``u`` is u_T = r T / J [m/s^2], ``y`` the measured omega [rad/s], ``h`` [s].
@@ -243,13 +217,13 @@ def _substep(
     ``ye`` is the output error y - C x_hat at the end of the sub-step [rad/s].
     """
     ax3 = abs(x3)
-    q = ops.sqrt(ax3 * m.inv_vs)
-    e = ops.exp(-q)
+    q = math.sqrt(ax3 * m.inv_vs)
+    e = math.exp(-q)
     g = m.mu_c + m.dmu * e  # g(x3), eq. (1)
     inv_g = 1.0 / g
     fv = ax3 * inv_g  # f(x3) = |x3| / g(x3)
     # f'(x3) = sgn(x3) [1/g + (mu_s - mu_c) e^{-q} q / (2 g^2)],  q = sqrt(|x3|/vs)
-    dfv = ops.sign(x3) * (inv_g + m.dmu * e * q * 0.5 * inv_g * inv_g)
+    dfv = _sign_scalar(x3) * (inv_g + m.dmu * e * q * 0.5 * inv_g * inv_g)
     ph = fv * x1  # phi(x_hat)
     dph1 = fv  # dphi/dx1
     dph3 = x1 * dfv  # dphi/dx3
@@ -263,7 +237,8 @@ def _substep(
     # Excitation dead-zone on the adaptation: theta is only learnt while the wheel slips.
     # Normalised adaptation (Ioannou & Sun, Robust Adaptive Control, 4.3): gamma1 /
     # (1 + kappa phi^2) caps the loop rate gamma1 phi^2 CB of (12) at gamma1 CB / kappa.
-    gam = (m.gamma1 * gate) * (ax3 >= m.adapt_min_slip_m_s) / (1.0 + m.adapt_kappa * ph * ph)
+    excited = 1.0 if ax3 >= m.adapt_min_slip_m_s else 0.0
+    gam = (m.gamma1 * gate) * excited / (1.0 + m.adapt_kappa * ph * ph)
     f4 = gam * ph * ye
 
     # Jacobian blocks.  J_xx = A + L C + th B (grad phi)^T ;  J_xth = B phi ;
@@ -306,7 +281,7 @@ def _substep(
     k33 = g11 * g22 - g12 * g21
     det = g11 * k11 + g12 * k21 + g13 * k31
     # Guard a (practically impossible) singular Schur complement.
-    inv_det = 1.0 / ops.where(abs(det) > 1e-12, det, 1e-12)
+    inv_det = 1.0 / _where_scalar(abs(det) > 1e-12, det, 1e-12)
 
     # Right-hand side without switching: h f_x + h B phi * h f4 ;  G dx0 = r0.
     hf4 = h * f4
@@ -327,12 +302,12 @@ def _substep(
     # Implicit sgn: ye' = a - s b, s = sat(ye'/eps) in [-1, 1]  =>  s = clip(a / (b + eps)).
     a = ye - (m.c2 * d2 + m.c3 * d3)
     b = m.c2 * s2 + m.c3 * s3
-    s = ops.clip(a / ops.maximum(b + m.eps_bl, _TINY), -1.0, 1.0)
+    s = _clip_scalar(a / max(b + m.eps_bl, _TINY), -1.0, 1.0)
 
-    x1n = ops.clip(x1 + d1 + s * s1, -m.x1_max, m.x1_max)
-    x2n = ops.clip(x2 + d2 + s * s2, -V_MAX_M_S, V_MAX_M_S)
-    x3n = ops.clip(x3 + d3 + s * s3, -V_MAX_M_S, V_MAX_M_S)
-    thn = ops.clip(th + dth + s * sth, m.theta_min, m.theta_max)  # projection
+    x1n = _clip_scalar(x1 + d1 + s * s1, -m.x1_max, m.x1_max)
+    x2n = _clip_scalar(x2 + d2 + s * s2, -V_MAX_M_S, V_MAX_M_S)
+    x3n = _clip_scalar(x3 + d3 + s * s3, -V_MAX_M_S, V_MAX_M_S)
+    thn = _clip_scalar(th + dth + s * sth, m.theta_min, m.theta_max)  # projection
     yen = y - (m.c2 * x2n + m.c3 * x3n)
     return x1n, x2n, x3n, thn, yen
 
@@ -404,7 +379,7 @@ class WheelObserver:
             yj = y0 + dy * ((j + 1) / n)
             uj = u0 + du * ((j + 0.5) / n)
             x1, x2, x3, th, ye = _substep(
-                m, SCALAR_OPS, x1, x2, x3, th, yj, uj, h, gate, vref, kv
+                m, x1, x2, x3, th, yj, uj, h, gate, vref, kv
             )
         self.x1, self.x2_m_s, self.x3_m_s, self.theta_hat = x1, x2, x3, th
         self.residual_rad_s = ye
@@ -425,46 +400,3 @@ class WheelObserver:
         ax3 = abs(self.x3_m_s)
         g = m.mu_c + m.dmu * math.exp(-math.sqrt(ax3 * m.inv_vs))
         return ax3 / g * self.x1
-
-
-class BatchObserver:
-    """The same observer over N wheels at once on numpy arrays (fleet replay).
-
-    All wheels share one :class:`ObserverModel`; each has its own ``dt``.
-    Arrays have shape (N,).
-    """
-
-    def __init__(self, model: ObserverModel, theta0: Any, omega0_rad_s: Any) -> None:
-        self.m = model
-        omega0 = np.asarray(omega0_rad_s, dtype=float)
-        self.theta_hat = np.clip(
-            np.broadcast_to(np.asarray(theta0, dtype=float), omega0.shape).copy(),
-            model.theta_min,
-            model.theta_max,
-        )
-        self.x1 = np.zeros_like(omega0)
-        self.x2_m_s = model.r_m * omega0
-        self.x3_m_s = np.zeros_like(omega0)
-        self.residual_rad_s = np.zeros_like(omega0)
-
-    def step(self, dt_s: Any, omega_rad_s: Any, torque_nm: Any, n_sub: int | None = None) -> Any:
-        """Advance every wheel by its ``dt_s`` (array or scalar); returns the residuals.
-
-        All wheels take the same number of sub-steps, ``ceil(max(dt) / max_substep_s)``
-        unless ``n_sub`` is given; wheels with ``dt <= 0`` do not move.
-        """
-        m = self.m
-        dt = np.broadcast_to(np.asarray(dt_s, dtype=float), self.x1.shape)
-        y = np.broadcast_to(np.asarray(omega_rad_s, dtype=float), self.x1.shape)
-        u = m.u_per_torque * np.broadcast_to(np.asarray(torque_nm, dtype=float), self.x1.shape)
-        if n_sub is None:
-            dmax = float(dt.max()) if dt.size else 0.0
-            n_sub = max(1, math.ceil(dmax / m.max_substep_s - 1e-9))
-        h = np.where(dt > 0.0, dt, 0.0) / n_sub
-        x1, x2, x3, th = self.x1, self.x2_m_s, self.x3_m_s, self.theta_hat
-        ye = y - (m.c2 * x2 + m.c3 * x3)
-        for _ in range(n_sub):
-            x1, x2, x3, th, ye = _substep(m, ARRAY_OPS, x1, x2, x3, th, y, u, h)
-        self.x1, self.x2_m_s, self.x3_m_s, self.theta_hat = x1, x2, x3, th
-        self.residual_rad_s = ye
-        return ye
