@@ -1,9 +1,16 @@
 """Replay speed and memory: the 1 h simulated drive and the real RAV4 log.
 
-Prints figures, no pass/fail; ratios against a naive baseline measured in the same
-run: ``can.LogReader`` + ``cantools`` ``decode_message`` + the same engine (fed
-WheelInputs built from the decoded dict). Memory: peak RSS sampled during the
-1 h replay (it must stay flat: the log is streamed, never loaded whole).
+Prints figures, no pass/fail. Measured: ``tfdaemon.replay.replay_log``, the function
+``tfdaemon replay`` runs (parse + codec + engine + events, the log streamed). Ratios
+against baselines measured in the same run:
+
+* naive: ``can.LogReader`` + cantools ``decode_message`` + the same engine (fed
+  WheelInputs built from the decoded dict);
+* interpreted: the same replay_log with ``TFDAEMON_PURE=1`` (every module from its
+  .py source, i.e. without the mypyc build), in a subprocess.
+
+Memory: the current RSS (/proc/self/statm) sampled every 0.2 s by a thread during the
+1 h replay; it must stay flat (the log is streamed, never loaded whole).
 
 Run: python benchmarks/bench_replay.py [--minutes N]   (N: length of the simulated drive
 used, default 60)
@@ -12,45 +19,81 @@ used, default 60)
 from __future__ import annotations
 
 import argparse
-import resource
+import json
+import os
+import subprocess
+import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
 import can
 
+from tfdaemon._pure import build_status
 from tfdaemon.app import build_engine, resolve_gains
 from tfdaemon.canio.codec import Codec, speed_factor_rad_s
 from tfdaemon.config import load_config
 from tfdaemon.core.types import WHEELS, WheelInputs
-from tfdaemon.logio import open_log
-from tfdaemon.replay import Replayer
+from tfdaemon.replay import replay_log
 from tfdaemon.scenario import load_scenario
 from tfdaemon.sim import write_drive
 
 REPO = Path(__file__).resolve().parents[1]
 RAV4 = REPO.parent / "shared" / "realdata" / "toyota-rav4"
+PAGE_MB = os.sysconf("SC_PAGE_SIZE") / 1e6
 
 
-def rss_mb() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+def rss_now_mb() -> float:
+    with open("/proc/self/statm") as fh:
+        return int(fh.read().split()[1]) * PAGE_MB
 
 
-def ours(cfg, gains, path: Path, channel: str) -> tuple[float, float, int, list[float]]:
+def ours(cfg, gains, path: Path, channel: str, sample_rss: bool = False):
+    """(wall s, log duration s, frames read, RSS samples MB) of one replay_log."""
     eng, _ = build_engine(cfg, gains=gains)
-    rp = Replayer(Codec.from_config(cfg), eng, channel=channel)
-    rss = []
+    rss: list[float] = []
+    stop = threading.Event()
+
+    def sampler() -> None:
+        while not stop.wait(0.2):
+            rss.append(rss_now_mb())
+
+    th = threading.Thread(target=sampler, daemon=True)
+    if sample_rss:
+        th.start()
     t0 = time.perf_counter()
-    n = 0
-    with open_log(path) as frames:
-        for f in frames:
-            rp.feed(f)
-            n += 1
-            if n % 200_000 == 0:
-                rss.append(rss_mb())
+    res = replay_log(path, Codec.from_config(cfg), eng, channel=channel)
     wall = time.perf_counter() - t0
-    dur = (rp.t_last or 0.0) - (rp.t_first or 0.0)
-    return wall, dur, n, rss
+    stop.set()
+    return wall, res.summary["duration_s"], res.summary["frames_read"], rss
+
+
+def interpreted(config: Path, path: Path, channel: str, extra: dict | None = None) -> float:
+    """Wall time of the same replay_log with TFDAEMON_PURE=1, in a subprocess."""
+    code = (
+        "import json, sys, time\n"
+        "from pathlib import Path\n"
+        "from tfdaemon._pure import build_status\n"
+        "from tfdaemon.app import build_engine\n"
+        "from tfdaemon.canio.codec import Codec\n"
+        "from tfdaemon.config import load_config\n"
+        "from tfdaemon.replay import replay_log\n"
+        "a = json.loads(sys.argv[1])\n"
+        "cfg = load_config(Path(a['config']), overrides=a['overrides'] or None)\n"
+        "eng, _ = build_engine(cfg)\n"
+        "t0 = time.perf_counter()\n"
+        "replay_log(Path(a['log']), Codec.from_config(cfg), eng, channel=a['channel'])\n"
+        "print(json.dumps({'wall': time.perf_counter() - t0, 'build': build_status()}))\n"
+    )
+    arg = json.dumps({"config": str(config), "log": str(path), "channel": channel,
+                      "overrides": extra})
+    env = dict(os.environ, TFDAEMON_PURE="1")
+    out = subprocess.run([sys.executable, "-c", code, arg], env=env, check=True,
+                         capture_output=True, text=True).stdout
+    rec = json.loads(out.strip().splitlines()[-1])
+    assert rec["build"] == "interpreted", rec
+    return float(rec["wall"])
 
 
 def naive(cfg, gains, path: Path, channel: str, limit_s: float | None) -> tuple[float, float]:
@@ -97,43 +140,58 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--minutes", type=float, default=60.0)
     args = ap.parse_args()
-    cfg = load_config(REPO / "config" / "tfdaemon.yaml")
+    print(f"build: {build_status()} (setup.py compiles the hot path with mypyc)")
+    cfg_path = REPO / "config" / "tfdaemon.yaml"
+    cfg = load_config(cfg_path)
     gains = resolve_gains(cfg)
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "highway.log"
+        short = Path(tmp) / "highway-5min.log"
         sc = load_scenario("highway-1h")
-        if args.minutes < 60:
-            import dataclasses
+        import dataclasses
 
+        if args.minutes < 60:
             sc = dataclasses.replace(sc, case=dataclasses.replace(
                 sc.case, duration_s=args.minutes * 60.0))
         t0 = time.perf_counter()
         write_drive(sc.simulate(), cfg, log)
         print(f"simulated + wrote {args.minutes:g} min highway drive "
               f"({log.stat().st_size / 1e6:.0f} MB) in {time.perf_counter() - t0:.1f} s")
-        rss0 = rss_mb()
-        wall, dur, n, rss = ours(cfg, gains, log, cfg.bus.channel)
-        print(f"tfdaemon replay: {n} frames, {dur:.0f} s of log in {wall:.1f} s = "
-              f"{dur / wall:.0f}x real time ({wall / n * 1e6:.1f} us/frame; target 1000x)")
-        print(f"  peak RSS before {rss0:.0f} MB, during "
-              + ", ".join(f"{x:.0f}" for x in rss[:: max(1, len(rss) // 6)])
-              + " MB: flat (streamed)")
-        nwall, ndur = naive(cfg, gains, log, cfg.bus.channel, limit_s=min(dur, 600.0))
+        with open(log) as src, open(short, "w") as dst:  # the first 5 minutes
+            for k, line in enumerate(src):
+                if k >= 5 * 60 * 400:
+                    break
+                dst.write(line)
+        rss0 = rss_now_mb()
+        wall, dur, n, rss = ours(cfg, gains, log, cfg.bus.channel, sample_rss=True)
+        print(f"tfdaemon replay: {n} frames, {dur:.0f} s of log in {wall:.2f} s = "
+              f"{dur / wall:.0f}x real time ({wall / n * 1e6:.2f} us/frame; target 1000x)")
+        print(f"  RSS before {rss0:.0f} MB; during the replay min {min(rss):.0f} / max "
+              f"{max(rss):.0f} MB over {len(rss)} samples (streamed: flat)")
+        w5, d5, _, _ = ours(cfg, gains, short, cfg.bus.channel)
+        pw = interpreted(cfg_path, short, cfg.bus.channel)
+        print(f"interpreted baseline (TFDAEMON_PURE=1), first {d5:.0f} s: {d5 / pw:.0f}x "
+              f"real time; the build is {pw / w5:.2f}x faster on the same log")
+        nwall, ndur = naive(cfg, gains, log, cfg.bus.channel, limit_s=min(dur, 300.0))
         print(f"naive baseline (can.LogReader + cantools + engine), first {ndur:.0f} s: "
               f"{ndur / nwall:.0f}x real time; tfdaemon replay is "
               f"{(dur / wall) / (ndur / nwall):.2f}x the baseline's speed")
     if (RAV4 / "rav4-highway-seg40.candump.log").is_file():
-        rcfg = load_config(REPO / "config" / "rav4.yaml",
-                           overrides={"dbc": str(RAV4 / "toyota_new_mc_pt_generated.dbc")})
+        over = {"dbc": str(RAV4 / "toyota_new_mc_pt_generated.dbc")}
+        rcfg = load_config(REPO / "config" / "rav4.yaml", overrides=over)
         rg = resolve_gains(rcfg)
         path = RAV4 / "rav4-highway-seg40.candump.log"
-        walls = [ours(rcfg, rg, path, "can0")[0] for _ in range(3)]
-        wall = min(walls)
-        print(f"RAV4 full-bus log (135,468 frames, 60 s, ~2260 frames/s): "
-              f"{60.0 / wall:.0f}x real time (target 200x)")
+        runs = [ours(rcfg, rg, path, "can0") for _ in range(3)]
+        wall = min(r[0] for r in runs)
+        dur, n = runs[0][1], runs[0][2]
+        print(f"RAV4 full-bus log ({n} frames, {dur:.0f} s, {n / dur:.0f} frames/s): "
+              f"{dur / wall:.0f}x real time ({wall / n * 1e6:.2f} us/frame; target 200x)")
+        pw = interpreted(REPO / "config" / "rav4.yaml", path, "can0", over)
+        print(f"  interpreted baseline {dur / pw:.0f}x real time; the build is "
+              f"{pw / wall:.2f}x faster")
         try:
             nw = min(naive(rcfg, rg, path, "can0", None)[0] for _ in range(2))
-            print(f"  naive baseline {60.0 / nw:.0f}x real time; tfdaemon replay is "
+            print(f"  naive baseline {dur / nw:.0f}x real time; tfdaemon replay is "
                   f"{nw / wall:.2f}x the baseline's speed")
         except Exception as err:  # python-can's candump reader on real logs (DESIGN.md)
             print(f"  naive baseline failed on the real log: {type(err).__name__}: {err}")

@@ -11,6 +11,7 @@ from collections import Counter
 from dataclasses import dataclass, field
 from typing import Any
 
+from tfdaemon.canio.codec import Codec
 from tfdaemon.core.engine import Engine, FaultEvent
 from tfdaemon.core.types import WheelInputs
 
@@ -29,7 +30,7 @@ class PipelineCounts:
 class Pipeline:
     """Feeds frames to the codec and the engine and counts what happened."""
 
-    def __init__(self, codec: Any, engine: Engine) -> None:
+    def __init__(self, codec: Codec, engine: Engine) -> None:
         self.codec = codec
         self.engine = engine
         self.counts = PipelineCounts()
@@ -38,14 +39,17 @@ class Pipeline:
         self,
         t_s: float,
         arbitration_id: int,
-        data: bytes,
+        data: Any,
         *,
         is_extended: bool = False,
         is_fd: bool = False,
         is_remote: bool = False,
         is_error: bool = False,
     ) -> tuple[WheelInputs | None, list[FaultEvent]]:
-        """One frame at engine time ``t_s``; returns the decoded inputs and the events."""
+        """One frame at engine time ``t_s``; returns the decoded inputs and the events.
+
+        ``data``: any bytes-like payload (the codec copies what it reads).
+        """
         c = self.counts
         c.frames += 1
         inp = self.codec.decode(

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from tfdaemon.canio.codec import Codec
 from tfdaemon.core.engine import Engine, FaultEvent
 from tfdaemon.core.types import WHEELS, Rule, WheelState
 from tfdaemon.logio import LogFrame, LogStats, open_log
@@ -60,7 +61,7 @@ class Replayer:
 
     def __init__(
         self,
-        codec: Any,
+        codec: Codec,
         engine: Engine,
         *,
         channel: str | None,
@@ -77,7 +78,9 @@ class Replayer:
         self.t_first: float | None = None
         self.t_last: float | None = None
         self.other_channel = 0
-        self.channels_seen: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
+        self._ch_last = ""
+        self._ch_run = 0
         self._next_tick = -math.inf
         self._trace_every = trace_every_s
         self._next_trace = -math.inf
@@ -88,9 +91,24 @@ class Replayer:
                 self.trace[f"residual_{w}"] = []
                 self.trace[f"state_{w}"] = []
 
+    @property
+    def channels_seen(self) -> dict[str, int]:
+        """Frames read per channel."""
+        out = dict(self._channels)
+        if self._ch_run:
+            out[self._ch_last] = out.get(self._ch_last, 0) + self._ch_run
+        return out
+
     def feed(self, f: LogFrame) -> None:
         ch = f.channel
-        self.channels_seen[ch] = self.channels_seen.get(ch, 0) + 1
+        # per-channel counts by runs (a log is mostly one channel): no dict per frame
+        if ch == self._ch_last:
+            self._ch_run += 1
+        else:
+            if self._ch_run:
+                self._channels[self._ch_last] = self._channels.get(self._ch_last, 0) + self._ch_run
+            self._ch_last = ch
+            self._ch_run = 1
         if self.channel is not None and ch != self.channel:
             self.other_channel += 1
             return
@@ -171,7 +189,7 @@ class Replayer:
 
 def replay_log(
     path: str | Path,
-    codec: Any,
+    codec: Codec,
     engine: Engine,
     *,
     channel: str | None,

@@ -124,3 +124,45 @@ def test_offline_replay_is_streamed(jump_logs) -> None:
     with open_log(jump_logs[".log"]) as frames:
         first = next(iter(frames))
         assert first.channel == "can0"
+
+
+@pytest.mark.parametrize("name", ["paper-jump", "paper-shift"])
+def test_compiled_build_replays_like_the_interpreted_source(
+    tmp_path: Path, drive, cfg, name: str
+) -> None:
+    """setup.py compiles the hot path with mypyc; the source is the specification.
+
+    The same log through ``tfdaemon replay --json`` twice, built and with
+    TFDAEMON_PURE=1 (every module from its .py source), must give the same events,
+    theta_hat and residual included (rounded to 6 digits by the output contract),
+    and the same summary except the wall time.
+    """
+    import json
+    import os
+    import subprocess
+    import sys
+
+    _sc, d = drive(name)
+    log = tmp_path / f"{name}.log"
+    write_drive(d, cfg, log)
+    cfg_path = str(Path(__file__).resolve().parents[2] / "config" / "tfdaemon.yaml")
+
+    def run(pure: bool) -> list[dict]:
+        env = dict(os.environ)
+        env.pop("TFDAEMON_PURE", None)
+        if pure:
+            env["TFDAEMON_PURE"] = "1"
+        out = subprocess.run(
+            [sys.executable, "-m", "tfdaemon", "replay", str(log), "-c", cfg_path, "--json"],
+            capture_output=True, text=True, env=env, timeout=240, check=True,
+        ).stdout
+        recs = [json.loads(line) for line in out.splitlines() if line.strip()]
+        for r in recs:
+            if "summary" in r:
+                r["summary"].pop("wall_s", None)
+                r["summary"].pop("speed_x_realtime", None)
+        return recs
+
+    built, pure = run(False), run(True)
+    assert any("rule" in r for r in built), "the scenario raised no alarm: the test is blind"
+    assert built == pure

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from functools import partial
+from typing import Final
 
 ChecksumFn = Callable[[int, bytes, int], int]
 """``fn(frame_id, data, checksum_byte_index) -> expected checksum byte``."""
@@ -42,7 +43,7 @@ def _make_crc8_table(poly: int) -> tuple[int, ...]:
     return tuple(table)
 
 
-_J1850_TABLE = _make_crc8_table(0x1D)
+_J1850_TABLE: Final[tuple[int, ...]] = _make_crc8_table(0x1D)
 
 
 def crc8_sae_j1850_bytes(data: bytes, init: int = 0xFF, xorout: int = 0xFF) -> int:
@@ -58,10 +59,6 @@ def crc8_sae_j1850_bytes(data: bytes, init: int = 0xFF, xorout: int = 0xFF) -> i
     return crc ^ xorout
 
 
-def _without(data: bytes, index: int) -> bytes:
-    return data[:index] + data[index + 1 :]
-
-
 def _id_bytes_sum(frame_id: int) -> int:
     s = 0
     while frame_id:
@@ -70,10 +67,23 @@ def _id_bytes_sum(frame_id: int) -> int:
     return s
 
 
+def _crc8_j1850_skip(crc: int, data: bytes, skip: int) -> int:
+    """Continue a J1850 CRC (register ``crc``, before xorout) over ``data`` less byte ``skip``.
+
+    The same as ``crc8_sae_j1850_bytes`` of ``data[:skip] + data[skip + 1:]`` without
+    building that copy: this runs on every checksummed frame.
+    """
+    table = _J1850_TABLE
+    for k in range(len(data)):
+        if k != skip:
+            crc = table[crc ^ data[k]]
+    return crc
+
+
 def crc8_sae_j1850(frame_id: int, data: bytes, checksum_byte: int) -> int:
     """CRC-8 SAE J1850 over ``data`` without the checksum byte (the ID is not covered)."""
     del frame_id
-    return crc8_sae_j1850_bytes(_without(data, checksum_byte))
+    return _crc8_j1850_skip(0xFF, data, checksum_byte) ^ 0xFF
 
 
 def crc8_sae_j1850_data_id(
@@ -82,8 +92,10 @@ def crc8_sae_j1850_data_id(
     """CRC-8 SAE J1850 over the data ID (low byte, high byte) and ``data`` without the
     checksum byte. ``data_id`` defaults to ``frame_id`` (its low 16 bits)."""
     did = frame_id if data_id is None else data_id
-    head = bytes((did & 0xFF, (did >> 8) & 0xFF))
-    return crc8_sae_j1850_bytes(head + _without(data, checksum_byte))
+    table = _J1850_TABLE
+    crc = table[0xFF ^ (did & 0xFF)]
+    crc = table[crc ^ ((did >> 8) & 0xFF)]
+    return _crc8_j1850_skip(crc, data, checksum_byte) ^ 0xFF
 
 
 def toyota(frame_id: int, data: bytes, checksum_byte: int) -> int:

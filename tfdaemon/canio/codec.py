@@ -51,7 +51,7 @@ import logging
 import math
 import struct
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Final
 
 from tfdaemon.canio.checksums import ChecksumFn, get_checksum
 from tfdaemon.core.types import WHEELS, WheelInputs
@@ -62,9 +62,9 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 #: SocketCAN's flag for 29-bit IDs, used to key extended IDs apart from standard ones.
-CAN_EFF_FLAG = 0x80000000
-CAN_SFF_MASK = 0x7FF
-CAN_EFF_MASK = 0x1FFFFFFF
+CAN_EFF_FLAG: Final = 0x80000000
+CAN_SFF_MASK: Final = 0x7FF
+CAN_EFF_MASK: Final = 0x1FFFFFFF
 
 REJECTION_REASONS: tuple[str, ...] = (
     "error_frame",
@@ -84,7 +84,7 @@ SNA_NAMES: frozenset[str] = frozenset(
     {"SNA", "NOT_AVAILABLE", "SIGNAL_NOT_AVAILABLE", "INVALID", "NA"}
 )
 
-_TWO_PI = 2.0 * math.pi
+_TWO_PI: Final = 2.0 * math.pi
 
 
 def speed_factor_rad_s(unit: str, wheel_radius_m: float) -> float:
@@ -255,10 +255,14 @@ class _Plan:
         "layout",
         "length",
         "name",
+        "speed_values",
         "speeds",
         "timed_out",
         "timeout_s",
+        "torque_values",
         "torques",
+        "uses_be",
+        "uses_le",
         "values",
     )
 
@@ -283,10 +287,23 @@ class _Plan:
         self.last_seen_counter: int | None = None
         self.last_rx_s: float | None = None
         self.timed_out = False
+        # the hot path's view (finish()): speeds and torques by position in values
+        self.speed_values: list[tuple[int, int, float]] = []
+        self.torque_values: list[tuple[int, int, float]] = []
+        self.uses_le = True
+        self.uses_be = True
 
     def add_value(self, f: Field) -> None:
         if f not in self.values:
             self.values.append(f)
+
+    def finish(self) -> None:
+        """Index speeds and torques by value position; note the byte orders used."""
+        self.speed_values = [(wi, self.values.index(f), k) for wi, f, k, _ in self.speeds]
+        self.torque_values = [(wi, self.values.index(f), g) for wi, f, g in self.torques]
+        used = list(self.values) + ([self.counter] if self.counter is not None else [])
+        self.uses_le = any(not f.big for f in used)
+        self.uses_be = any(f.big for f in used)
 
 
 def _checksum_byte(f: Field, length: int) -> int:
@@ -375,6 +392,8 @@ class Codec:
                     get_checksum(integ.checksum.algorithm, integ.checksum.data_id),
                 )
             p.timeout_s = integ.timeout_s
+        for p in self._plans.values():
+            p.finish()
         self._needed_counts = [len(s) for s in self._torque_needed]
         # wheels no torque source feeds: 0 N m with every speed sample (free rolling)
         self._zero_torque = tuple(wi for wi in range(4) if not self._torque_needed[wi])
@@ -417,7 +436,7 @@ class Codec:
     def decode(
         self,
         arbitration_id: int,
-        data: bytes,
+        data: Any,
         timestamp: float,
         *,
         is_extended: bool = False,
@@ -429,7 +448,8 @@ class Codec:
         reason is counted), unmapped (counted in ``unmapped``), or only a torque part that
         waits for the wheel's other torque messages.
 
-        Never raises for any frame content.
+        Never raises for any frame content. ``data`` is any bytes-like object
+        (python-can gives a ``bytearray``); anything else is a ``decode_error``.
         """
         rej = self.rejections
         if is_error:
@@ -450,9 +470,9 @@ class Codec:
             if len(data) < n:
                 rej["bad_dlc"] += 1
                 return None
-            d = bytes(data[:n])
-            le = int.from_bytes(d, "little")
-            be = int.from_bytes(d, "big")
+            d = data if type(data) is bytes and len(data) == n else bytes(data[:n])
+            le = int.from_bytes(d, "little") if p.uses_le else 0
+            be = int.from_bytes(d, "big") if p.uses_be else 0
         except (TypeError, ValueError):
             rej["decode_error"] += 1
             return None
@@ -485,7 +505,7 @@ class Codec:
         # (once, by its first value's reason) only when none of its values is usable.
         vrej = self.value_rejections
         first_bad: str | None = None
-        phys: dict[str, float | None] = {}
+        phys: list[float | None] = []  # by position in p.values
         for f in p.values:
             r = (be if f.big else le) >> f.shift & f.mask
             bad: str | None = None
@@ -498,7 +518,7 @@ class Codec:
                 ):
                     bad = "out_of_range"
                 else:
-                    phys[f.name] = v * f.scale + f.offset
+                    phys.append(v * f.scale + f.offset)
                     continue
             else:
                 if f.signed and r >> (f.length - 1):
@@ -510,26 +530,28 @@ class Codec:
                 ):
                     bad = "out_of_range"
                 else:
-                    phys[f.name] = r * f.scale + f.offset
+                    phys.append(r * f.scale + f.offset)
                     continue
             vrej[bad] += 1
-            phys[f.name] = None
+            phys.append(None)
             if first_bad is None:
                 first_bad = bad
 
         omega: list[float | None] = [None, None, None, None]
-        for wi, f, k, _ in p.speeds:
-            sv = phys[f.name]
+        got = False
+        for wi, vi, k in p.speed_values:
+            sv = phys[vi]
             if sv is not None:
                 omega[wi] = sv * k
+                got = True
         torque: list[float | None] = [None, None, None, None]
         if p.torques:
-            self._torque(p, phys, torque)
-        if p.speeds:
+            got = self._torque(p, phys, torque) or got
+        if got and p.speeds:
             for wi in self._zero_torque:
                 if omega[wi] is not None:
                     torque[wi] = 0.0
-        if omega == [None, None, None, None] and torque == [None, None, None, None]:
+        if not got:
             if first_bad is not None:
                 self.rejections[first_bad] += 1
             return None
@@ -540,23 +562,31 @@ class Codec:
             (torque[0], torque[1], torque[2], torque[3]),
         )
 
-    def _torque(self, p: _Plan, phys: dict[str, float | None], out: list[float | None]) -> None:
+    def _torque(self, p: _Plan, phys: list[float | None], out: list[float | None]) -> bool:
         """Sum this message's torque contributions per wheel; combine with the latest
-        contributions of the wheel's other torque messages (all must be current)."""
+        contributions of the wheel's other torque messages (all must be current).
+        Returns whether any wheel's torque was set in ``out``."""
         key = p.frame_id | (CAN_EFF_FLAG if p.extended else 0)
-        sums: dict[int, float | None] = {}
-        for wi, f, gain in p.torques:
-            v = phys[f.name]
+        sums: list[float | None] = [None, None, None, None]
+        seen = [False, False, False, False]
+        for wi, vi, gain in p.torque_values:
+            v = phys[vi]
             if v is None:
                 sums[wi] = None
-            elif wi not in sums:
+            elif not seen[wi]:
                 sums[wi] = v * gain
             else:
                 prev = sums[wi]
                 sums[wi] = None if prev is None else prev + v * gain
-        for wi, s in sums.items():
+            seen[wi] = True
+        got = False
+        for wi in range(4):
+            if not seen[wi]:
+                continue
+            s = sums[wi]
             if self._needed_counts[wi] == 1:
                 out[wi] = s
+                got = got or s is not None
                 continue
             latest = self._torque_latest[wi]
             if s is None:
@@ -565,6 +595,8 @@ class Codec:
             latest[key] = s
             if len(latest) == self._needed_counts[wi]:
                 out[wi] = sum(latest.values())
+                got = True
+        return got
 
     # -- supervision ------------------------------------------------------
 

@@ -45,24 +45,22 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from dataclasses import dataclass
-from typing import Any
+from typing import Any, Final
 
 from .observer import ObserverModel, WheelObserver
 from .params import RuleParams, ThetaBand
 from .rules import WheelRules
 from .types import WHEELS, Rule, WheelInputs, WheelState
 
-OMEGA_MAX_RAD_S = 1000.0
+OMEGA_MAX_RAD_S: Final = 1000.0
 """Largest wheel speed accepted [rad/s] (1000 rad/s is 1080 km/h on a 0.3 m wheel)."""
 
-TORQUE_MAX_NM = 100_000.0
+TORQUE_MAX_NM: Final = 100_000.0
 """Largest wheel torque accepted [N m] (a car brake gives a few thousand)."""
 
 
-@dataclass(frozen=True, slots=True)
 class FaultEvent:
-    """A wheel changed state.
+    """A wheel changed state (read-only; a native struct when built with mypyc).
 
     Attributes:
         t_s: the timestamp of the sample (or tick) that changed it [s].
@@ -72,28 +70,72 @@ class FaultEvent:
         theta_hat, residual_rad_s: the wheel's estimate and residual at that moment.
     """
 
-    t_s: float
-    wheel: int
-    old: WheelState
-    new: WheelState
-    rule: Rule
-    theta_hat: float
-    residual_rad_s: float
+    __slots__ = ("new", "old", "residual_rad_s", "rule", "t_s", "theta_hat", "wheel")
+
+    def __init__(
+        self,
+        t_s: float,
+        wheel: int,
+        old: WheelState,
+        new: WheelState,
+        rule: Rule,
+        theta_hat: float,
+        residual_rad_s: float,
+    ) -> None:
+        self.t_s: Final = t_s
+        self.wheel: Final = wheel
+        self.old: Final = old
+        self.new: Final = new
+        self.rule: Final = rule
+        self.theta_hat: Final = theta_hat
+        self.residual_rad_s: Final = residual_rad_s
 
     @property
     def wheel_name(self) -> str:
         return WHEELS[self.wheel]
 
+    def _key(self) -> tuple[object, ...]:
+        return (self.t_s, self.wheel, self.old, self.new, self.rule, self.theta_hat,
+                self.residual_rad_s)
 
-@dataclass(frozen=True, slots=True)
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, FaultEvent) and self._key() == other._key()
+
+    def __hash__(self) -> int:
+        return hash(self._key())
+
+    def __repr__(self) -> str:
+        return (
+            f"FaultEvent(t_s={self.t_s!r}, wheel={self.wheel!r}, old={self.old!r}, "
+            f"new={self.new!r}, rule={self.rule!r}, theta_hat={self.theta_hat!r}, "
+            f"residual_rad_s={self.residual_rad_s!r})"
+        )
+
+
 class WheelSnapshot:
-    state: WheelState
-    rule: Rule
-    theta_hat: float
-    residual_rad_s: float
-    slip_m_s: float
-    samples: int
-    last_sample_s: float | None
+    """One wheel's view for metrics and displays (read-only)."""
+
+    __slots__ = (
+        "last_sample_s", "residual_rad_s", "rule", "samples", "slip_m_s", "state", "theta_hat"
+    )
+
+    def __init__(
+        self,
+        state: WheelState,
+        rule: Rule,
+        theta_hat: float,
+        residual_rad_s: float,
+        slip_m_s: float,
+        samples: int,
+        last_sample_s: float | None,
+    ) -> None:
+        self.state: Final = state
+        self.rule: Final = rule
+        self.theta_hat: Final = theta_hat
+        self.residual_rad_s: Final = residual_rad_s
+        self.slip_m_s: Final = slip_m_s
+        self.samples: Final = samples
+        self.last_sample_s: Final = last_sample_s
 
 
 class Engine:
@@ -134,6 +176,12 @@ class Engine:
         self.anomalies: Counter[str] = Counter()
         self._state = [WheelState.INIT] * len(WHEELS)
         self._theta_restored: list[float | None] = [None] * len(WHEELS)
+        # the rule parameters of the per-sample path, read once (plain attributes)
+        self._slip_thr_m_s = float(rules.excitation_min_slip_m_s)
+        self._min_speed_m_s = float(rules.min_speed_m_s)
+        self._common_mode_wheels = int(rules.common_mode_wheels)
+        self._differential = bool(rules.differential_residual)
+        self._arm_learning_s = float(rules.arm_learning_s)
 
     # -- inputs --------------------------------------------------------------
 
@@ -146,20 +194,26 @@ class Engine:
         is the engine's own guard for any other source.
         """
         t = inp.t_s
-        if not (isinstance(t, (int, float)) and math.isfinite(t)):
+        # (``x - x == 0.0`` is False exactly for inf and NaN; ``abs(x) <= LIMIT`` is
+        # False for both too: no call per value on the hot path.)
+        if not ((isinstance(t, float) or isinstance(t, int)) and t - t == 0.0):
             self.anomalies["time_invalid"] += 1
             return []
-        for i, tq in enumerate(inp.torque_nm):
+        torques = inp.torque_nm
+        for i in range(4):
+            tq = torques[i]
             if tq is not None:
-                if math.isfinite(tq) and abs(tq) <= TORQUE_MAX_NM:
+                if abs(tq) <= TORQUE_MAX_NM:
                     self.torque_nm[i] = tq
                 else:
                     self.anomalies["torque_invalid"] += 1
         events: list[FaultEvent] = []
-        for i, om in enumerate(inp.omega_rad_s):
+        omegas = inp.omega_rad_s
+        for i in range(4):
+            om = omegas[i]
             if om is None:
                 continue
-            if not (math.isfinite(om) and abs(om) <= OMEGA_MAX_RAD_S):
+            if not abs(om) <= OMEGA_MAX_RAD_S:
                 self.anomalies["speed_invalid"] += 1
                 continue
             ev = self._speed_sample(i, t, om)
@@ -169,7 +223,6 @@ class Engine:
 
     def _speed_sample(self, i: int, t: float, omega: float) -> FaultEvent | None:
         obs = self.observers[i]
-        rp = self.rule_params
         judge = True
         resync = False
         dt = 0.0
@@ -189,24 +242,35 @@ class Engine:
         self.omega_last[i] = omega
 
         # The reference speed: the median of the latest speeds of the live wheels.
+        # (At most four values: the median is (sum - min - max) / (n - 2) for n = 3, 4,
+        # the mean for n = 1, 2; on plain floats, no list to sort.)
         rules = self.rules
-        live = [
-            w for k, w in enumerate(self.omega_last)
-            if w is not None and (k == i or not rules[k].stale)
-        ]
-        live.sort()
-        n_live = len(live)
-        h = n_live // 2
-        ref = live[h] if n_live % 2 else 0.5 * (live[h - 1] + live[h])
+        omega_last = self.omega_last
+        n_live = 0
+        total = 0.0
+        lo = math.inf
+        hi = -math.inf
+        for k in range(4):
+            w = omega_last[k]
+            if w is not None and (k == i or not rules[k].stale):
+                n_live += 1
+                total += w
+                lo = w if w < lo else lo
+                hi = w if w > hi else hi
+        ref = (total - lo - hi) / (n_live - 2) if n_live >= 3 else total / n_live
         r = self.model.r_m
-        thr = rp.excitation_min_slip_m_s
-        moving = r * ref >= rp.min_speed_m_s  # near standstill nothing is judged
+        thr = self._slip_thr_m_s
+        moving = r * ref >= self._min_speed_m_s  # near standstill nothing is judged
         if n_live >= 3:
             meas = r * (ref - omega)
             excited = moving and abs(meas) >= thr
             lim = thr / r
-            n_slipping = sum(1 for w in live if abs(ref - w) >= lim)
-            common = n_slipping >= rp.common_mode_wheels
+            n_slipping = 0
+            for k in range(4):
+                w = omega_last[k]
+                if w is not None and (k == i or not rules[k].stale) and abs(ref - w) >= lim:
+                    n_slipping += 1
+            common = n_slipping >= self._common_mode_wheels
             vref: float | None = r * ref
         else:
             meas = 0.0
@@ -235,11 +299,11 @@ class Engine:
         self.t_last[i] = t
         self.samples[i] += 1
         judged = residual
-        if rp.differential_residual:
+        if self._differential:
             mate = self.observers[i ^ 1]  # FL<->FR, RL<->RR
             if mate is not None:
                 judged = residual - mate.residual_rad_s
-        armed = self.learned_s[i] >= rp.arm_learning_s
+        armed = self.learned_s[i] >= self._arm_learning_s
         upd = rules[i].update(
             t, judged, obs.theta_hat, excited, judge_residual=judge and excited and armed
         )

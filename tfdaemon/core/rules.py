@@ -26,19 +26,42 @@ an alarm must stay visible while its wheel is silent.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import Final
 
 from .params import RuleParams, ThetaBand
 from .types import Rule, WheelState
 
+# Enum members as module constants: compiled (mypyc) code reads these as C statics
+# instead of looking the member up on the class at every sample.
+_INIT: Final = WheelState.INIT
+_OK: Final = WheelState.OK
+_UNOBSERVABLE: Final = WheelState.UNOBSERVABLE
+_STALE: Final = WheelState.STALE
+_JUMP_FAULT: Final = WheelState.JUMP_FAULT
+_SHIFT_FAULT: Final = WheelState.SHIFT_FAULT
+_JUMP: Final = Rule.JUMP
+_SHIFT: Final = Rule.SHIFT
+_NONE: Final = Rule.NONE
+_NO_RULES: Final[tuple[Rule, ...]] = ()
 
-@dataclass(frozen=True, slots=True)
+
 class RuleUpdate:
-    """What one sample changed: the new state and which alarms were raised or cleared."""
+    """What one sample changed: the new state and which alarms were raised or cleared.
 
-    state: WheelState
-    raised: tuple[Rule, ...]
-    cleared: tuple[Rule, ...]
+    Read-only (``Final``); a native struct when built with mypyc.
+    """
+
+    __slots__ = ("cleared", "raised", "state")
+
+    def __init__(
+        self, state: WheelState, raised: tuple[Rule, ...], cleared: tuple[Rule, ...]
+    ) -> None:
+        self.state: Final = state
+        self.raised: Final = raised
+        self.cleared: Final = cleared
+
+    def __repr__(self) -> str:
+        return f"RuleUpdate(state={self.state!r}, raised={self.raised!r}, cleared={self.cleared!r})"
 
 
 class WheelRules:
@@ -46,7 +69,15 @@ class WheelRules:
 
     __slots__ = (
         "_band",
+        "_clear_n",
+        "_dtheta_max",
+        "_hold_s",
+        "_jump_n",
+        "_latch",
         "_p",
+        "_shift_n",
+        "_theta_bar",
+        "_thr",
         "jump_active",
         "jump_clean",
         "jump_count",
@@ -62,6 +93,15 @@ class WheelRules:
     def __init__(self, params: RuleParams, band: ThetaBand) -> None:
         self._p = params
         self._band = band
+        # what every sample reads, as plain attributes (params and band are frozen)
+        self._thr = float(params.residual_threshold_rad_s)
+        self._jump_n = int(params.jump_trigger_samples)
+        self._shift_n = int(params.shift_trigger_samples)
+        self._clear_n = int(params.clear_samples)
+        self._latch = bool(params.latch)
+        self._hold_s = float(params.excitation_hold_s)
+        self._theta_bar = float(band.theta_bar)
+        self._dtheta_max = float(band.dtheta_max)
         self.jump_active = False
         self.shift_active = False
         self.jump_count = 0
@@ -80,21 +120,21 @@ class WheelRules:
     def observable(self, t_s: float) -> bool:
         """Whether rule 2 may judge theta_hat at ``t_s``."""
         return self.last_excited_s is not None and (
-            t_s - self.last_excited_s <= self._p.excitation_hold_s
+            t_s - self.last_excited_s <= self._hold_s
         )
 
     def state(self, t_s: float) -> WheelState:
         if self.jump_active:
-            return WheelState.JUMP_FAULT
+            return _JUMP_FAULT
         if self.shift_active:
-            return WheelState.SHIFT_FAULT
+            return _SHIFT_FAULT
         if not self.started:
-            return WheelState.INIT
+            return _INIT
         if self.stale:
-            return WheelState.STALE
+            return _STALE
         if not self.observable(t_s):
-            return WheelState.UNOBSERVABLE
-        return WheelState.OK
+            return _UNOBSERVABLE
+        return _OK
 
     def update(
         self,
@@ -115,7 +155,6 @@ class WheelRules:
             judge_residual: False on a sample right after a resynchronisation,
                 where the residual carries no information.
         """
-        p = self._p
         raised: list[Rule] = []
         cleared: list[Rule] = []
         self.started = True
@@ -126,34 +165,38 @@ class WheelRules:
 
         # Rule 1: |y - y_hat| > threshold.
         if judge_residual:
-            if abs(residual_rad_s) > p.residual_threshold_rad_s:
+            if abs(residual_rad_s) > self._thr:
                 self.jump_count += 1
                 self.jump_clean = 0
-                if not self.jump_active and self.jump_count >= p.jump_trigger_samples:
+                if not self.jump_active and self.jump_count >= self._jump_n:
                     self.jump_active = True
-                    raised.append(Rule.JUMP)
+                    raised.append(_JUMP)
             else:
                 self.jump_count = 0
                 self.jump_clean += 1
-                if self.jump_active and not p.latch and self.jump_clean >= p.clear_samples:
+                if self.jump_active and not self._latch and self.jump_clean >= self._clear_n:
                     self.jump_active = False
-                    cleared.append(Rule.JUMP)
+                    cleared.append(_JUMP)
 
         # Rule 2: |theta_hat - theta_bar| > dtheta_max, judged only with excitation.
         if self.observable(t_s):
-            if abs(theta_hat - self._band.theta_bar) > self._band.dtheta_max:
+            if abs(theta_hat - self._theta_bar) > self._dtheta_max:
                 self.shift_count += 1
                 self.shift_clean = 0
-                if not self.shift_active and self.shift_count >= p.shift_trigger_samples:
+                if not self.shift_active and self.shift_count >= self._shift_n:
                     self.shift_active = True
-                    raised.append(Rule.SHIFT)
+                    raised.append(_SHIFT)
             else:
                 self.shift_count = 0
                 self.shift_clean += 1
-                if self.shift_active and not p.latch and self.shift_clean >= p.clear_samples:
+                if self.shift_active and not self._latch and self.shift_clean >= self._clear_n:
                     self.shift_active = False
-                    cleared.append(Rule.SHIFT)
-        return RuleUpdate(self.state(t_s), tuple(raised), tuple(cleared))
+                    cleared.append(_SHIFT)
+        return RuleUpdate(
+            self.state(t_s),
+            tuple(raised) if raised else _NO_RULES,
+            tuple(cleared) if cleared else _NO_RULES,
+        )
 
     def check_stale(self, now_s: float) -> WheelState:
         """Mark the wheel STALE when its last sample is older than ``stale_timeout_s``.
@@ -174,7 +217,7 @@ class WheelRules:
 
     def active_rule(self) -> Rule:
         if self.jump_active:
-            return Rule.JUMP
+            return _JUMP
         if self.shift_active:
-            return Rule.SHIFT
-        return Rule.NONE
+            return _SHIFT
+        return _NONE

@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass
+from typing import Final
 
 WHEELS: tuple[str, ...] = ("FL", "FR", "RL", "RR")
 """Wheel order everywhere: index 0..3."""
 
 
-@dataclass(frozen=True, slots=True)
 class WheelInputs:
-    """What one decoded CAN frame tells the engine.
+    """What one decoded CAN frame tells the engine (immutable).
 
     Attributes:
         t_s: the frame's timestamp [s] (monotonic source: kernel timestamp or log time).
@@ -19,11 +18,38 @@ class WheelInputs:
             None where this frame carries no speed for that wheel.
         torque_nm: per wheel the brake torque on the wheel [N m] (positive brakes,
             negative drives), or None where this frame carries no torque for it.
+
+    A plain class with ``Final`` attributes rather than a frozen dataclass: built
+    with mypyc it is a native, read-only struct (a frozen dataclass would run
+    interpreted code for every frame).
     """
 
-    t_s: float
-    omega_rad_s: tuple[float | None, float | None, float | None, float | None]
-    torque_nm: tuple[float | None, float | None, float | None, float | None]
+    __slots__ = ("omega_rad_s", "t_s", "torque_nm")
+
+    def __init__(
+        self,
+        t_s: float,
+        omega_rad_s: tuple[float | None, float | None, float | None, float | None],
+        torque_nm: tuple[float | None, float | None, float | None, float | None],
+    ) -> None:
+        self.t_s: Final = t_s
+        self.omega_rad_s: Final = omega_rad_s
+        self.torque_nm: Final = torque_nm
+
+    def _key(self) -> tuple[object, ...]:
+        return (self.t_s, self.omega_rad_s, self.torque_nm)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, WheelInputs) and self._key() == other._key()
+
+    def __hash__(self) -> int:
+        return hash(self._key())
+
+    def __repr__(self) -> str:
+        return (
+            f"WheelInputs(t_s={self.t_s!r}, omega_rad_s={self.omega_rad_s!r}, "
+            f"torque_nm={self.torque_nm!r})"
+        )
 
 
 class WheelState(enum.IntEnum):

@@ -16,20 +16,20 @@ import math
 from collections import Counter
 from collections.abc import Callable, Collection
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import Final, NamedTuple
 
 from tfdaemon.errors import LogFormatError
 
 #: ``flag`` bit of an error frame's CAN ID in SocketCAN (``linux/can.h``).
-CAN_ERR_FLAG = 0x20000000
+CAN_ERR_FLAG: Final = 0x20000000
 #: The error class bits of an error frame's CAN ID.
-CAN_ERR_MASK = 0x1FFFFFFF
+CAN_ERR_MASK: Final = 0x1FFFFFFF
 #: Largest 29-bit and 11-bit identifiers.
-CAN_EFF_MASK = 0x1FFFFFFF
-CAN_SFF_MASK = 0x7FF
+CAN_EFF_MASK: Final = 0x1FFFFFFF
+CAN_SFF_MASK: Final = 0x7FF
 #: ``LogFrame.fd_flags`` bits, as candump prints them after ``##``.
-FD_BRS = 0x1
-FD_ESI = 0x2
+FD_BRS: Final = 0x1
+FD_ESI: Final = 0x2
 #: Payload lengths a CAN FD frame can have.
 FD_LENGTHS = frozenset((0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64))
 
