@@ -250,6 +250,11 @@ def test_pip_install_gives_a_working_install(built: Built, tmp_path: Path) -> No
     cli = venv / "bin" / "tfdaemon"
     r = _run([str(cli), "check-config", "-c", info["config"]], cwd=tmp_path, env=env, timeout=120)
     assert r.returncode == 0, f"installed default config rejected:\n{r.stdout}\n{r.stderr}"
+    if not Path("/etc/tfdaemon/tfdaemon.yaml").exists():
+        # without -c: no checkout, no /etc config -> the copy the install carries
+        r = _run([str(cli), "check-config"], cwd=tmp_path, env=env, timeout=120)
+        assert r.returncode == 0, f"check-config without -c:\n{r.stdout}\n{r.stderr}"
+        assert str(share / "config" / "tfdaemon.yaml") in r.stdout + r.stderr, r.stdout
     r = _run([str(cli), "simulate", "--list"], cwd=tmp_path, env=env, timeout=120)
     assert r.returncode == 0, r.stderr
     listed = r.stdout.split()

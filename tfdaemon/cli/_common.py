@@ -11,9 +11,33 @@ REPO_CONFIG = Path(__file__).resolve().parents[2] / "config" / "tfdaemon.yaml"
 SYSTEM_CONFIG = Path("/etc/tfdaemon/tfdaemon.yaml")
 
 
+def installed_config() -> Path | None:
+    """The default config an install carries, ``<prefix>/share/tfdaemon/config/tfdaemon.yaml``
+    (pyproject's data-files), found through the distribution's file list."""
+    import importlib.metadata as md
+
+    try:
+        files = md.distribution("tfdaemon").files or []
+    except md.PackageNotFoundError:
+        return None
+    for f in files:
+        if f.as_posix().endswith("share/tfdaemon/config/tfdaemon.yaml"):
+            path = Path(str(f.locate()))
+            if path.is_file():
+                return path
+    return None
+
+
 def default_config_path() -> Path:
-    """The checkout's config/tfdaemon.yaml when run from a checkout, else /etc/tfdaemon."""
-    return REPO_CONFIG if REPO_CONFIG.is_file() else SYSTEM_CONFIG
+    """The config used without ``-c``, first found of: the checkout's config/tfdaemon.yaml
+    (run from a checkout), /etc/tfdaemon/tfdaemon.yaml (the box's own), the copy the
+    install carries under <prefix>/share/tfdaemon/. None found: /etc's path, so the
+    error names the file a box is expected to have."""
+    if REPO_CONFIG.is_file():
+        return REPO_CONFIG
+    if SYSTEM_CONFIG.is_file():
+        return SYSTEM_CONFIG
+    return installed_config() or SYSTEM_CONFIG
 
 
 def setup_logging(level: str = "info") -> None:

@@ -5,9 +5,10 @@ exits with :attr:`ConfigError.exit_code` (2), never with a traceback. A valid fi
 ``config OK`` and a summary (bus, DBC, mapped IDs, wheels and their sources, alarm IDs,
 metrics endpoint) and exits 0; warnings go to stderr either way.
 
-Default ``-c``: ``config/tfdaemon.yaml`` of the source checkout this module runs from
-(a directory with ``pyproject.toml`` two levels above the package), else
-``/etc/tfdaemon/tfdaemon.yaml`` (an installed system).
+Default ``-c`` (as for every subcommand, :func:`tfdaemon.cli._common.default_config_path`):
+``config/tfdaemon.yaml`` of the source checkout this module runs from, else
+``/etc/tfdaemon/tfdaemon.yaml`` (the box's own), else the copy an install carries under
+``<prefix>/share/tfdaemon/config/``.
 """
 
 from __future__ import annotations
@@ -19,18 +20,8 @@ from typing import Any
 
 import yaml
 
+from tfdaemon.cli._common import SYSTEM_CONFIG, default_config_path
 from tfdaemon.errors import ConfigError
-
-SYSTEM_CONFIG = Path("/etc/tfdaemon/tfdaemon.yaml")
-
-
-def default_config_path() -> Path:
-    """``config/tfdaemon.yaml`` of the checkout when run from one, else the system file."""
-    root = Path(__file__).resolve().parents[2]
-    candidate = root / "config" / "tfdaemon.yaml"
-    if (root / "pyproject.toml").is_file() and candidate.is_file():
-        return candidate
-    return SYSTEM_CONFIG
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -40,7 +31,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         description=(
             "Validate a configuration file and the DBC files it names. Every problem is "
             "reported with its key path and line. Default file: config/tfdaemon.yaml of "
-            f"the source checkout, else {SYSTEM_CONFIG}."
+            f"the source checkout, else {SYSTEM_CONFIG}, else the installed "
+            "<prefix>/share/tfdaemon/config/tfdaemon.yaml."
         ),
     )
     p.add_argument("-c", "--config", type=Path, default=None, help="configuration file")
