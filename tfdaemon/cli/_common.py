@@ -22,7 +22,7 @@ def installed_config() -> Path | None:
         return None
     for f in files:
         if f.as_posix().endswith("share/tfdaemon/config/tfdaemon.yaml"):
-            path = Path(str(f.locate()))
+            path = Path(str(f.locate())).resolve()
             if path.is_file():
                 return path
     return None
