@@ -19,10 +19,16 @@ is reproducible on its own):
   the paper's modelled disturbance;
 * the sensors: speed noise 0 / 0.01 / 0.03 rad/s, resolution 0.01 or 0.05 km/h, jitter
   0 / 0.3 / 1 ms, dropped frames 0 / 0.1 / 1 %, torque noise 0 / 1 / 5 N m;
-* for fault drives: the wheel, the onset (70 % inside a braking or acceleration
+* for fault drives: the wheel, the onset (85 % inside a braking or acceleration
   manoeuvre, else anywhere), and the fault: a ``jump`` of theta by |dtheta| in
   [0.5, 3] (80 % upwards, i.e. less grip) or a ``shift`` (a drift at 0.2-1.0/s,
-  more than tau, 80 % upwards to 5.5-6, else downwards to 0.3).
+  more than tau, 80 % upwards to 5.5-6, else downwards to 0.3). Faults that would
+  take theta below 0.2 are flipped upwards;
+* ``jump-limit`` drives (``--limit-jumps``): a jump placed where it makes its wheel
+  slip -- inside a manoeuvre, on a loaded wheel, with dtheta large enough that the new
+  friction limit falls below the wheel's demand (at least ``U(1.5, 3)``). Random
+  placement gives few observable jumps (most happen while no wheel slips); these
+  give the jump target its sample size.
 
 Excitation labelling (from the plant's truth, never from the observer)
 ----------------------------------------------------------------------
@@ -69,7 +75,7 @@ import dataclasses
 import math
 import os
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -92,11 +98,12 @@ from tfdaemon.core.plant import (
     simulate_batch,
 )
 from tfdaemon.core.types import WHEELS
+from tfdaemon.logio import LogFrame
 
-Kind = Literal["jump", "shift", "none"]
+Kind = Literal["jump", "jump-limit", "shift", "none"]
 STYLES: tuple[str, ...] = ("highway", "city", "braking")
 SURFACES: tuple[str, ...] = ("dry", "wet", "snow")
-_KIND_CODE = {"none": 0, "jump": 1, "shift": 2}
+_KIND_CODE = {"none": 0, "jump": 1, "shift": 2, "jump-limit": 3}
 
 #: The plant's relative tolerance here (its default is 1e-5): ABS/TCS cycling on snow
 #: costs the integrator 5x more steps at 1e-5, and 1e-4 keeps the wheel speeds well
@@ -119,7 +126,8 @@ class MatrixSpec:
 
     Attributes:
         seed: master seed; drive k of kind K uses ``default_rng([seed, K, k])``.
-        jump_drives, shift_drives: fault drives of each type.
+        jump_drives, shift_drives: fault drives of each type (random placement).
+        limit_jump_drives: jump drives placed to make their wheel slip (at the limit).
         fault_drive_s: duration of a fault drive [s].
         hours: simulated fault-free hours (split into drives of ``free_drive_s``).
         free_drive_s: duration of one fault-free drive [s].
@@ -129,6 +137,7 @@ class MatrixSpec:
 
     seed: int = 1
     jump_drives: int = 150
+    limit_jump_drives: int = 60
     shift_drives: int = 60
     fault_drive_s: float = 40.0
     hours: float = 2.0
@@ -139,7 +148,7 @@ class MatrixSpec:
     min_excited_s: float = 0.1
 
     def __post_init__(self) -> None:
-        for name in ("jump_drives", "shift_drives", "batch"):
+        for name in ("jump_drives", "limit_jump_drives", "shift_drives", "batch"):
             if getattr(self, name) < 0 or (name == "batch" and self.batch < 1):
                 raise ValueError(f"{name} must be >= {1 if name == 'batch' else 0}")
         for name in ("fault_drive_s", "free_drive_s", "jump_window_s", "shift_window_s",
@@ -190,8 +199,9 @@ class DriveSpec:
 
 def _speed_profile(style: str, duration: float, rng: np.random.Generator,
                    a_brake_lim: float = 9.0, a_drive_lim: float = 3.0,
-                   ) -> tuple[float, list[tuple[float, float]], list[tuple[float, float]], float]:
-    """(v0, target-speed knots, manoeuvre windows (from, to), max decel) of a style.
+                   ) -> tuple[float, list[tuple[float, float]], list[tuple[float, float]], float,
+                              list[float]]:
+    """(v0, knots, manoeuvre windows (from, to), max decel, manoeuvre accelerations).
 
     ``a_brake_lim`` / ``a_drive_lim`` [m/s^2] are the decelerations/accelerations at
     which the most loaded wheel reaches its friction limit on the drive's worst
@@ -201,6 +211,7 @@ def _speed_profile(style: str, duration: float, rng: np.random.Generator,
     """
     knots: list[tuple[float, float]] = []
     man: list[tuple[float, float]] = []
+    acc: list[float] = []  # target acceleration of each manoeuvre [m/s^2] (< 0 brakes)
 
     def frac() -> float:
         return float(rng.uniform(0.9, 1.3) if rng.random() < 1 / 7 else rng.uniform(0.2, 0.9))
@@ -228,13 +239,15 @@ def _speed_profile(style: str, duration: float, rng: np.random.Generator,
             t1 = t + abs(float(dv)) / float(a_dn if dv > 0 else a_up)
             knots.append((t1, v1))
             man.append((t, t1 + 0.5))
+            acc.append(-float(a_dn) if dv > 0 else float(a_up))
             t2 = t1 + float(rng.uniform(4.0, 15.0))
             knots.append((t2, v1))
             t3 = t2 + abs(float(dv)) / float(a_up if dv > 0 else a_dn)
             knots.append((t3, v))
             man.append((t2, t3 + 0.5))
+            acc.append(float(a_up) if dv > 0 else -float(a_dn))
             t = t3 + float(rng.uniform(10.0, 60.0))
-        return v, knots, man, 9.0
+        return v, knots, man, 9.0, acc
     if style == "city":
         v = float(rng.uniform(8.0, 14.0))
         knots.append((0.0, v))
@@ -245,14 +258,17 @@ def _speed_profile(style: str, duration: float, rng: np.random.Generator,
             t1 = t + v / a_brk
             knots.append((t1, 0.0))
             man.append((t, t1))
+            acc.append(-a_brk)
             t2 = t1 + float(rng.uniform(2.0, 6.0))
             knots.append((t2, 0.0))
             v = float(rng.uniform(10.0, 16.0))
-            t3 = t2 + v / drive(float(rng.uniform(1.5, 2.8)))
+            a_up = drive(float(rng.uniform(1.5, 2.8)))
+            t3 = t2 + v / a_up
             knots.append((t3, v))
             man.append((t2, t3 + 0.5))
+            acc.append(a_up)
             t = t3 + float(rng.uniform(2.0, 12.0))
-        return knots[0][1], knots, man, 9.0
+        return knots[0][1], knots, man, 9.0, acc
     # braking: cruise, hard or emergency stops (ABS), pull away again
     v = float(rng.uniform(20.0, 30.0))
     knots.append((0.0, v))
@@ -264,14 +280,17 @@ def _speed_profile(style: str, duration: float, rng: np.random.Generator,
         t1 = t + (v - v_to) / a_brk
         knots.append((t1, v_to))
         man.append((t, t1 + 0.5))
+        acc.append(-min(a_brk, 9.0))
         t2 = t1 + float(rng.uniform(1.0, 3.0))
         knots.append((t2, v_to))
         v = float(rng.uniform(20.0, 30.0))
-        t3 = t2 + (v - v_to) / drive(float(rng.uniform(2.0, 3.0)))
+        a_up = drive(float(rng.uniform(2.0, 3.0)))
+        t3 = t2 + (v - v_to) / a_up
         knots.append((t3, v))
         man.append((t2, t3 + 0.5))
+        acc.append(a_up)
         t = t3 + float(rng.uniform(5.0, 20.0))
-    return knots[0][1], knots, man, 9.0
+    return knots[0][1], knots, man, 9.0, acc
 
 
 def _clip_knots(knots: list[tuple[float, float]], duration: float) -> list[tuple[float, float]]:
@@ -309,6 +328,47 @@ def _sensor(rng: np.random.Generator) -> tuple[dict[str, float], SensorSpec]:
     return d, spec
 
 
+def _jump_at_limit(
+    rng: np.random.Generator, params: ModelParams, base: pr.PiecewiseLinear,
+    variation: pr.RoadVariation, man: Sequence[tuple[float, float]], acc: Sequence[float],
+    duration: float, axle: str, f_brake: float,
+) -> tuple[FaultTruth, list[pr.ThetaSpec]]:
+    """A jump placed where it makes its wheel slip: inside a manoeuvre, large enough that
+    the new friction limit ``mu_s / theta`` falls below 0.8 x the wheel's demand.
+
+    The demand of wheel ``i`` at target acceleration ``a`` is ``|a| s_i 4 / g`` with
+    ``s_i`` its share of the braking (``f/2`` front, ``(1-f)/2`` rear) or of the drive
+    torque (0.5 on the driven axle, 0.25 with all-wheel drive). ``dtheta`` is the larger
+    of what that needs and ``U(1.5, 3)``, capped at theta 5.8 (then the wheel may not
+    slip: the label says so).
+    """
+    thetas = [pr.ThetaSpec(base, variation) for _ in WHEELS]
+    cands = [k for k, (a, _b) in enumerate(man) if 8.0 <= a < duration - 8.0 and abs(acc[k]) > 0.3]
+    if cands:
+        k = cands[int(rng.integers(len(cands)))]
+        a0, b0 = man[k]
+        a = acc[k]
+        t_on = float(rng.uniform(a0 + 0.5, max(a0 + 0.6, min(b0 - 0.2, a0 + 3.0))))
+    else:
+        a, t_on = 0.0, float(rng.uniform(8.0, duration - 8.0))
+    t_on = min(t_on, duration - 6.0)
+    if a < 0:
+        front = rng.random() < 0.75
+        wheel = int(rng.integers(2)) + (0 if front else 2)
+        share = f_brake / 2 if front else (1 - f_brake) / 2
+    else:
+        driven = {"front": (0, 1), "rear": (2, 3), "all": (0, 1, 2, 3)}[axle]
+        wheel = int(driven[int(rng.integers(len(driven)))])
+        share = 0.25 if axle == "all" else 0.5
+    demand = abs(a) * share * 4.0 / GRAVITY_M_S2
+    theta_now = float(base(t_on))
+    need = params.tire.mu_s / (0.8 * demand) - theta_now if demand > 0 else 99.0
+    dtheta = max(need, float(rng.uniform(1.5, 3.0)))
+    dtheta = min(dtheta, 5.8 - theta_now)
+    thetas[wheel] = pr.ThetaSpec(base, variation, (pr.Jump(t_on, by=dtheta),))
+    return FaultTruth("jump", wheel, t_on, dtheta, None), thetas
+
+
 def draw_drive(spec: MatrixSpec, params: ModelParams, band_low: float, band_high: float,
                kind: Kind, index: int, vehicle: int = 0) -> DriveSpec:
     """Drive ``index`` of ``kind``, vehicle ``vehicle`` of its batch (deterministic).
@@ -326,7 +386,7 @@ def draw_drive(spec: MatrixSpec, params: ModelParams, band_low: float, band_high
     road_name, base = _road(trip, duration)
     grip = params.tire.mu_s / max(base.values) * GRAVITY_M_S2  # worst surface of the drive
     # the limits of the most loaded wheel: brakes up to 70 % front, one driven axle
-    v0, knots, man, dmax = _speed_profile(style, duration, trip, a_brake_lim=grip / 1.4,
+    v0, knots, man, dmax, acc = _speed_profile(style, duration, trip, a_brake_lim=grip / 1.4,
                                           a_drive_lim=grip / 2.0)
     sensor_d, sensor = _sensor(rng)
     axle = str(rng.choice(["front", "front", "rear", "all"]))
@@ -334,7 +394,10 @@ def draw_drive(spec: MatrixSpec, params: ModelParams, band_low: float, band_high
     variation = pr.RoadVariation(amplitude=0.2, tau_per_s=0.05, correlation_s=20.0)
     thetas = [pr.ThetaSpec(base, variation) for _ in WHEELS]
     fault: FaultTruth | None = None
-    if kind != "none":
+    if kind == "jump-limit":
+        fault, thetas = _jump_at_limit(rng, params, base, variation, man, acc, duration,
+                                          axle, f_brake)
+    elif kind != "none":
         wheel = int(rng.integers(4))
         inside = [(a, b) for a, b in man if a >= 8.0 and a < duration - 8.0]
         if inside and rng.random() < 0.85:
@@ -499,8 +562,11 @@ def run_drives(ctx: EvalContext, drives: Sequence[DriveSpec]) -> list[dict[str, 
             res = replay_probed(name, codec, engine, rec, channel=cfg.bus.channel,
                                 frames=drive_frames(drive, cfg))
         else:
+            assert d.fault is not None
+            learned: list[float] = []
             res = replay_log(name, codec, engine, channel=cfg.bus.channel,
-                             frames=drive_frames(drive, cfg))
+                             frames=_watch_learned(drive_frames(drive, cfg), engine,
+                                                   d.fault.onset_s, d.fault.wheel, learned))
         replay_wall = time.perf_counter() - t1
         alarms = [
             {"t": ev["t"], "wheel": ev["wheel"], "rule": ev.get("rule", ev["state"])}
@@ -541,19 +607,35 @@ def run_drives(ctx: EvalContext, drives: Sequence[DriveSpec]) -> list[dict[str, 
             th = np.asarray(drive.truth.theta)
             i_on = int(np.searchsorted(tt, f.onset_s))
             row["fault"] = {
-                "type": f.type, "wheel": WHEELS[f.wheel], "onset_s": round(f.onset_s, 4),
+                "type": f.type,
+                "placement": "at-limit" if d.kind == "jump-limit" else "random",
+                "wheel": WHEELS[f.wheel], "onset_s": round(f.onset_s, 4),
                 "magnitude": round(f.magnitude, 4),
                 "leaves_band_s": None if f.leaves_band_s is None else round(f.leaves_band_s, 4),
                 "theta_before": round(float(th[max(0, i_on - 2), f.wheel]), 4),
                 "excited_s_in_window": round(exc_s, 4),
                 "first_excited_s": None if first is None else round(first, 4),
                 "observable": t_ref is not None and exc_s >= ctx.spec.min_excited_s - 1e-9,
+                # the engine's excited learning time of the wheel at the onset: rule 1 is
+                # armed from rules.arm_learning_s on (an engine state, not a label)
+                "learned_s_at_onset": round(learned[0], 4) if learned else None,
+                "armed_at_onset": bool(learned) and learned[0] >= rp.arm_learning_s,
                 "excited_later": later_s >= ctx.spec.min_excited_s - 1e-9,
                 "first_excited_later_s": None if later_first is None else round(later_first, 4),
             }
             row["score"] = score_fault(row["fault"], alarms)
         out.append(row)
     return out
+
+
+def _watch_learned(frames: Iterable[LogFrame], engine: Any, t_s: float, wheel: int,
+                   out: list[float]) -> Iterator[LogFrame]:
+    """Pass ``frames`` on; note the engine's ``learned_s`` of ``wheel`` when time reaches
+    ``t_s`` (the replay has fed every earlier frame by then)."""
+    for f in frames:
+        if not out and f.t_s >= t_s:
+            out.append(float(engine.learned_s[wheel]))
+        yield f
 
 
 def _run_job(job: tuple[Kind, int, int]) -> list[dict[str, Any]]:
@@ -599,6 +681,8 @@ def _jobs(spec: MatrixSpec) -> list[tuple[Kind, int, int]]:
     jobs: list[tuple[Kind, int, int]] = []
     for i in range(spec.jump_drives):
         jobs.append(("jump", i, 1))
+    for i in range(spec.limit_jump_drives):
+        jobs.append(("jump-limit", i, 1))
     for i in range(spec.shift_drives):
         jobs.append(("shift", i, 1))
     n = spec.free_drives
@@ -695,10 +779,18 @@ def build_report(rows: Sequence[dict[str, Any]], spec: MatrixSpec, cfg: Any, gai
             entry["observable_dtheta_ge_1.5"] = _fault_stats(big)
             entry["observable_dtheta_ge_1.5_unmasked"] = _fault_stats(
                 [r for r in big if not r["score"]["masked"]])
+            entry["observable_dtheta_ge_1.5_unmasked_armed"] = _fault_stats(
+                [r for r in big if not r["score"]["masked"]
+                 and r["fault"].get("armed_at_onset")])
             entry["observable_dtheta_lt_1.5"] = _fault_stats(
                 [r for r in obs if abs(r["fault"]["magnitude"]) < TARGET_JUMP_MIN_DTHETA])
             entry["observable_downward"] = _fault_stats(
                 [r for r in obs if r["fault"]["magnitude"] < 0])
+            for pl in ("random", "at-limit"):
+                entry[f"placed_{pl}"] = _fault_stats(
+                    [r for r in fr if r["fault"].get("placement", "random") == pl])
+                entry[f"placed_{pl}_observable"] = _fault_stats(
+                    [r for r in obs if r["fault"].get("placement", "random") == pl])
         else:
             entry["observable_unmasked"] = _fault_stats(
                 [r for r in obs if not r["score"]["masked"]])
@@ -799,6 +891,7 @@ def _targets(by_type: dict[str, Any], n_fa: int, hours: float, wrong: int, n_fau
     # false alarms are their own target); the masked ones are in the note
     j = by_type["jump"]["observable_dtheta_ge_1.5_unmasked"]
     j_masked = by_type["jump"]["observable_dtheta_ge_1.5"]["masked_drives"]
+    j_armed = by_type["jump"]["observable_dtheta_ge_1.5_unmasked_armed"]
     s = by_type["shift"]["observable_unmasked"]
     s_masked = by_type["shift"]["observable"]["masked_drives"]
     s_within = by_type["shift"]["observable_unmasked_detected_within_2s"]
@@ -812,8 +905,9 @@ def _targets(by_type: dict[str, Any], n_fa: int, hours: float, wrong: int, n_fau
     n = j["drives"]
     add("jump |dtheta|>=1.5 while excited: detection", f"{j['detected']}/{n}",
         ">= 99 %", None if not n else j["detected"] / n >= TARGET_DETECTION,
-        (f"{j_masked} more masked by a false alarm latched before the onset" if j_masked
-         else "") if n else "no observable jump of that size in the matrix")
+        (f"{j_masked} more masked by a false alarm latched before the onset; "
+         if j_masked else "") + f"{j_armed['detected']}/{j_armed['drives']} of those armed "
+        "at the onset" if n else "no observable jump of that size in the matrix")
     add("jump |dtheta|>=1.5 while excited: p95 latency", j["latency_p95_s"], "<= 0.5 s",
         None if j["latency_p95_s"] is None else j["latency_p95_s"] <= TARGET_JUMP_P95_S)
     ns = s["drives"]
@@ -836,7 +930,8 @@ def format_report(rep: dict[str, Any]) -> str:
     lines: list[str] = []
     m, run = rep["matrix"], rep["run"]
     lines.append(
-        f"matrix: seed {m['seed']}, {m['jump_drives']} jump + {m['shift_drives']} shift drives "
+        f"matrix: seed {m['seed']}, {m['jump_drives']} + {m['limit_jump_drives']} (at the "
+        f"limit) jump + {m['shift_drives']} shift drives "
         f"of {m['fault_drive_s']:g} s, {m['free_drives']} fault-free drives of "
         f"{m['free_drive_s']:g} s ({rep['false_alarms']['fault_free_hours']:.2f} h); "
         f"{run['simulated_hours']:.2f} simulated h in {run['wall_s']:.0f} s wall with "
@@ -851,7 +946,10 @@ def format_report(rep: dict[str, Any]) -> str:
         subsets = ["all", "observable"]
         if typ == "jump":
             subsets += ["observable_dtheta_ge_1.5", "observable_dtheta_ge_1.5_unmasked",
-                        "observable_dtheta_lt_1.5", "observable_downward"]
+                        "observable_dtheta_ge_1.5_unmasked_armed",
+                        "observable_dtheta_lt_1.5", "observable_downward", "placed_random",
+                        "placed_random_observable", "placed_at-limit",
+                        "placed_at-limit_observable"]
         else:
             subsets += ["observable_unmasked"]
         subsets += ["unobservable", "unobservable_excited_later"]

@@ -32,6 +32,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                    "--set rules.residual_threshold_rad_s=8")
     p.add_argument("--seed", type=int, default=1, help="master seed (default 1)")
     p.add_argument("--jumps", type=int, default=150, help="jump-fault drives (default 150)")
+    p.add_argument("--limit-jumps", type=int, default=60,
+                   help="jump drives placed to make their wheel slip (default 60)")
     p.add_argument("--shifts", type=int, default=60, help="shift-fault drives (default 60)")
     p.add_argument("--hours", type=float, default=2.0,
                    help="simulated fault-free hours (default 2; the target needs 200)")
@@ -57,7 +59,8 @@ def run(args: argparse.Namespace) -> int:
     if args.jobs < 1:
         raise TfdError(f"-j must be >= 1, got {args.jobs}")
     try:
-        spec = MatrixSpec(seed=args.seed, jump_drives=args.jumps, shift_drives=args.shifts,
+        spec = MatrixSpec(seed=args.seed, jump_drives=args.jumps,
+                          limit_jump_drives=args.limit_jumps, shift_drives=args.shifts,
                           fault_drive_s=args.fault_drive_s, hours=args.hours,
                           free_drive_s=args.free_drive_s, batch=args.batch)
     except ValueError as err:
