@@ -1,0 +1,216 @@
+"""``tfdaemon evaluate``: a small seeded matrix end to end, and scoring against known drives.
+
+* Known drives: the demo (FL's theta jumps 1 -> 3 at 20 s under braking, so FL slips at
+  once) must be labelled observable and detected on FL within 0.6 s, on no other
+  wheel; the same jump moved into the coasting phase (15 s: no torque, FL stuck) must
+  be labelled unobservable, excited later. paper-shift's documented excitation windows
+  (FL alone from about 2 s to 14 s) must be what the labelling computes.
+* The CLI on a seeded matrix: the JSON schema, and every drive's score re-derived from
+  its alarms and its truth label re-derived from a fresh simulation of that drive.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from typing import Any
+
+import numpy as np
+import pytest
+
+from tfdaemon.app import Gains
+from tfdaemon.cli import main
+from tfdaemon.config import Config
+from tfdaemon.core import profiles as pr
+from tfdaemon.core.params import ModelParams
+from tfdaemon.core.plant import IntegratorOptions, simulate
+from tfdaemon.core.types import WHEELS
+from tfdaemon.evaluate import (
+    PLANT_RTOL,
+    DriveSpec,
+    EvalContext,
+    FaultTruth,
+    MatrixSpec,
+    draw_drive,
+    excited_alone,
+    run_drives,
+    score_fault,
+)
+from tfdaemon.scenario import load_scenario
+
+from .conftest import REPO
+
+CONFIG = REPO / "config" / "tfdaemon.yaml"
+SPEC = MatrixSpec()
+
+
+def _demo_drive(onset_s: float) -> DriveSpec:
+    sc = load_scenario("demo")
+    th = list(sc.case.theta)
+    base = pr.PiecewiseLinear.constant(1.0)
+    th[0] = pr.ThetaSpec(base, None, (pr.Jump(onset_s, to=3.0),))
+    case = dataclasses.replace(sc.case, theta=(th[0], th[1], th[2], th[3]))
+    return DriveSpec("jump", 0, "demo", "dry", {}, case,
+                     FaultTruth("jump", 0, onset_s, 2.0, None), ())
+
+
+def test_demo_jump_under_braking_is_observable_and_detected_on_fl(
+    cfg: Config, gains: Gains
+) -> None:
+    (row,) = run_drives(EvalContext(cfg, gains, SPEC), [_demo_drive(20.0)])
+    f, s = row["fault"], row["score"]
+    assert f["observable"] and f["wheel"] == "FL"
+    # FL never slipped alone before (the ABS stop at 10 s moves every wheel together, no
+    # slip against the median): rule 1 learns on the fault's own slip first, and still
+    # fires within 0.6 s
+    assert not f["armed_at_onset"] and f["learned_s_at_onset"] < 0.3
+    assert 20.0 <= f["first_excited_s"] <= 20.1
+    assert s["detected"] and 0.0 < s["latency_s"] <= 0.6
+    assert s["wrong_wheels"] == [] and not s["early_alarm"]
+    assert {a["wheel"] for a in row["alarms"]} == {"FL"}
+
+
+def test_jump_while_coasting_is_unobservable_until_the_brake(cfg: Config, gains: Gains) -> None:
+    (row,) = run_drives(EvalContext(cfg, gains, SPEC), [_demo_drive(15.0)])
+    f = row["fault"]
+    assert not f["observable"] and f["excited_s_in_window"] == 0.0
+    assert f["excited_later"] and f["first_excited_later_s"] >= 19.0  # the brake from 19 s
+    assert row["score"]["wrong_wheels"] == []
+
+
+def test_labelling_finds_paper_shift_documented_excitation(drive: Any, cfg: Config) -> None:
+    sc, d = drive("paper-shift")
+    rp = cfg.rules
+    alone = excited_alone(d, rp.excitation_min_slip_m_s, rp.min_speed_m_s,
+                          rp.common_mode_wheels)
+    t = np.asarray(d.truth.t_s)
+    (win,) = [w for w in sc.expect.excited if w.from_s > 4.0]
+    sel = (t >= win.from_s) & (t <= win.to_s)
+    # FL slips alone while braked (ABS cycles it below the 0.5 m/s excitation slip about
+    # half of the time), never before the brake; the free-rolling wheels never
+    assert alone[sel, 0].mean() > 0.4
+    for a in np.arange(win.from_s, win.to_s - 1.0, 1.0):
+        assert alone[(t >= a) & (t < a + 1.0), 0].any()
+    assert not alone[t < 1.8, 0].any()
+    assert not alone[:, 1:].any()
+
+
+def _label(row: dict[str, Any], cfg: Config) -> tuple[bool, float]:
+    """The observability label of a matrix drive, from a fresh simulation (own code)."""
+    params = ModelParams(tire=cfg.tire, vehicle=cfg.vehicle, name="config")
+    spec = MatrixSpec(seed=SEED)
+    d = draw_drive(spec, params, 0.5, 4.5, row["kind"], row["index"])
+    drive = simulate(d.case, IntegratorOptions(truth_rate_hz=100.0, rtol=PLANT_RTOL))
+    f = row["fault"]
+    w = WHEELS.index(f["wheel"])
+    t0 = f["onset_s"] if f["type"] == "jump" else f["leaves_band_s"]
+    win = spec.jump_window_s if f["type"] == "jump" else spec.shift_window_s
+    om = np.asarray(drive.truth.omega_rad_s)
+    t = np.asarray(drive.truth.t_s)
+    r = cfg.vehicle.wheel_radius_m
+    thr = cfg.rules.excitation_min_slip_m_s
+    excited_s = 0.0
+    for k in np.flatnonzero((t >= t0) & (t <= t0 + win)):
+        ref = float(np.median(om[k]))
+        slips = [abs(r * (ref - om[k, i])) >= thr for i in range(4)]
+        if (slips[w] and r * ref >= cfg.rules.min_speed_m_s
+                and sum(slips) < cfg.rules.common_mode_wheels):
+            excited_s += 0.01
+    return excited_s >= spec.min_excited_s - 1e-9, excited_s
+
+
+SEED = 5
+
+
+@pytest.fixture(scope="module")
+def report() -> dict[str, Any]:
+    import contextlib
+    import io
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        rc = main(["evaluate", "-c", str(CONFIG), "--seed", str(SEED), "--jumps", "4",
+                   "--limit-jumps", "2", "--shifts", "2", "--hours", "0.05",
+                   "--free-drive-s", "90", "--batch", "2", "-j", "1", "-q", "--json"])
+    assert rc == 0
+    rep: dict[str, Any] = json.loads(buf.getvalue())
+    return rep
+
+
+def test_report_schema(report: dict[str, Any]) -> None:
+    assert set(report) >= {"matrix", "config", "run", "faults", "false_alarms", "wrong_wheel",
+                           "unobservable_share", "thresholds", "targets", "drives"}
+    assert report["matrix"]["seed"] == SEED and report["matrix"]["fault_drives"] == 8
+    assert report["matrix"]["free_drives"] == 2
+    for typ in ("jump", "shift"):
+        for sub in ("all", "observable", "unobservable", "unobservable_excited_later"):
+            st = report["faults"][typ][sub]
+            assert set(st) >= {"drives", "detected", "detection_rate", "latency_p50_s",
+                               "latency_p95_s", "wrong_wheel_rate", "early_alarm_drives"}
+        all_, obs, un = (report["faults"][typ][k] for k in ("all", "observable", "unobservable"))
+        assert all_["drives"] == obs["drives"] + un["drives"]
+        assert all_["detected"] == obs["detected"] + un["detected"]
+    assert report["faults"]["jump"]["all"]["drives"] == 6
+    fa = report["false_alarms"]
+    assert fa["fault_free_hours"] == pytest.approx(0.05)
+    assert fa["per_1000h"] == pytest.approx(fa["alarms"] / fa["fault_free_hours"] * 1000, rel=1e-3)
+    for style, u in report["unobservable_share"].items():
+        assert style in ("highway", "city", "braking")
+        assert all(0.0 <= u[w] <= 1.0 for w in WHEELS)
+    th = report["thresholds"]
+    assert th["theory_rad_s"] == pytest.approx(2 / 0.3 * th["dbar"], rel=1e-3)
+    assert th["configured_rad_s"] == 5.0
+    names = [t["target"] for t in report["targets"]]
+    assert len(names) == 5 and all(t["result"] in ("PASS", "FAIL", "n/a")
+                                   for t in report["targets"])
+    # 0.05 h cannot pass a 200-h target: never PASS on too few hours
+    (fa_t,) = [t for t in report["targets"] if t["target"].startswith("false alarms")]
+    assert fa_t["result"] == "FAIL"
+
+
+def test_every_drive_is_scored_against_the_fault_that_caused_it(
+    report: dict[str, Any], cfg: Config
+) -> None:
+    rows = report["drives"]
+    assert len(rows) == 8
+    assert sum(r["kind"] == "jump-limit" for r in rows) == 2
+    assert any(r["fault"]["observable"] for r in rows)
+    assert any(r["score"]["detected"] for r in rows)
+    for row in rows:
+        f, s = row["fault"], row["score"]
+        assert f["placement"] == ("at-limit" if row["kind"] == "jump-limit" else "random")
+        assert isinstance(f["armed_at_onset"], bool) and f["learned_s_at_onset"] >= 0.0
+        assert s == score_fault(f, row["alarms"])
+        mine = [a for a in row["alarms"] if a["wheel"] == f["wheel"] and a["t"] >= f["onset_s"]]
+        assert s["detected"] == bool(mine)
+        if s["detected"]:
+            ref = f["onset_s"] if f["type"] == "jump" else f["leaves_band_s"]
+            assert s["latency_s"] == pytest.approx(min(a["t"] for a in mine) - ref, abs=1e-3)
+            assert s["latency_s"] < 40.0
+        assert s["wrong_wheels"] == sorted(
+            {a["wheel"] for a in row["alarms"] if a["wheel"] != f["wheel"]
+             and a["t"] >= f["onset_s"]})
+        assert f["observable"] == (f["excited_s_in_window"] >= SPEC.min_excited_s - 1e-9)
+    # the truth label of a few drives, recomputed from a fresh simulation
+    for row in rows[:4] + [r for r in rows if r["fault"]["observable"]][:2]:
+        obs, exc = _label(row, cfg)
+        assert obs == row["fault"]["observable"], row
+        assert exc == pytest.approx(row["fault"]["excited_s_in_window"], abs=0.021)
+
+
+def test_table_output_names_targets_and_thresholds(capsys: pytest.CaptureFixture[str]) -> None:
+    rc = main(["evaluate", "-c", str(CONFIG), "--seed", "2", "--jumps", "1", "--shifts", "1",
+               "--limit-jumps", "0", "--hours", "0", "-q"])
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert "targets (default config):" in out and "theory (2/r) dbar" in out
+    assert len([ln for ln in out.splitlines()
+                if ln.strip().startswith(("PASS", "FAIL", "n/a"))]) == 5
+
+
+def test_bad_matrix_arguments_are_one_line_errors(capsys: pytest.CaptureFixture[str]) -> None:
+    rc = main(["evaluate", "--fault-drive-s", "5", "-q"])
+    err = capsys.readouterr().err
+    assert rc != 0 and err.startswith("tfdaemon: error: evaluate: fault_drive_s")
+    rc = main(["evaluate", "-j", "0"])
+    assert rc != 0 and "-j must be >= 1" in capsys.readouterr().err
