@@ -141,9 +141,30 @@ class Field:
     phys_lo: float | None
     phys_hi: float | None
     sna_raw: int | None
+    lo: int = 0
+    hi: int = 0
+    rshift: int = 0
 
-    def raw(self, x: int) -> int | float:
-        r = (x >> self.shift) & self.mask
+    def bits(self, d: bytes) -> int:
+        """The field's raw bits, unsigned, from the message bytes ``d``.
+
+        Only the bytes ``d[lo:hi]`` the field touches are read, as one integer in the
+        field's byte order, then shifted by ``rshift`` and masked (the same bits as
+        ``(x >> shift) & mask`` on the whole message as one integer ``x``; an 8-byte
+        message as one integer is a bignum, a 2-byte span is not).
+        """
+        r = 0
+        if self.big:
+            for k in range(self.lo, self.hi):
+                r = (r << 8) | d[k]
+        else:
+            for k in range(self.hi - 1, self.lo - 1, -1):
+                r = (r << 8) | d[k]
+        return (r >> self.rshift) & self.mask
+
+    def raw(self, d: bytes) -> int | float:
+        """The raw value (two's complement applied, or the IEEE float) from ``d``."""
+        r = self.bits(d)
         if self.float_fmt is not None:
             return float(struct.unpack(self.float_fmt, r.to_bytes(self.length // 8, "big"))[0])
         if self.signed and r >> (self.length - 1):
@@ -191,6 +212,14 @@ def compile_signal(sig: Any, message_length: int) -> Field:
             break
     if sna is None and not sig.is_signed and not is_float and sig.length > 1:
         sna = (1 << sig.length) - 1
+    # the bytes the field touches and its shift within them (see Field.bits)
+    if big:
+        k_hi = message_length - 1 - shift // 8
+        k_lo = message_length - 1 - (shift + sig.length - 1) // 8
+        lo, hi, rshift = k_lo, k_hi + 1, shift - 8 * (message_length - 1 - k_hi)
+    else:
+        lo, hi = shift // 8, (shift + sig.length - 1) // 8 + 1
+        rshift = shift - 8 * lo
     return Field(
         name=sig.name,
         big=big,
@@ -206,6 +235,9 @@ def compile_signal(sig: Any, message_length: int) -> Field:
         phys_lo=sig.minimum,
         phys_hi=sig.maximum,
         sna_raw=sna,
+        lo=lo,
+        hi=hi,
+        rshift=rshift,
     )
 
 
@@ -219,15 +251,16 @@ class MessageLayout:
             s.name: compile_signal(s, msg.length) for s in msg.signals if not s.multiplexer_ids
         }
 
-    def ints(self, data: bytes) -> tuple[int, int]:
-        """(little-endian, big-endian) integer views of the first ``length`` bytes."""
-        d = data[: self.length]
-        return int.from_bytes(d, "little"), int.from_bytes(d, "big")
-
     def decode_raw(self, data: bytes) -> dict[str, int | float]:
-        """Raw values of every compiled signal (what cantools gives with scaling=False)."""
-        le, be = self.ints(data)
-        return {n: f.raw(be if f.big else le) for n, f in self.fields.items()}
+        """Raw values of every compiled signal (what cantools gives with scaling=False).
+
+        Raises:
+            IndexError: ``data`` is shorter than the message.
+        """
+        d = bytes(data[: self.length])
+        if len(d) < self.length:
+            raise IndexError(f"{self.name}: {len(d)} bytes, the message has {self.length}")
+        return {n: f.raw(d) for n, f in self.fields.items()}
 
     def decode(self, data: bytes) -> dict[str, float]:
         """Physical values of every compiled signal (DBC units)."""
@@ -261,8 +294,6 @@ class _Plan:
         "timeout_s",
         "torque_values",
         "torques",
-        "uses_be",
-        "uses_le",
         "values",
     )
 
@@ -290,20 +321,15 @@ class _Plan:
         # the hot path's view (finish()): speeds and torques by position in values
         self.speed_values: list[tuple[int, int, float]] = []
         self.torque_values: list[tuple[int, int, float]] = []
-        self.uses_le = True
-        self.uses_be = True
 
     def add_value(self, f: Field) -> None:
         if f not in self.values:
             self.values.append(f)
 
     def finish(self) -> None:
-        """Index speeds and torques by value position; note the byte orders used."""
+        """Index speeds and torques by value position (the hot path's view)."""
         self.speed_values = [(wi, self.values.index(f), k) for wi, f, k, _ in self.speeds]
         self.torque_values = [(wi, self.values.index(f), g) for wi, f, g in self.torques]
-        used = list(self.values) + ([self.counter] if self.counter is not None else [])
-        self.uses_le = any(not f.big for f in used)
-        self.uses_be = any(f.big for f in used)
 
 
 def _checksum_byte(f: Field, length: int) -> int:
@@ -471,8 +497,6 @@ class Codec:
                 rej["bad_dlc"] += 1
                 return None
             d = data if type(data) is bytes and len(data) == n else bytes(data[:n])
-            le = int.from_bytes(d, "little") if p.uses_le else 0
-            be = int.from_bytes(d, "big") if p.uses_be else 0
         except (TypeError, ValueError):
             rej["decode_error"] += 1
             return None
@@ -486,7 +510,7 @@ class Codec:
             # Continuity against the last *accepted* frame, so a stray frame with a
             # wrong counter cannot make the next genuine one be rejected; a sender that
             # really skipped is followed again after two consecutive frames agree.
-            cv = (be if c.big else le) >> c.shift & c.mask
+            cv = c.bits(d)
             last, seen = p.last_counter, p.last_seen_counter
             p.last_seen_counter = cv
             mod = p.counter_mod
@@ -507,7 +531,7 @@ class Codec:
         first_bad: str | None = None
         phys: list[float | None] = []  # by position in p.values
         for f in p.values:
-            r = (be if f.big else le) >> f.shift & f.mask
+            r = f.bits(d)
             bad: str | None = None
             if f.float_fmt is not None:
                 v = float(struct.unpack(f.float_fmt, r.to_bytes(f.length // 8, "big"))[0])
@@ -654,8 +678,10 @@ class Codec:
             KeyError: the ID is not mapped.
         """
         p = self._plans[arbitration_id | CAN_EFF_FLAG if is_extended else arbitration_id]
-        le, be = p.layout.ints(data)
+        d = bytes(data[: p.length])
+        if len(d) < p.length:
+            raise IndexError(f"{p.name}: {len(d)} bytes, the message has {p.length}")
         out: list[float | None] = [None, None, None, None]
         for wi, f, _, k in p.speeds:
-            out[wi] = f.scaled(f.raw(be if f.big else le)) * k
+            out[wi] = f.scaled(f.raw(d)) * k
         return tuple(out)

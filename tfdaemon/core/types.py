@@ -14,8 +14,8 @@ class WheelInputs:
 
     Attributes:
         t_s: the frame's timestamp [s] (monotonic source: kernel timestamp or log time).
-        omega_rad_s: per wheel (FL, FR, RL, RR) the wheel angular speed [rad/s], or
-            None where this frame carries no speed for that wheel.
+        omega_rad_s: 4 values, per wheel (FL, FR, RL, RR) the wheel angular speed
+            [rad/s], or None where this frame carries no speed for that wheel.
         torque_nm: per wheel the brake torque on the wheel [N m] (positive brakes,
             negative drives), or None where this frame carries no torque for it.
 
@@ -29,9 +29,13 @@ class WheelInputs:
     def __init__(
         self,
         t_s: float,
-        omega_rad_s: tuple[float | None, float | None, float | None, float | None],
-        torque_nm: tuple[float | None, float | None, float | None, float | None],
+        omega_rad_s: tuple[float | None, ...],
+        torque_nm: tuple[float | None, ...],
     ) -> None:
+        # (Variable-length tuple types on purpose: mypyc stores a fixed-length tuple
+        # unboxed and would build a new tuple for every indexing by a variable.)
+        if len(omega_rad_s) != 4 or len(torque_nm) != 4:
+            raise ValueError("WheelInputs needs 4 speeds and 4 torques (FL, FR, RL, RR)")
         self.t_s: Final = t_s
         self.omega_rad_s: Final = omega_rad_s
         self.torque_nm: Final = torque_nm
