@@ -13,18 +13,26 @@ Prints figures, no pass/fail. Ratios are against baselines measured in the same 
    daemon's reader thread, queue and ``tick()``, as a ratio to 9,009 frames/s
    (a 1 Mbit/s classical CAN bus at 100 % load).
 
-Run: python benchmarks/bench_daemon.py
+The frame path is also timed in a subprocess with ``TFDAEMON_PURE=1`` (every module
+from its .py source): the cost without the mypyc build, as a same-run baseline.
+
+Run: python benchmarks/bench_daemon.py      (--frame-only: part 1 only, one JSON line)
 """
 
 from __future__ import annotations
 
+import json
+import os
 import statistics
+import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
 
 import can
 
+from tfdaemon._pure import build_status
 from tfdaemon.app import build_engine, resolve_gains
 from tfdaemon.cli.run import build_daemon
 from tfdaemon.config import load_config
@@ -61,6 +69,14 @@ def main() -> None:
     per.sort()
     med = statistics.median(per)
     p99 = per[int(0.99 * len(per))]
+    if "--frame-only" in sys.argv:
+        print(json.dumps({"median": med, "p99": p99, "build": build_status()}))
+        return
+    env = dict(os.environ, TFDAEMON_PURE="1")
+    out = subprocess.run([sys.executable, __file__, "--frame-only"], env=env, check=True,
+                         capture_output=True, text=True).stdout
+    pure = json.loads(out.strip().splitlines()[-1])
+    assert pure["build"] == "interpreted", pure
     db = cfg.db
     t0 = time.perf_counter()
     for f in frames:
@@ -70,6 +86,9 @@ def main() -> None:
           f"p99 {p99 * 1e6:.1f} us per frame (target median <= 25 us)")
     print(f"baseline cantools decode_message alone: {cantools_us * 1e6:.2f} us per frame "
           f"(frame path = {med / cantools_us:.1f}x)")
+    print(f"baseline interpreted (TFDAEMON_PURE=1): median {pure['median'] * 1e6:.1f} us, "
+          f"p99 {pure['p99'] * 1e6:.1f} us (the {build_status()} build is "
+          f"{pure['median'] / med:.1f}x faster)")
 
     # unmapped frame cost (upper bound: the kernel filters these on SocketCAN)
     junk = can.Message(arbitration_id=0x123, data=bytes(8), timestamp=1e9 + 1)
@@ -90,7 +109,8 @@ def main() -> None:
           f"without the unmapped (kernel-filtered) frames {(400 * mean + 100 * tick) * 100:.2f} %")
 
     # 3. sustained rate with zero drops through the virtual bus
-    def run_at(rate: float, seconds: float = 2.0) -> tuple[int, int]:
+    def run_at(rate: float, seconds: float = 2.0) -> tuple[int, int, float]:
+        """(sent, lost, the rate the sender reached) for one offered rate."""
         ch = f"bench-{time.monotonic_ns()}"
         d, _ = build_daemon(cfg, None, serve_metrics=False,
                             bus_factory=lambda: can.Bus(interface="virtual", channel=ch))
@@ -116,20 +136,25 @@ def main() -> None:
             m = msgs[k % len(msgs)]
             tx.send(can.Message(arbitration_id=m.arbitration_id, data=m.data))
             sent += 1
+        achieved = sent / (time.perf_counter() - t_start)
         time.sleep(0.3)
         stop.set()
         th.join()
         tx.shutdown()
         d.shutdown()
-        return sent, d.stats.dropped + (sent - d.stats.frames)
+        return sent, d.stats.dropped + (sent - d.stats.frames), achieved
 
     best = 0.0
-    for rate in (2000, 4000, 6000, 9009, 12000, 16000):
-        sent, lost = run_at(rate)
-        print(f"  virtual bus at {rate:6.0f} frames/s: sent {sent}, lost {lost}")
+    for rate in (2000, 4000, 6000, 9009, 12000, 16000, 24000, 32000):
+        sent, lost, achieved = run_at(rate)
+        print(f"  virtual bus at {rate:6.0f} frames/s offered ({achieved:6.0f} reached): "
+              f"sent {sent}, lost {lost}")
         if lost == 0:
-            best = rate
+            best = min(rate, achieved)
         else:
+            break
+        if achieved < 0.95 * rate:
+            print("  (the sender, on the same 2 cores, cannot offer more)")
             break
     print(f"sustained rate with zero drops: {best:.0f} frames/s = {best / FULL_BUS:.2f} x a full "
           f"1 Mbit/s bus (target >= 1.0)")
