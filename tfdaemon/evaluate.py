@@ -747,6 +747,8 @@ def _fault_stats(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "latency_p50_s": _pct(lat, 50),
         "latency_p95_s": _pct(lat, 95),
         "latency_max_s": round(max(lat), 4) if lat else None,
+        "detected_within_0.5s": sum(1 for x in lat if x <= TARGET_JUMP_P95_S),
+        "detected_within_2s": sum(1 for x in lat if x <= TARGET_SHIFT_LATENCY_S),
         "wrong_wheel_drives": len(wrong),
         "wrong_wheel_rate": _rate(len(wrong), len(rows)),
         "early_alarm_drives": sum(1 for r in rows if r["score"]["early_alarm"]),
