@@ -210,7 +210,8 @@ class ResidualRecorder:
         """Move the block index past a log of ``duration_s`` (for the next log)."""
         self.offset += math.floor(max(duration_s, 0.0) / self.block_s) + 2
 
-    def peaks(self, block_s: float | None = None) -> list[float]:
+    def peaks(self) -> list[float]:
+        """The block maxima of the judged residual (one per wheel and block with samples)."""
         return [round(v, 6) for v in self.residual_max.values()]
 
     @property
@@ -453,8 +454,7 @@ def calibrate_logs(cfg: Any, logs: Sequence[Path], *, target_per_1000h: float = 
 _PATH_KEYS: tuple[tuple[str, ...], ...] = (("dbc",), ("alarm", "dbc"), ("state_dir",))
 
 
-def calibrated_config_text(cfg: Any, cal: Calibration, *, out_dir: Path,
-                           command: str = "") -> str:
+def calibrated_config_text(cfg: Any, cal: Calibration, *, command: str = "") -> str:
     """The full config (the input's keys) with the calibrated values, as YAML text.
 
     Relative paths of the input (``dbc``, ``alarm.dbc``, ``state_dir``) are rewritten to
@@ -486,7 +486,7 @@ def calibrated_config_text(cfg: Any, cal: Calibration, *, out_dir: Path,
         "# tfdaemon configuration written by `tfdaemon calibrate`",
         f"# from {src} {('(' + command + ')') if command else ''}".rstrip(),
         f"# {len(cal.logs)} fault-free log(s), {cal.hours:.3f} h, {cal.judged} judged samples",
-        f"# rule 1: peaks over threshold on {f.blocks} {f.exceedances}-exceedance block maxima:",
+        f"# rule 1: the {f.exceedances} largest of {f.blocks} wheel-block maxima fitted above u:",
         f"#   u {f.u:.4g}, sigma {f.sigma:.4g}, xi {f.xi:.3g}; rate {f.target_per_1000h:g} per "
         f"1000 h at {f.evt_value:.4g} rad/s; largest seen {f.largest_seen:.4g};",
         f"#   written max(fit, {SAFETY_FACTOR} x largest) = {f.threshold_rad_s:.4g} rad/s "
@@ -496,5 +496,4 @@ def calibrated_config_text(cfg: Any, cal: Calibration, *, out_dir: Path,
     for w in cal.warnings:
         head.append(f"# warning: {w}")
     body = yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=100)
-    _ = out_dir
     return "\n".join(head) + "\n" + body

@@ -583,7 +583,7 @@ def run_drives(ctx: EvalContext, drives: Sequence[DriveSpec]) -> list[dict[str, 
             "sim_wall_s": sim_wall / len(drives), "replay_wall_s": replay_wall,
         }
         if d.kind == "none":
-            row["residual_peaks"] = rec.peaks(60.0)
+            row["residual_peaks"] = rec.peaks()
             row["theta_dev_max"] = rec.theta_dev_max
             row["judged_samples"] = rec.judged
         else:
