@@ -142,7 +142,7 @@ class MatrixSpec:
     fault_drive_s: float = 40.0
     hours: float = 2.0
     free_drive_s: float = 600.0
-    batch: int = 8
+    batch: int = 4
     jump_window_s: float = 0.5
     shift_window_s: float = 2.0
     min_excited_s: float = 0.1

@@ -41,8 +41,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                    help="duration of a fault drive [s] (default 40)")
     p.add_argument("--free-drive-s", type=float, default=600.0,
                    help="duration of a fault-free drive [s] (default 600)")
-    p.add_argument("--batch", type=int, default=8,
-                   help="vehicles simulated together per batch (default 8)")
+    p.add_argument("--batch", type=int, default=4,
+                   help="fault-free vehicles simulated together on one trip (default 4; "
+                   "8 for long runs)")
     p.add_argument("-j", "--jobs", type=int, default=1, help="worker processes (default 1)")
     p.add_argument("--json", action="store_true", help="the full report as one JSON object")
     p.add_argument("-o", "--output", type=Path, default=None,
