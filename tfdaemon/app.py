@@ -11,6 +11,7 @@ import json
 import logging
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from tfdaemon.config import Config, GivenGains
 from tfdaemon.core.engine import Engine
@@ -18,6 +19,9 @@ from tfdaemon.core.model import StateSpace, state_space
 from tfdaemon.core.observer import ObserverModel
 from tfdaemon.core.params import ModelParams, ObserverGains
 from tfdaemon.errors import ConfigError
+
+if TYPE_CHECKING:
+    from tfdaemon.core.design import Design
 
 log = logging.getLogger("tfdaemon")
 
@@ -52,6 +56,18 @@ def _design_key(cfg: Config) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
+def _gains_from(d: Design, source: str) -> Gains:
+    """The plain-float view of a Theorem 1 design (given or designed)."""
+    return Gains(
+        L=(float(d.L[0]), float(d.L[1]), float(d.L[2])),
+        P=tuple(tuple(float(v) for v in row) for row in d.P),
+        gamma2=float(d.gamma2),
+        dbar=float(d.dbar),
+        theory_threshold_rad_s=float(d.residual_threshold),
+        source=source,
+    )
+
+
 def resolve_gains(cfg: Config, cache_dir: Path | None = None) -> Gains:
     """The configured gains, or a Theorem 1 design (cached in ``cache_dir`` by model hash).
 
@@ -72,14 +88,7 @@ def resolve_gains(cfg: Config, cache_dir: Path | None = None) -> Gains:
                     for r in d.check.reasons
                 ]
             )
-        return Gains(
-            L=tuple(float(v) for v in d.L),  # type: ignore[arg-type]
-            P=tuple(tuple(float(v) for v in row) for row in d.P),
-            gamma2=float(d.gamma2),
-            dbar=float(d.dbar),
-            theory_threshold_rad_s=float(d.residual_threshold),
-            source="given",
-        )
+        return _gains_from(d, "given")
     key = _design_key(cfg)
     cache = cache_dir / f"design-{key}.json" if cache_dir is not None else None
     if cache is not None and cache.is_file():
@@ -99,14 +108,7 @@ def resolve_gains(cfg: Config, cache_dir: Path | None = None) -> Gains:
         d = design_gains_margin(ss, cfg.band, og.gamma1)
     else:
         d = design_gains(ss, cfg.band, og.gamma1, objective=og.design_objective)
-    g = Gains(
-        L=tuple(float(v) for v in d.L),  # type: ignore[arg-type]
-        P=tuple(tuple(float(v) for v in row) for row in d.P),
-        gamma2=float(d.gamma2),
-        dbar=float(d.dbar),
-        theory_threshold_rad_s=float(d.residual_threshold),
-        source="design",
-    )
+    g = _gains_from(d, "design")
     if cache is not None:
         try:
             from tfdaemon.statefile import write_json_atomic

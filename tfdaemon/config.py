@@ -23,7 +23,7 @@ import ipaddress
 import math
 import os
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 from typing import Any, Literal
 
@@ -242,6 +242,11 @@ class ObserverConfig:
     adapt_bandwidth_per_s: float = 300.0
 
 
+_RULE_DEFAULTS: dict[str, Any] = {
+    f.name: f.default for f in fields(RuleParams) if f.default is not MISSING
+}
+
+
 @dataclass(frozen=True)
 class RulesConfig:
     """Fault-rule settings as configured; the fields of :class:`RuleParams`, except that
@@ -249,17 +254,18 @@ class RulesConfig:
     resolved by the engine."""
 
     residual_threshold_rad_s: float | Literal["theory"] = 5.0
-    jump_trigger_samples: int = 3
-    shift_trigger_samples: int = 10
-    clear_samples: int = 100
-    latch: bool = True
-    excitation_min_slip_m_s: float = 0.5
-    excitation_hold_s: float = 0.5
-    stale_timeout_s: float = 0.1
-    min_speed_m_s: float = 3.0
-    common_mode_wheels: int = 2
-    differential_residual: bool = True
-    arm_learning_s: float = 0.3
+    # the rest: RuleParams' own defaults (one place to change them)
+    jump_trigger_samples: int = _RULE_DEFAULTS["jump_trigger_samples"]
+    shift_trigger_samples: int = _RULE_DEFAULTS["shift_trigger_samples"]
+    clear_samples: int = _RULE_DEFAULTS["clear_samples"]
+    latch: bool = _RULE_DEFAULTS["latch"]
+    excitation_min_slip_m_s: float = _RULE_DEFAULTS["excitation_min_slip_m_s"]
+    excitation_hold_s: float = _RULE_DEFAULTS["excitation_hold_s"]
+    stale_timeout_s: float = _RULE_DEFAULTS["stale_timeout_s"]
+    min_speed_m_s: float = _RULE_DEFAULTS["min_speed_m_s"]
+    common_mode_wheels: int = _RULE_DEFAULTS["common_mode_wheels"]
+    differential_residual: bool = _RULE_DEFAULTS["differential_residual"]
+    arm_learning_s: float = _RULE_DEFAULTS["arm_learning_s"]
 
     def to_rule_params(self, theory_threshold_rad_s: float | None = None) -> RuleParams:
         """The core :class:`RuleParams`, with ``"theory"`` replaced by the given value.

@@ -542,6 +542,38 @@ def _affine_p_basis(B: FloatArray, C: FloatArray) -> tuple[FloatArray, FloatArra
     return X0, vt[1:].T.copy()
 
 
+def _solvers(solver: str | None) -> list[str]:
+    """The solvers to try, in order: the one asked for, else Clarabel then SCS."""
+    return [solver.upper()] if solver else ["CLARABEL", "SCS"]
+
+
+def _solve(problem: Any, solvers: Sequence[str], failures: list[str]) -> tuple[str, int]:
+    """Solve ``problem`` with the first of ``solvers`` that reaches an optimum.
+
+    Returns (the solver's name, or "" when none did; the number of attempts). A
+    solver's error or odd status is appended to ``failures`` and the next one is tried;
+    a certificate of infeasibility ends the search quietly (another solver will not
+    find a solution either; the caller reports it).
+    """
+    tries = 0
+    for s in solvers:
+        tries += 1
+        try:
+            with warnings.catch_warnings():
+                # cvxpy warns "Solution may be inaccurate"; verify_gains judges instead.
+                warnings.simplefilter("ignore")
+                problem.solve(solver=s)
+        except Exception as err:  # cvxpy.SolverError and solver-specific errors
+            failures.append(f"{s}: {type(err).__name__}: {err}")
+            continue
+        if problem.status in ("optimal", "optimal_inaccurate"):
+            return s, tries
+        if problem.status in ("infeasible", "infeasible_inaccurate"):
+            return "", tries
+        failures.append(f"{s}: status {problem.status}")
+    return "", tries
+
+
 def design_gains(
     ss: StateSpace,
     band: ThetaBand,
@@ -676,30 +708,17 @@ def design_gains(
         obj = cp.Minimize(a_t * m * cp.power(gm, -2) + b_t * cp.inv_pos(p))
     prob = cp.Problem(obj, cons)
 
-    solvers = [solver.upper()] if solver else ["CLARABEL", "SCS"]
+    solvers = _solvers(solver)
     failures: list[str] = []
     n_solves = 0
     used_solver = {"name": ""}
 
     def run(problem: Any) -> bool:
         nonlocal n_solves
-        for s in solvers:
-            n_solves += 1
-            try:
-                with warnings.catch_warnings():
-                    # cvxpy warns "Solution may be inaccurate"; verify_gains judges instead.
-                    warnings.simplefilter("ignore")
-                    problem.solve(solver=s)
-            except Exception as err:  # cvxpy.SolverError and solver-specific errors
-                failures.append(f"{s}: {type(err).__name__}: {err}")
-                continue
-            if problem.status in ("optimal", "optimal_inaccurate"):
-                used_solver["name"] = s
-                return True
-            if problem.status in ("infeasible", "infeasible_inaccurate"):
-                return False
-            failures.append(f"{s}: status {problem.status}")
-        return False
+        name, tries = _solve(problem, solvers, failures)
+        n_solves += tries
+        used_solver["name"] = name or used_solver["name"]
+        return bool(name)
 
     Candidate = tuple[float, float, FloatArray, FloatArray, float, float, str]
     best: list[Candidate] = []
@@ -967,20 +986,8 @@ def design_gains_margin(
     lyap = PAcl + PAcl.T
     cons = [0.5 * (lyap + lyap.T) << -q * I3, Pe >> p_floor * I3, Pe << I3, g2 >= 1e-9]
     prob = cp.Problem(cp.Maximize(q), cons)
-    used = ""
     errors: list[str] = []
-    for s in [solver.upper()] if solver else ["CLARABEL", "SCS"]:
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                prob.solve(solver=s)
-        except Exception as err:  # solver-specific failures
-            errors.append(f"{s}: {type(err).__name__}: {err}")
-            continue
-        if prob.status in ("optimal", "optimal_inaccurate"):
-            used = s
-            break
-        errors.append(f"{s}: status {prob.status}")
+    used, _tries = _solve(prob, _solvers(solver), errors)
     if not used or q.value is None or float(q.value) <= 0:
         raise DesignError(
             "margin design: no P, L with Q > 0 found ("
