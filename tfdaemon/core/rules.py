@@ -155,8 +155,8 @@ class WheelRules:
             judge_residual: False on a sample right after a resynchronisation,
                 where the residual carries no information.
         """
-        raised: list[Rule] = []
-        cleared: list[Rule] = []
+        raised = _NO_RULES  # tuples built only when a rule changes (rare)
+        cleared = _NO_RULES
         self.started = True
         self.stale = False
         self.last_sample_s = t_s
@@ -170,13 +170,13 @@ class WheelRules:
                 self.jump_clean = 0
                 if not self.jump_active and self.jump_count >= self._jump_n:
                     self.jump_active = True
-                    raised.append(_JUMP)
+                    raised = (*raised, _JUMP)
             else:
                 self.jump_count = 0
                 self.jump_clean += 1
                 if self.jump_active and not self._latch and self.jump_clean >= self._clear_n:
                     self.jump_active = False
-                    cleared.append(_JUMP)
+                    cleared = (*cleared, _JUMP)
 
         # Rule 2: |theta_hat - theta_bar| > dtheta_max, judged only with excitation.
         if self.observable(t_s):
@@ -185,17 +185,17 @@ class WheelRules:
                 self.shift_clean = 0
                 if not self.shift_active and self.shift_count >= self._shift_n:
                     self.shift_active = True
-                    raised.append(_SHIFT)
+                    raised = (*raised, _SHIFT)
             else:
                 self.shift_count = 0
                 self.shift_clean += 1
                 if self.shift_active and not self._latch and self.shift_clean >= self._clear_n:
                     self.shift_active = False
-                    cleared.append(_SHIFT)
+                    cleared = (*cleared, _SHIFT)
         return RuleUpdate(
             self.state(t_s),
-            tuple(raised) if raised else _NO_RULES,
-            tuple(cleared) if cleared else _NO_RULES,
+            raised,
+            cleared,
         )
 
     def check_stale(self, now_s: float) -> WheelState:

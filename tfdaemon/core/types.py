@@ -37,8 +37,9 @@ class WheelInputs:
         if len(omega_rad_s) != 4 or len(torque_nm) != 4:
             raise ValueError("WheelInputs needs 4 speeds and 4 torques (FL, FR, RL, RR)")
         self.t_s: Final = t_s
-        self.omega_rad_s: Final = omega_rad_s
-        self.torque_nm: Final = torque_nm
+        # (explicit types: the len() check above narrows the parameters to 4-tuples)
+        self.omega_rad_s: Final[tuple[float | None, ...]] = omega_rad_s
+        self.torque_nm: Final[tuple[float | None, ...]] = torque_nm
 
     def _key(self) -> tuple[object, ...]:
         return (self.t_s, self.omega_rad_s, self.torque_nm)
