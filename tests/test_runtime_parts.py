@@ -91,3 +91,45 @@ def test_metrics_real_scrape_on_loopback() -> None:
         f'tfdaemon_build_info{{build="{build_status()}",version="{__version__}"}} 1.0' in body
     )
     json.dumps(body)  # text exposition, nothing binary
+
+
+def test_interface_counters_come_from_the_kernel_at_each_scrape(tmp_path: Path) -> None:
+    """tfdaemon_can_*_total: read from sysfs when scraped, absent while the interface is.
+
+    The kernel's own files for ``lo`` (present on every Linux host) give the real
+    sysfs path; a directory laid out like /sys/class/net then checks the values and
+    that they follow the files between two scrapes.
+    """
+    import prometheus_client as pc
+
+    from tfdaemon.metrics import INTERFACE_COUNTERS, InterfaceCounters
+
+    real = Path("/sys/class/net/lo/statistics/rx_packets")
+    if real.is_file():
+        m = Metrics()
+        m.registry.register(InterfaceCounters("lo"))
+        body = pc.generate_latest(m.registry).decode()
+        kernel = int(real.read_text())
+        line = next(x for x in body.splitlines()
+                    if x.startswith('tfdaemon_can_rx_packets_total{interface="lo"}'))
+        assert float(line.split()[-1]) >= kernel  # the counter only grows
+
+    net = tmp_path / "net"
+    stats = net / "can7" / "statistics"
+    stats.mkdir(parents=True)
+    for k, (name, _) in enumerate(INTERFACE_COUNTERS):
+        (stats / name).write_text(f"{100 + k}\n")
+    m = Metrics()
+    m.registry.register(InterfaceCounters("can7", sys_class_net=net))
+    scrape = m.registry.get_sample_value
+    assert scrape("tfdaemon_can_rx_over_errors_total", {"interface": "can7"}) == 102.0
+    (stats / "rx_over_errors").write_text("150\n")
+    assert scrape("tfdaemon_can_rx_over_errors_total", {"interface": "can7"}) == 150.0
+    (stats / "rx_dropped").write_text("garbage\n")  # unreadable: that series left out
+    assert scrape("tfdaemon_can_rx_dropped_total", {"interface": "can7"}) is None
+    assert scrape("tfdaemon_can_rx_packets_total", {"interface": "can7"}) == 100.0
+    for p in stats.iterdir():  # the interface went away
+        p.unlink()
+    stats.rmdir()
+    assert scrape("tfdaemon_can_rx_packets_total", {"interface": "can7"}) is None
+    pc.generate_latest(m.registry)  # and a scrape still works

@@ -8,7 +8,8 @@ modem, and ``start_http_server`` would otherwise listen on every interface.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from pathlib import Path
 from typing import Any
 
 from prometheus_client import (
@@ -20,6 +21,7 @@ from prometheus_client import (
     Info,
     start_http_server,
 )
+from prometheus_client.core import CounterMetricFamily
 
 from tfdaemon import __version__
 from tfdaemon._pure import build_status
@@ -229,6 +231,43 @@ class Metrics:
             if n > seen:
                 self.values_rejected.labels(reason).inc(n - seen)
                 self._rejected_seen[key] = n
+
+
+#: The kernel's counters of a network interface (``/sys/class/net/<if>/statistics``)
+#: exported per CAN interface, with what each counts for CAN.
+INTERFACE_COUNTERS: tuple[tuple[str, str], ...] = (
+    ("rx_packets", "Frames the kernel received on the CAN interface (all IDs)."),
+    ("rx_dropped", "Frames the kernel dropped on receive, before any socket read them."),
+    ("rx_over_errors", "Controller receive overruns: frames lost in the CAN controller."),
+    ("rx_fifo_errors", "Receive FIFO overruns reported by the CAN driver."),
+    ("rx_errors", "Receive errors (bus errors, corrupted frames) the driver counted."),
+    ("tx_dropped", "Frames the kernel dropped on transmit (full queue, bus off)."),
+)
+
+
+class InterfaceCounters:
+    """A collector of the kernel's own counters of a CAN interface, read from sysfs at
+    each scrape (``tfdaemon_can_<counter>_total{interface=...}``).
+
+    They count what the daemon cannot see: frames lost in the controller or the
+    kernel before any socket read them. Reading sysfs needs no netlink socket (the unit
+    allows none). While the interface is absent its series are absent too (a counter
+    that restarts with a re-created interface is a counter reset to Prometheus).
+    """
+
+    def __init__(self, interface: str, sys_class_net: Path = Path("/sys/class/net")) -> None:
+        self.interface = interface
+        self.stats_dir = sys_class_net / interface / "statistics"
+
+    def collect(self) -> Iterator[CounterMetricFamily]:
+        for name, doc in INTERFACE_COUNTERS:
+            try:
+                value = int((self.stats_dir / name).read_text().strip())
+            except (OSError, ValueError):
+                continue
+            fam = CounterMetricFamily(f"tfdaemon_can_{name}", doc, labels=["interface"])
+            fam.add_metric([self.interface], value)
+            yield fam
 
 
 def serve(metrics: Metrics, address: str = "127.0.0.1", port: int = 9712) -> Any:

@@ -632,6 +632,12 @@ def test_live_events_match_the_offline_replay(e2e: E2E, candump):
     assert rejected.pop("timeout", 0) <= 4
     assert rejected == {}, f"rejected during the drive: {rejected}"
     assert delta("tfdaemon_frames_used_total") == summ["frames_used"] == n
+    # the kernel's own counters of vcan0 (sysfs, read at each scrape): it saw at least
+    # the drive's frames (the daemon's alarm frames come on top) and dropped none
+    iface = {"interface": e2e.iface}
+    assert delta("tfdaemon_can_rx_packets_total", **iface) >= n
+    assert metric(m1, "tfdaemon_can_rx_dropped_total", **iface) is not None
+    assert delta("tfdaemon_can_rx_dropped_total", **iface) == 0
     for w in WHEELS:
         assert delta("tfdaemon_wheel_samples_total", wheel=w) == summ["wheel_samples"][w], w
 

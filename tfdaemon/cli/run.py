@@ -58,13 +58,15 @@ def build_daemon(
     from tfdaemon.canio.bus import link_watch, open_bus
     from tfdaemon.canio.codec import Codec
     from tfdaemon.daemon import Daemon
-    from tfdaemon.metrics import Metrics, serve
+    from tfdaemon.metrics import InterfaceCounters, Metrics, serve
     from tfdaemon.sdnotify import Notifier
 
     engine, gains = build_engine(cfg, cache_dir=state_dir)
     codec = Codec.from_config(cfg)
     alarm = AlarmEncoder.from_config(cfg) if cfg.alarm.enabled else None
     metrics = Metrics()
+    if cfg.bus.interface == "socketcan":
+        metrics.registry.register(InterfaceCounters(cfg.bus.channel))
     metrics.set_config(
         config_info(cfg, gains),
         engine.rule_params.residual_threshold_rad_s,
