@@ -539,9 +539,21 @@ def test_used_metric_names_are_exported(demo_scrape: Scrape) -> None:
             "tfdaemon_theta_hat", "tfdaemon_theta_band_low", "tfdaemon_theta_band_high",
             "tfdaemon_residual_threshold_radians_per_second",
             "tfdaemon_loop_latency_seconds_bucket", "tfdaemon_alarms_total"} <= names
+    # The demo runs on a python-can virtual bus: the kernel counters of a SocketCAN
+    # interface (tfdaemon_can_*, a collector run sets up for socketcan only) come from
+    # that collector on the host's lo here; tests/vcan checks them from a daemon on vcan0.
+    from prometheus_client import CollectorRegistry, generate_latest
+
+    from tfdaemon.metrics import InterfaceCounters
+
+    reg = CollectorRegistry()
+    reg.register(InterfaceCounters("lo"))
+    families = dict(demo_scrape.families)
+    for fam in text_string_to_metric_families(generate_latest(reg).decode()):
+        families[fam.name] = fam.type
     missing = sorted(
         {f"{n} (used by {w})" for w, s in used
-         if resolve_metric((n := s.name), demo_scrape.families) is None}
+         if resolve_metric((n := s.name), families) is None}
     )
     assert not missing, (
         "metric names used by the alert rules/dashboard that the daemon does not export:\n  "

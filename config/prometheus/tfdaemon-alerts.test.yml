@@ -371,6 +371,36 @@ tests:
       - eval_time: 6m
         alertname: TfdaemonQueueOverrun
 
+  # ------------------------------------------------------------ TfdaemonCanFramesLost
+  - name: frames lost in the controller or the kernel
+    interval: 15s
+    input_series:
+      # VAN-042: 7 controller overruns and 3 kernel drops, once
+      - series: 'tfdaemon_can_rx_over_errors_total{job="tfdaemon",instance="127.0.0.1:9712",vehicle="VAN-042",interface="can0"}'
+        values: '0 0 0 7x40'
+      - series: 'tfdaemon_can_rx_fifo_errors_total{job="tfdaemon",instance="127.0.0.1:9712",vehicle="VAN-042",interface="can0"}'
+        values: '0x43'
+      - series: 'tfdaemon_can_rx_dropped_total{job="tfdaemon",instance="127.0.0.1:9712",vehicle="VAN-042",interface="can0"}'
+        values: '0 0 0 3x40'
+      # VAN-043: counters flat (a busy but loss-free bus)
+      - series: 'tfdaemon_can_rx_over_errors_total{job="tfdaemon",instance="127.0.0.1:9712",vehicle="VAN-043",interface="can0"}'
+        values: '12x43'
+      - series: 'tfdaemon_can_rx_dropped_total{job="tfdaemon",instance="127.0.0.1:9712",vehicle="VAN-043",interface="can0"}'
+        values: '0x43'
+    alert_rule_test:
+      - eval_time: 30s
+        alertname: TfdaemonCanFramesLost
+      - eval_time: 45s
+        alertname: TfdaemonCanFramesLost
+        exp_alerts:
+          - exp_labels: {severity: warning, category: telematics, job: tfdaemon, instance: 127.0.0.1:9712, vehicle: VAN-042, interface: can0}
+            exp_annotations:
+              summary: 'CAN interface can0 of vehicle VAN-042 loses frames'
+              description: 'About 10 frames lost in 5 minutes in the CAN controller or the kernel (receive overruns or drops), before tfdaemon could read them; detection runs on incomplete data.'
+              runbook: 'Telematics operator: check `ip -details -statistics link show can0`; controller overruns point to interrupt latency (CPU load, other drivers), drops to a receive buffer too small for bursts.'
+      - eval_time: 6m
+        alertname: TfdaemonCanFramesLost
+
   # --------------------------------------------------------- TfdaemonAlarmSendFailing
   - name: alarm frames failing while the bus is up
     interval: 15s

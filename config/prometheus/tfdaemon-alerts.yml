@@ -258,6 +258,34 @@ groups:
             Telematics operator: check the box's CPU load and the loop latency panel; a
             high tfdaemon_frames_unmapped_total means the kernel CAN filters are missing.
 
+      # Frames lost below the daemon: in the CAN controller (receive overruns, FIFO
+      # overruns) or in the kernel, before any socket read them (the kernel's counters of
+      # the interface, tfdaemon_can_*_total, read from sysfs at each scrape).
+      - alert: TfdaemonCanFramesLost
+        expr: |
+          sum without (counter) (
+              label_replace(increase(tfdaemon_can_rx_over_errors_total[5m]), "counter", "over", "", "")
+            or
+              label_replace(increase(tfdaemon_can_rx_fifo_errors_total[5m]), "counter", "fifo", "", "")
+            or
+              label_replace(increase(tfdaemon_can_rx_dropped_total[5m]), "counter", "dropped", "", "")
+          ) > 0
+        labels:
+          severity: warning
+          category: telematics
+        annotations:
+          summary: >-
+            CAN interface {{ $labels.interface }} of {{ with $labels.vehicle }}vehicle {{ .
+            }}{{ else }}{{ $labels.instance }}{{ end }} loses frames
+          description: >-
+            About {{ $value | printf "%.0f" }} frames lost in 5 minutes in the CAN
+            controller or the kernel (receive overruns or drops), before tfdaemon could
+            read them; detection runs on incomplete data.
+          runbook: >-
+            Telematics operator: check `ip -details -statistics link show {{
+            $labels.interface }}`; controller overruns point to interrupt latency (CPU
+            load, other drivers), drops to a receive buffer too small for bursts.
+
       # Alarm/status frames cannot be sent although the bus is up (ENOBUFS, full TX queue).
       - alert: TfdaemonAlarmSendFailing
         expr: |
