@@ -90,7 +90,8 @@ def test_calibrate_writes_a_config_check_config_accepts_above_every_judged_resid
     out = tmp_path / "sub" / "calibrated.yaml"
     out.parent.mkdir()
     rc, text, err = _run(capsys, "calibrate", *map(str, logs), "-c", str(CONFIG),
-                         "--block-s", "2", "--target-far", "1", "-o", str(out), "--json")
+                         "--block-s", "2", "--target-far", "1", "-o", str(out), "--json",
+                         "--set", "metrics.port=9999")
     assert rc == 0, err
     cal = json.loads(text)
     thr = cal["values"]["rules.residual_threshold_rad_s"]
@@ -104,6 +105,7 @@ def test_calibrate_writes_a_config_check_config_accepts_above_every_judged_resid
     written = load_config(out)
     assert written.rules.residual_threshold_rad_s == pytest.approx(thr)
     assert written.dbc == load_config(CONFIG).dbc  # relative DBC path made absolute
+    assert written.metrics.port == 9999  # --set values are written too
     doc = yaml.safe_load(out.read_text())
     assert doc["rules"]["residual_threshold_rad_s"] == pytest.approx(thr)
     assert out.read_text().startswith("# tfdaemon configuration written by `tfdaemon calibrate`")

@@ -454,9 +454,11 @@ def calibrate_logs(cfg: Any, logs: Sequence[Path], *, target_per_1000h: float = 
 _PATH_KEYS: tuple[tuple[str, ...], ...] = (("dbc",), ("alarm", "dbc"), ("state_dir",))
 
 
-def calibrated_config_text(cfg: Any, cal: Calibration, *, command: str = "") -> str:
+def calibrated_config_text(cfg: Any, cal: Calibration, *, command: str = "",
+                           overrides: dict[str, Any] | None = None) -> str:
     """The full config (the input's keys) with the calibrated values, as YAML text.
 
+    ``overrides`` (the ``--set`` values the calibration ran with) are written too.
     Relative paths of the input (``dbc``, ``alarm.dbc``, ``state_dir``) are rewritten to
     absolute ones, so the file works wherever it is written.
     """
@@ -467,6 +469,12 @@ def calibrated_config_text(cfg: Any, cal: Calibration, *, command: str = "") -> 
     if not isinstance(doc, dict):
         raise CalibrationError(f"{src}: not a mapping")
     base = src.resolve().parent
+    for dotted, val in (overrides or {}).items():
+        tgt: Any = doc
+        parts = dotted.split(".")
+        for k in parts[:-1]:
+            tgt = tgt.setdefault(k, {})
+        tgt[parts[-1]] = val
     for keys in _PATH_KEYS:
         node: Any = doc
         for k in keys[:-1]:

@@ -58,9 +58,7 @@ def run(args: argparse.Namespace) -> int:
     if args.output is not None:
         out: Path = args.output
         cmd = "tfdaemon calibrate " + " ".join(str(p) for p in args.logs)
-        text = calibrated_config_text(cfg, cal, command=cmd)
-        for k, v in sets.items():
-            text += f"# (calibrated with --set {k}={v!r}; not written above)\n"
+        text = calibrated_config_text(cfg, cal, command=cmd, overrides=sets)
         try:
             parse_config(text, base_dir=out.resolve().parent, source=out)
         except ConfigError as err:  # a bug here, not the user's: say so plainly
