@@ -176,7 +176,7 @@ def k_from_bound(theta_max: float, phi_max: float) -> float:
 #
 # ``_substep`` is written once, on Python floats, with every annotation a plain
 # ``float``: interpreted it costs a few microseconds; built with mypyc (see
-# setup.py and :mod:`tfdaemon.accel`) the same source becomes C on unboxed
+# setup.py and :mod:`tfdaemon._pure`) the same source becomes C on unboxed
 # doubles, about 15x faster, with no JIT (the unit sets MemoryDenyWriteExecute).
 
 
