@@ -86,3 +86,18 @@ def test_tfdaemon_pure_loads_every_module_from_source() -> None:
         [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
     )
     assert out.stdout.strip() == "interpreted"
+
+
+def test_version_names_the_build() -> None:
+    def version(extra: dict[str, str]) -> str:
+        env = {k: v for k, v in os.environ.items() if k != "TFDAEMON_PURE"} | extra
+        return subprocess.run(
+            [sys.executable, "-m", "tfdaemon", "--version"],
+            env=env, capture_output=True, text=True, check=True,
+        ).stdout.strip()
+
+    import tfdaemon
+
+    assert version({"TFDAEMON_PURE": "1"}) == f"tfdaemon {tfdaemon.__version__} (interpreted build)"
+    if native_library() is not None:
+        assert version({}) == f"tfdaemon {tfdaemon.__version__} (compiled build)"

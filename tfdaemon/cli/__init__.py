@@ -29,13 +29,26 @@ SUBCOMMANDS: tuple[str, ...] = (
 )
 
 
+class _Version(argparse.Action):
+    """``--version``: the version and whether the hot path runs compiled (mypyc)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str, **kw: object) -> None:
+        super().__init__(option_strings, dest, nargs=0, help="print the version and exit")
+
+    def __call__(self, parser: argparse.ArgumentParser, *_args: object) -> None:
+        from tfdaemon._pure import build_status
+
+        print(f"tfdaemon {__version__} ({build_status()} build)")
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="tfdaemon",
         description="Tire fault detection from ABS wheel speed and torque "
         "(LuGre adaptive observer).",
     )
-    parser.add_argument("--version", action="version", version=f"tfdaemon {__version__}")
+    parser.add_argument("--version", action=_Version)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in SUBCOMMANDS:
         importlib.import_module(f"tfdaemon.cli.{name}").register(sub)
