@@ -908,8 +908,8 @@ def _targets(by_type: dict[str, Any], n_fa: int, hours: float, wrong: int, n_fau
     add("jump |dtheta|>=1.5 while excited: detection", f"{j['detected']}/{n}",
         ">= 99 %", None if not n else j["detected"] / n >= TARGET_DETECTION,
         (f"{j_masked} more masked by a false alarm latched before the onset; "
-         if j_masked else "") + f"{j_armed['detected']}/{j_armed['drives']} of those armed "
-        "at the onset" if n else "no observable jump of that size in the matrix")
+         if j_masked else "") + f"rule 1 armed at the onset: {j_armed['detected']} of "
+        f"{j_armed['drives']} detected" if n else "no observable jump of that size in the matrix")
     add("jump |dtheta|>=1.5 while excited: p95 latency", j["latency_p95_s"], "<= 0.5 s",
         None if j["latency_p95_s"] is None else j["latency_p95_s"] <= TARGET_JUMP_P95_S)
     ns = s["drives"]
