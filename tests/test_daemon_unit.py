@@ -151,3 +151,46 @@ def test_every_raised_rule_is_counted_logged_and_written(cfg, tmp_path) -> None:
     d2.start()
     assert d2.metrics.alarms.labels("FL", "shift")._value.get() == 1
     d2.shutdown()
+
+
+def test_kernel_socket_drops_are_counted_once_per_socket(cfg) -> None:
+    """The daemon counts the drop count the kernel reports for its socket (SO_RXQ_OVFL).
+
+    The count is the socket's total since it opened, so a reopened socket starts again
+    from 0 and only increases are counted. The kernel side (the option, the control
+    message, python-can still parsing the frame) is tested on a real vcan in
+    tests/vcan/test_smoke.py; here a bus that cannot run here stands in, with the
+    wrapper the daemon's open_bus installs (no CAN sockets on this host kernel).
+    """
+    from tfdaemon.canio.bus import DropCountingSocket
+
+    class CountingBus(FlakyBus):
+        def __init__(self) -> None:
+            super().__init__(fail_after=10**9)
+            self.socket = DropCountingSocket(object())  # type: ignore[arg-type]
+
+    buses: list[CountingBus] = []
+
+    def factory():
+        buses.append(CountingBus())
+        return buses[-1]
+
+    d, _ = build_daemon(cfg, None, bus_factory=factory, serve_metrics=False)
+    d.start()
+    counted = d.metrics.socket_frames_dropped._value.get
+    buses[0].socket.kernel_drops = 7  # as if a frame came with the count 7
+    d.tick(0.0)
+    assert counted() == 7
+    d.tick(0.0)
+    assert counted() == 7  # the same total is not counted twice
+    buses[0].socket.kernel_drops = 9
+    d._bus_lost(OSError(errno.ENETDOWN, "down"))  # closing counts what is new first
+    assert counted() == 9
+    deadline = time.monotonic() + 5
+    while len(buses) < 2 and time.monotonic() < deadline:
+        d.tick(0.02)
+    assert len(buses) == 2
+    buses[1].socket.kernel_drops = 3  # the new socket's own total
+    d.tick(0.0)
+    d.shutdown()
+    assert counted() == 12 and d.stats.socket_dropped == 12

@@ -7,7 +7,10 @@ Data flow::
                                                                        '--> alarm frames
 
 * The reader thread only calls ``bus.recv`` and ``queue.put_nowait``; a full
-  queue drops the frame and counts it (``tfdaemon_frames_dropped_total``).
+  queue drops the frame and counts it (``tfdaemon_frames_dropped_total``). When
+  the reader itself falls behind, the kernel drops frames at the socket; on
+  SocketCAN their count comes with the next frame (``SO_RXQ_OVFL``, see
+  :mod:`tfdaemon.canio.bus`) and goes to ``tfdaemon_socket_frames_dropped_total``.
 * Kernel filters (``can_filters``) keep unmapped traffic out of user space.
 * Time: frames carry kernel (wall-clock) timestamps. The engine runs on a
   monotonic time base: ``t_engine = t_kernel - offset``, where the offset is
@@ -35,6 +38,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
+from tfdaemon.canio.bus import socket_drops
 from tfdaemon.core.engine import Engine, FaultEvent
 from tfdaemon.core.types import WHEELS, WheelInputs, WheelState
 from tfdaemon.metrics import Metrics
@@ -91,6 +95,7 @@ class DaemonStats:
     frames: int = 0
     used: int = 0
     dropped: int = 0
+    socket_dropped: int = 0
     clock_jumps: int = 0
     reconnects: int = 0
     events: list[FaultEvent] = field(default_factory=list)
@@ -174,6 +179,7 @@ class Daemon:
         self._samples_published = [0] * len(WHEELS)
         self._dirty = [False] * len(WHEELS)
         self._synced = [0, 0, 0]  # frames, used, unmapped already in the counters
+        self._socket_drops_seen = 0  # the open socket's kernel drop count, counted
         self._alarms_seen: dict[tuple[int, Any], int] = {}
         self._own_ids = frozenset(getattr(alarm, "frame_ids", ()) or ())
         self._link_warned = False
@@ -226,6 +232,7 @@ class Daemon:
                 log.warning("CAN bus not available: %s (retrying)", err)
             self._set_bus_up(False)
             return False
+        self._socket_drops_seen = 0  # a new socket counts from 0
         if self._ever_opened:
             self.stats.reconnects += 1
             self.metrics.bus_reconnects.inc()
@@ -281,6 +288,7 @@ class Daemon:
         reader, self._reader = self._reader, None
         if reader is not None and reader is not threading.current_thread():
             reader.join(timeout=1.0)
+        self._sync_socket_drops()  # what the closing socket dropped, before it goes
         bus, self.bus = self.bus, None
         if bus is not None:
             try:
@@ -411,7 +419,18 @@ class Daemon:
                 self._dirty[i] = True  # gauges are set once per tick, not per frame
         m.loop_latency.observe(max(self.clock() - t, 0.0))
 
+    def _sync_socket_drops(self) -> None:
+        """Count what the kernel dropped for the bus's socket (a full receive queue)."""
+        n = socket_drops(self.bus) if self.bus is not None else None
+        if n is not None and n > self._socket_drops_seen:
+            d = n - self._socket_drops_seen
+            self._socket_drops_seen = n
+            self.stats.socket_dropped += d
+            self.metrics.socket_frames_dropped.inc(d)
+            log.warning("the kernel dropped %d CAN frames: the socket queue was full", d)
+
     def _publish_dirty(self) -> None:
+        self._sync_socket_drops()
         st = self.stats
         synced = self._synced
         if st.frames != synced[0]:

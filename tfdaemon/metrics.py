@@ -116,6 +116,12 @@ class Metrics:
             "CAN frames lost to a full engine queue (overruns).",
             registry=r,
         )
+        self.socket_frames_dropped = Counter(
+            "tfdaemon_socket_frames_dropped_total",
+            "CAN frames the kernel dropped because the daemon's socket receive queue was "
+            "full (SO_RXQ_OVFL; SocketCAN only).",
+            registry=r,
+        )
         self.frames_unmapped = Counter(
             "tfdaemon_frames_unmapped_total",
             "CAN frames for IDs the mapping does not use (normally dropped by kernel filters).",

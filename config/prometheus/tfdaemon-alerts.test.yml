@@ -357,6 +357,13 @@ tests:
         values: '0 0 0 5x40'
       - series: 'tfdaemon_frames_dropped_total{job="tfdaemon",instance="127.0.0.1:9712",vehicle="VAN-043"}'
         values: '0x43'
+      - series: 'tfdaemon_socket_frames_dropped_total{job="tfdaemon",instance="127.0.0.1:9712",vehicle="VAN-043"}'
+        values: '0x43'
+      # VAN-044: the queue kept up, the kernel dropped 4 frames at the socket
+      - series: 'tfdaemon_frames_dropped_total{job="tfdaemon",instance="127.0.0.1:9712",vehicle="VAN-044"}'
+        values: '0x43'
+      - series: 'tfdaemon_socket_frames_dropped_total{job="tfdaemon",instance="127.0.0.1:9712",vehicle="VAN-044"}'
+        values: '0 0 0 4x40'
     alert_rule_test:
       - eval_time: 30s
         alertname: TfdaemonQueueOverrun
@@ -366,7 +373,12 @@ tests:
           - exp_labels: {severity: warning, category: telematics, job: tfdaemon, instance: 127.0.0.1:9712, vehicle: VAN-042}
             exp_annotations:
               summary: 'tfdaemon on vehicle VAN-042 drops CAN frames (queue overrun)'
-              description: 'About 5 frames dropped in 5 minutes because the engine queue (queue_size) was full; detection runs on incomplete data.'
+              description: 'About 5 frames dropped in 5 minutes because the daemon did not keep up (its engine queue, queue_size, or its socket''s receive queue was full); detection runs on incomplete data.'
+              runbook: "Telematics operator: check the box's CPU load and the loop latency panel; a high tfdaemon_frames_unmapped_total means the kernel CAN filters are missing."
+          - exp_labels: {severity: warning, category: telematics, job: tfdaemon, instance: 127.0.0.1:9712, vehicle: VAN-044}
+            exp_annotations:
+              summary: 'tfdaemon on vehicle VAN-044 drops CAN frames (queue overrun)'
+              description: 'About 4 frames dropped in 5 minutes because the daemon did not keep up (its engine queue, queue_size, or its socket''s receive queue was full); detection runs on incomplete data.'
               runbook: "Telematics operator: check the box's CPU load and the loop latency panel; a high tfdaemon_frames_unmapped_total means the kernel CAN filters are missing."
       - eval_time: 6m
         alertname: TfdaemonQueueOverrun

@@ -241,9 +241,17 @@ groups:
             software update?) or noise, bad_dlc/out_of_range to a DBC that does not match
             the vehicle, error_frame to the wiring.
 
-      # The engine queue overflowed: the main loop did not keep up with the bus.
+      # The daemon did not keep up with the bus: its engine queue overflowed, or the
+      # kernel dropped frames at its socket because the reader fell behind (the socket
+      # counter is absent on older daemons: then the queue counter alone).
       - alert: TfdaemonQueueOverrun
-        expr: increase(tfdaemon_frames_dropped_total[5m]) > 0
+        expr: |
+          (
+              increase(tfdaemon_frames_dropped_total[5m])
+              + increase(tfdaemon_socket_frames_dropped_total[5m])
+            or
+              increase(tfdaemon_frames_dropped_total[5m])
+          ) > 0
         labels:
           severity: warning
           category: telematics
@@ -253,7 +261,8 @@ groups:
             $labels.instance }}{{ end }} drops CAN frames (queue overrun)
           description: >-
             About {{ $value | printf "%.0f" }} frames dropped in 5 minutes because the
-            engine queue (queue_size) was full; detection runs on incomplete data.
+            daemon did not keep up (its engine queue, queue_size, or its socket's receive
+            queue was full); detection runs on incomplete data.
           runbook: >-
             Telematics operator: check the box's CPU load and the loop latency panel; a
             high tfdaemon_frames_unmapped_total means the kernel CAN filters are missing.

@@ -236,3 +236,46 @@ def test_candump_exits_on_link_down_unless_D(candump, vcan_link, cansend, scaled
     cansend("0C0#01")
     frames = keep.wait_for(1)
     assert [(f.can_id, f.data) for f in frames] == [(0x0C0, b"\x01")]
+
+
+def test_kernel_reports_socket_queue_drops_through_python_can(socketcan_bus):
+    """SO_RXQ_OVFL on a python-can socket (tfdaemon.canio.bus.count_socket_drops).
+
+    A reader with a small receive buffer that does not read while N frames arrive: the
+    kernel queues what fits and drops the rest, and the next frame queued afterwards
+    carries the drop count. Every frame is accounted for (received + dropped = sent),
+    and python-can still parses the frames (kernel timestamps included) through the
+    wrapper that takes the extra control message off.
+    """
+    from tfdaemon.canio.bus import count_socket_drops, socket_drops
+
+    rx = socketcan_bus(can_filters=[{"can_id": 0x321, "can_mask": 0x7FF, "extended": False}])
+    assert count_socket_drops(rx) is not None
+    assert count_socket_drops(rx) is rx.socket  # idempotent
+    rx.socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)  # the kernel's minimum
+    tx = socketcan_bus()
+    n = 2000
+    for k in range(n):
+        for _attempt in range(100):
+            try:
+                tx.send(can.Message(arbitration_id=0x321, data=k.to_bytes(2, "big"),
+                                    is_extended_id=False))
+                break
+            except can.CanOperationError:  # ENOBUFS: the TX queue, not the reader
+                time.sleep(0.001)
+        else:
+            pytest.fail("cannot send")
+    got = []
+    while (m := rx.recv(timeout=0)) is not None:
+        got.append(m)
+    assert 0 < len(got) < n, "the small queue should have overflowed"
+    assert socket_drops(rx) == 0  # the queued frames came before any drop
+    tx.send(can.Message(arbitration_id=0x321, data=b"\xff\xff", is_extended_id=False))
+    last = rx.recv(timeout=2.0)
+    assert last is not None and last.data == b"\xff\xff"
+    assert last.timestamp > 1e9  # python-can parsed the kernel timestamp
+    drops = socket_drops(rx)
+    assert drops is not None and drops > 0
+    assert len(got) + drops == n, (len(got), drops)
+    # the frames that made it are the first ones, in order
+    assert [int.from_bytes(m.data, "big") for m in got] == list(range(len(got)))
