@@ -107,6 +107,8 @@ observer:
   #                             # (0: the paper's single-wheel observer exactly)
   adapt_bandwidth_per_s: 300.0  # normalised adaptation: caps the theta_hat loop rate [1/s]
   #                             # (0: the paper's law; it jumps to a bound when a wheel slides)
+  slip_substep_s: 0.001         # sub-step while the wheel slips [s] (<= max_substep_s; 0: off):
+  #                             # 10 ms steps let theta_hat run to a bound at the grip limit
   design_objective: printed     # gains: design -> "printed" (smallest Theorem 1 dbar; L ~ 0 for
   #                             # a car: v_ref injection does the tracking), "lemma", "margin"
   gains: design                 # "design": L, P, gamma2 from the LMI (17)-(18) at start-up
@@ -126,7 +128,11 @@ rules:
   excitation_min_slip_m_s: 0.5  # slip against the median wheel that counts as excited [m/s]
   min_speed_m_s: 3.0            # below this vehicle speed no rule is judged [m/s]
   common_mode_wheels: 2         # this many wheels slipping at once (ABS/TCS on the car):
-  #                             # a vehicle-level event, no wheel is judged or adapted
+  #                             # a vehicle-level event, no wheel is judged
+  common_mode_hold_s: 1.0       # ... until this long after its last instant [s] (ABS/TCS
+  #                             # cycle the wheels out of phase: in between one slips alone)
+  lone_slip_min_s: 0.0          # rule 1 judges a lone slip once it lasted this long [s]
+  #                             # (0: at once; a wait lets theta_hat absorb a jump first)
   differential_residual: true   # rule 1 on the residual against the axle mate's
   arm_learning_s: 0.3           # rule 1 armed after this much excited (learning) time [s]
   excitation_hold_s: 0.5        # rule 2 judges theta_hat this long after excitation [s]

@@ -60,8 +60,13 @@ def interpreted_module(name: str) -> ModuleType:
     use; its relative imports resolve to the package's modules as loaded. The tests
     compare it with the built module, the benchmarks use it as the baseline.
     """
-    mod = importlib.import_module(name)
-    src = os.path.join(os.path.dirname(mod.__file__ or ""), name.rpartition(".")[2] + ".py")
+    from tfdaemon import PACKAGE_DIR
+
+    importlib.import_module(name)  # its package and imports are loaded the usual way
+    parts = name.split(".")
+    if parts[0] != "tfdaemon" or len(parts) < 2:
+        raise ImportError(f"{name} is not a tfdaemon module")
+    src = os.path.join(PACKAGE_DIR, *parts[1:-1], parts[-1] + ".py")
     package, _, leaf = name.rpartition(".")
     alias = f"{package}._source_{leaf}"
     spec = importlib.util.spec_from_file_location(alias, src)

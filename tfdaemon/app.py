@@ -139,6 +139,7 @@ def observer_model(cfg: Config, gains: Gains) -> ObserverModel:
             theta_max=og.theta_max,
             boundary_layer_rad_s=og.boundary_layer_rad_s,
             max_substep_s=og.max_substep_s,
+            slip_substep_s=og.slip_substep_s,
             adapt_min_slip_m_s=og.adapt_min_slip_m_s,
             speed_ref_gain_per_s=og.speed_ref_gain_per_s,
             adapt_bandwidth_per_s=og.adapt_bandwidth_per_s,

@@ -226,6 +226,7 @@ class ObserverConfig:
             output injection; the default) or "printed"/"lemma" (smallest dbar).
         speed_ref_gain_per_s: vehicle-speed injection gain (see ObserverGains) [1/s].
         adapt_bandwidth_per_s: normalised-adaptation bandwidth (see ObserverGains) [1/s].
+        slip_substep_s: largest sub-step while the wheel slips (see ObserverGains) [s].
     """
 
     gamma1: float = 200.0
@@ -240,6 +241,7 @@ class ObserverConfig:
     design_objective: str = "printed"
     speed_ref_gain_per_s: float = 30.0
     adapt_bandwidth_per_s: float = 300.0
+    slip_substep_s: float = 0.001
 
 
 _RULE_DEFAULTS: dict[str, Any] = {
@@ -264,6 +266,8 @@ class RulesConfig:
     stale_timeout_s: float = _RULE_DEFAULTS["stale_timeout_s"]
     min_speed_m_s: float = _RULE_DEFAULTS["min_speed_m_s"]
     common_mode_wheels: int = _RULE_DEFAULTS["common_mode_wheels"]
+    common_mode_hold_s: float = _RULE_DEFAULTS["common_mode_hold_s"]
+    lone_slip_min_s: float = _RULE_DEFAULTS["lone_slip_min_s"]
     differential_residual: bool = _RULE_DEFAULTS["differential_residual"]
     arm_learning_s: float = _RULE_DEFAULTS["arm_learning_s"]
 
@@ -1006,6 +1010,7 @@ def _observer(ck: _Checker, raw: Any, band: ThetaBand | None) -> ObserverConfig 
             "design_objective",
             "speed_ref_gain_per_s",
             "adapt_bandwidth_per_s",
+            "slip_substep_s",
             "gains",
         ),
     )
@@ -1023,6 +1028,10 @@ def _observer(ck: _Checker, raw: Any, band: ThetaBand | None) -> ObserverConfig 
     dz = ck.number(m, "adapt_min_slip_m_s", path, d.adapt_min_slip_m_s, ge=0)
     kv = ck.number(m, "speed_ref_gain_per_s", path, d.speed_ref_gain_per_s, ge=0)
     bw = ck.number(m, "adapt_bandwidth_per_s", path, d.adapt_bandwidth_per_s, ge=0)
+    slip_sub = ck.number(m, "slip_substep_s", path, d.slip_substep_s, ge=0, le=0.1)
+    if _ok(sub, slip_sub) and slip_sub > sub:
+        ck.error((*path, "slip_substep_s"), f"must be <= max_substep_s ({sub:g}), got {slip_sub:g}")
+        slip_sub = _MISSING
     objective = m.get("design_objective", d.design_objective)
     if objective not in DESIGN_OBJECTIVES:
         ck.error(
@@ -1046,10 +1055,10 @@ def _observer(ck: _Checker, raw: Any, band: ThetaBand | None) -> ObserverConfig 
             f"[{band.low:g}, {band.high:g}]: rule 2 cannot fire on the clipped side",
         )
     gains = _gains(ck, m.get("gains", DESIGN), (*path, "gains"))
-    if not _ok(gamma1, k_sgn, bl, tmin, tmax, tinit, sub, gains, dz, objective, kv, bw):
+    if not _ok(gamma1, k_sgn, bl, tmin, tmax, tinit, sub, gains, dz, objective, kv, bw, slip_sub):
         return None
     return ObserverConfig(
-        gamma1, k_sgn, bl, tmin, tmax, tinit, sub, gains, dz, objective, kv, bw
+        gamma1, k_sgn, bl, tmin, tmax, tinit, sub, gains, dz, objective, kv, bw, slip_sub
     )
 
 
@@ -1124,7 +1133,7 @@ def _rules(ck: _Checker, raw: Any) -> RulesConfig | None:
     floats = [
         ck.number(m, n, path, getattr(d, n), ge=0)
         for n in ("excitation_min_slip_m_s", "excitation_hold_s", "stale_timeout_s",
-                  "min_speed_m_s", "arm_learning_s")
+                  "min_speed_m_s", "arm_learning_s", "common_mode_hold_s", "lone_slip_min_s")
     ]
     if _ok(floats[2]) and floats[2] == 0:
         ck.error((*path, "stale_timeout_s"), "must be > 0")
@@ -1144,6 +1153,8 @@ def _rules(ck: _Checker, raw: Any) -> RulesConfig | None:
         common_mode_wheels=ints[3],
         differential_residual=diff,
         arm_learning_s=floats[4],
+        common_mode_hold_s=floats[5],
+        lone_slip_min_s=floats[6],
     )
 
 

@@ -30,8 +30,12 @@ ABS on every wheel) each observer sees a vehicle deceleration its model cannot
 explain, as a bias in ``vr_hat`` and the residual. So:
 
 * only an excited wheel adapts theta_hat and is judged by rules 1 and 2;
-* when ``common_mode_wheels`` or more wheels slip at once, none is judged or
-  adapted (a vehicle-level event, not one tire);
+* when ``common_mode_wheels`` or more wheels slip at once, none is judged (a
+  vehicle-level event, not one tire; they still adapt), and that lasts until
+  ``common_mode_hold_s`` after the last such instant (ABS/TCS cycle the wheels
+  out of phase, so in between one wheel slips alone);
+* rule 1 judges a lone slip only once it has lasted ``lone_slip_min_s``;
+* while a wheel slips its observer integrates with ``slip_substep_s`` steps;
 * rule 1 uses the residual against the axle mate's (``differential_residual``),
   so a bias both wheels of an axle share cancels;
 * below ``min_speed_m_s`` nothing is judged.
@@ -182,6 +186,10 @@ class Engine:
         self._common_mode_wheels = int(rules.common_mode_wheels)
         self._differential = bool(rules.differential_residual)
         self._arm_learning_s = float(rules.arm_learning_s)
+        self._common_hold_s = float(rules.common_mode_hold_s)
+        self._lone_min_s = float(rules.lone_slip_min_s)
+        self._last_common_s = -math.inf  # the last sample time with a common-mode slip
+        self._alone_since: list[float | None] = [None] * len(WHEELS)  # lone slip began
 
     # -- inputs --------------------------------------------------------------
 
@@ -277,9 +285,28 @@ class Engine:
             excited = moving and obs is not None and abs(obs.x3_m_s) >= thr
             common = False
             vref = None
+        # Slip control (ABS/TCS) cycles the wheels out of phase: between the instants
+        # two wheels slip at once, one slips alone. So a common-mode slip stays a
+        # vehicle event until common_mode_hold_s after its last instant.
+        if common:
+            self._last_common_s = t
+        elif t < self._last_common_s:
+            self._last_common_s = -math.inf  # the time base went backwards
+        common = common or t - self._last_common_s <= self._common_hold_s
         self.common_mode = common
+        # the observer integrates finely while this wheel slips (slip_substep_s), from
+        # a fifth of the excitation threshold on: the transient starts before
+        slipping = abs(meas) >= 0.2 * thr or (obs is not None and abs(obs.x3_m_s) >= 0.2 * thr)
         adapt = excited  # every slipping wheel learns, common-mode slip included
         excited = excited and not common  # but only a wheel slipping alone is judged
+        # rule 1 judges a lone slip once it has lasted lone_slip_min_s: a slip that a
+        # second wheel joins within that time is a vehicle event, not this tire
+        since = self._alone_since[i]
+        if not excited:
+            self._alone_since[i] = since = None
+        elif since is None or t < since:
+            self._alone_since[i] = since = t
+        lone_long = since is not None and t - since >= self._lone_min_s
         if adapt and obs is not None and not resync:
             self.learned_s[i] += min(dt, 0.1)
         self.slip_measured_m_s[i] = meas
@@ -295,7 +322,7 @@ class Engine:
             judge = False
             residual = 0.0
         else:
-            residual = obs.step(dt, omega, self.torque_nm[i], adapt, vref)
+            residual = obs.step(dt, omega, self.torque_nm[i], adapt, vref, slipping)
         self.t_last[i] = t
         self.samples[i] += 1
         judged = residual
@@ -305,7 +332,7 @@ class Engine:
                 judged = residual - mate.residual_rad_s
         armed = self.learned_s[i] >= self._arm_learning_s
         upd = rules[i].update(
-            t, judged, obs.theta_hat, excited, judge_residual=judge and excited and armed
+            t, judged, obs.theta_hat, excited, judge_residual=judge and lone_long and armed
         )
         for rule in upd.raised:
             self.alarms[(i, rule)] += 1

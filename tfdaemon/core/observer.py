@@ -121,6 +121,7 @@ class ObserverModel:
     max_substep_s: float
     r_m: float
     adapt_min_slip_m_s: float = 0.0
+    slip_substep_s: float = 0.0
     foh: bool = True
     speed_ref_gain_per_s: float = 0.0
     adapt_kappa: float = 0.0
@@ -156,6 +157,7 @@ class ObserverModel:
             max_substep_s=gains.max_substep_s,
             r_m=ss.r_m,
             adapt_min_slip_m_s=gains.adapt_min_slip_m_s,
+            slip_substep_s=gains.slip_substep_s,
             speed_ref_gain_per_s=gains.speed_ref_gain_per_s,
             adapt_kappa=(
                 gains.gamma1 * ss.CB / gains.adapt_bandwidth_per_s
@@ -350,12 +352,15 @@ class WheelObserver:
         torque_nm: float,
         adapt: bool = True,
         vref_m_s: float | None = None,
+        slipping: bool = False,
     ) -> float:
         """Advance by ``dt_s`` to a sample (omega, T); returns the residual y - y_hat [rad/s].
 
         ``dt_s <= 0`` (a repeated timestamp) only refreshes the residual. ``adapt``
         False freezes theta_hat for this interval (no excitation). ``vref_m_s`` is
         the vehicle reference speed from the other wheels (None: no injection).
+        ``slipping`` (the engine measures slip) selects the finer ``slip_substep_s``
+        when it is set.
         """
         m = self.m
         x1, x2, x3, th = self.x1, self.x2_m_s, self.x3_m_s, self.theta_hat
@@ -363,7 +368,8 @@ class WheelObserver:
         if not dt_s > 0.0:
             self.residual_rad_s = omega_rad_s - (m.c2 * x2 + m.c3 * x3)
             return self.residual_rad_s
-        n = max(1, math.ceil(dt_s / m.max_substep_s - 1e-9))
+        hmax = m.slip_substep_s if slipping and m.slip_substep_s > 0.0 else m.max_substep_s
+        n = max(1, math.ceil(dt_s / hmax - 1e-9))
         h = dt_s / n
         ye = 0.0
         gate = 1.0 if adapt else 0.0

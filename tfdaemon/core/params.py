@@ -138,6 +138,11 @@ class ObserverGains:
         theta_min, theta_max: projection bounds for theta_hat.
         max_substep_s: the largest integration sub-step; a sample interval is split
             into ceil(dt / max_substep_s) equal sub-steps.
+        slip_substep_s: the largest sub-step while the wheel slips (the engine says
+            when); 0 uses max_substep_s throughout. At the friction limit the bristle
+            and adaptation dynamics are fast enough that 10 ms steps, though stable,
+            let theta_hat run to its projection bound and the residual to hundreds of
+            rad/s (false alarms); 1 ms steps track them. Outside slip nothing changes.
         adapt_min_slip_m_s: excitation dead-zone of the adaptation law (12): theta_hat
             only moves while |vr_hat| >= this [m/s]. Near zero slip phi is tiny and the
             observer's small steady-state bias would otherwise integrate into theta_hat
@@ -163,6 +168,7 @@ class ObserverGains:
     theta_max: float
     boundary_layer_rad_s: float = 0.0
     max_substep_s: float = 0.005
+    slip_substep_s: float = 0.0
     adapt_min_slip_m_s: float = 0.0
     speed_ref_gain_per_s: float = 0.0
     adapt_bandwidth_per_s: float = 0.0
@@ -194,6 +200,13 @@ class ObserverGains:
             )
         if not (math.isfinite(self.max_substep_s) and 0 < self.max_substep_s <= 0.1):
             raise ValueError(f"max_substep_s must be in (0, 0.1], got {self.max_substep_s!r}")
+        if not (
+            math.isfinite(self.slip_substep_s)
+            and 0 <= self.slip_substep_s <= self.max_substep_s
+        ):
+            raise ValueError(
+                f"slip_substep_s must be in [0, max_substep_s], got {self.slip_substep_s!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -272,6 +285,16 @@ class RuleParams:
             on the whole car), the per-wheel quarter-car model of eq. (4) does not hold
             and no wheel is judged or adapted; a tire fault shows as one wheel slipping
             against the others.
+        common_mode_hold_s: a common-mode slip is a vehicle event until this long after
+            its last instant [s]: ABS and traction control cycle the wheels out of
+            phase, so between the instants two wheels slip at once one slips alone,
+            which alone is what a fault looks like. 0: instantaneous (the old rule).
+        lone_slip_min_s: rule 1 judges a wheel slipping alone once its lone slip has
+            lasted this long [s]: a second wheel that starts slipping within it makes
+            the slip a vehicle event (pulling away on a slippery road, one drive wheel
+            a few tens of ms before the other). Off (0) by default: while rule 1 waits,
+            theta_hat learns the jumped theta and the residual fades (0.1 s left the
+            paper-jump scenario undetected); see README, Detection quality.
         differential_residual: rule 1 compares ``|(y - y_hat)_i - (y - y_hat)_mate|``
             against the threshold, the mate being the other wheel of the same axle, so
             that a bias both wheels of an axle share (drive torque on one axle, the
@@ -291,6 +314,8 @@ class RuleParams:
     stale_timeout_s: float = 0.1
     min_speed_m_s: float = 3.0
     common_mode_wheels: int = 2
+    common_mode_hold_s: float = 1.0
+    lone_slip_min_s: float = 0.0
     differential_residual: bool = True
     arm_learning_s: float = 0.3
 
@@ -314,6 +339,8 @@ class RuleParams:
             "stale_timeout_s",
             "min_speed_m_s",
             "arm_learning_s",
+            "common_mode_hold_s",
+            "lone_slip_min_s",
         ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
