@@ -43,7 +43,6 @@ reported as a finding.
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -53,8 +52,8 @@ import numpy as np
 
 from tfdaemon.core.engine import Engine
 from tfdaemon.errors import TfdError
-from tfdaemon.logio import LogFrame, LogStats, open_log
-from tfdaemon.replay import Replayer, ReplayResult, event_record
+from tfdaemon.logio import LogFrame
+from tfdaemon.replay import ReplayResult, replay_log
 
 MIN_BLOCKS = 30
 MIN_EXCEEDANCES = 10
@@ -133,46 +132,16 @@ def replay_probed(
 ) -> ReplayResult:
     """:func:`tfdaemon.replay.replay_log` with a :class:`JudgedProbe` after every frame.
 
-    The frames go through the same :class:`~tfdaemon.replay.Replayer` (codec, engine,
-    ticks); only the loop around ``Replayer.feed`` is here.
+    The frames go through replay_log itself (the same Replayer, codec, engine and
+    ticks); the probe reads the engine's state after each one.
 
     Raises:
         LogFormatError: the log cannot be read.
     """
-    rp = Replayer(codec, engine, channel=channel)
     probe = JudgedProbe(engine, rec)
-    wall0 = time.perf_counter()
-    stats: LogStats | None = None
-    stream = None
-    if frames is None:
-        stream = open_log(name)
-        stats = stream.stats
-        src: Iterable[LogFrame] = stream
-    else:
-        src = frames
-    feed = rp.feed
-    after = probe.after
-    try:
-        for f in src:
-            feed(f)
-            after(f.t_s)
-    finally:
-        if stream is not None:
-            stream.close()
-    wall = time.perf_counter() - wall0
-    t0 = rp.t_first if rp.t_first is not None else 0.0
-    res = ReplayResult(
-        path=str(name),
-        events=[event_record(ev, t0) for ev in rp.events],
-        summary=rp.summary(stats, wall),
-        final_states=engine.states,
+    return replay_log(
+        name, codec, engine, channel=channel, frames=frames, after_frame=probe.after
     )
-    if stats is not None and rp.pipeline.counts.frames == 0 and rp.channels_seen:
-        res.summary["warning"] = (
-            f"no frame on channel {channel!r}; channels in the log: "
-            + ", ".join(sorted(rp.channels_seen))
-        )
-    return res
 
 
 @dataclass

@@ -197,8 +197,13 @@ def replay_log(
     progress: bool = False,
     trace_every_s: float | None = None,
     frames: Iterable[LogFrame] | None = None,
+    after_frame: Callable[[float], None] | None = None,
 ) -> ReplayResult:
-    """Replay one log (streamed: constant memory). Raises LogFormatError for bad files."""
+    """Replay one log (streamed: constant memory). Raises LogFormatError for bad files.
+
+    ``frames``: replay these instead of reading ``path`` (``path`` then only names it).
+    ``after_frame(t_s)``: called after every frame is fed (tfdaemon calibrate's probe).
+    """
     rp = Replayer(codec, engine, channel=channel, on_event=on_event, trace_every_s=trace_every_s)
     wall0 = time.perf_counter()
     stats: LogStats | None = None
@@ -223,6 +228,8 @@ def replay_log(
         n = 0
         for f in src:
             rp.feed(f)
+            if after_frame is not None:
+                after_frame(f.t_s)
             n += 1
             if bar is not None and n % 50000 == 0:
                 bar.update(f.line)
