@@ -251,20 +251,20 @@ class Engine:
 
         # The reference speed: the median of the latest speeds of the live wheels.
         # (At most four values: the median is (sum - min - max) / (n - 2) for n = 3, 4,
-        # the mean for n = 1, 2; on plain floats, no list to sort.)
+        # the mean for n = 1, 2; no sort.)
         rules = self.rules
-        omega_last = self.omega_last
-        n_live = 0
+        live: list[float] = []
         total = 0.0
         lo = math.inf
         hi = -math.inf
         for k in range(4):
-            w = omega_last[k]
+            w = self.omega_last[k]
             if w is not None and (k == i or not rules[k].stale):
-                n_live += 1
+                live.append(w)
                 total += w
                 lo = w if w < lo else lo
                 hi = w if w > hi else hi
+        n_live = len(live)
         ref = (total - lo - hi) / (n_live - 2) if n_live >= 3 else total / n_live
         r = self.model.r_m
         thr = self._slip_thr_m_s
@@ -274,9 +274,8 @@ class Engine:
             excited = moving and abs(meas) >= thr
             lim = thr / r
             n_slipping = 0
-            for k in range(4):
-                w = omega_last[k]
-                if w is not None and (k == i or not rules[k].stale) and abs(ref - w) >= lim:
+            for w in live:
+                if abs(ref - w) >= lim:
                     n_slipping += 1
             common = n_slipping >= self._common_mode_wheels
             vref: float | None = r * ref
