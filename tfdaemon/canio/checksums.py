@@ -52,11 +52,7 @@ def crc8_sae_j1850_bytes(data: bytes, init: int = 0xFF, xorout: int = 0xFF) -> i
     >>> hex(crc8_sae_j1850_bytes(b"123456789"))
     '0x4b'
     """
-    crc = init
-    table = _J1850_TABLE
-    for b in data:
-        crc = table[crc ^ b]
-    return crc ^ xorout
+    return _crc8_j1850_skip(init, data, -1) ^ xorout
 
 
 def _id_bytes_sum(frame_id: int) -> int:
@@ -70,8 +66,8 @@ def _id_bytes_sum(frame_id: int) -> int:
 def _crc8_j1850_skip(crc: int, data: bytes, skip: int) -> int:
     """Continue a J1850 CRC (register ``crc``, before xorout) over ``data`` less byte ``skip``.
 
-    The same as ``crc8_sae_j1850_bytes`` of ``data[:skip] + data[skip + 1:]`` without
-    building that copy: this runs on every checksummed frame.
+    The CRC of ``data[:skip] + data[skip + 1:]`` without building that copy (this runs
+    on every checksummed frame); ``skip = -1`` skips nothing.
     """
     table = _J1850_TABLE
     for k in range(len(data)):
