@@ -159,21 +159,23 @@ class ResidualRecorder:
     def _key(self, wheel: int, t_s: float) -> tuple[int, int]:
         return wheel, self.offset + math.floor(t_s / self.block_s)
 
-    def residual(self, wheel: int, t_s: float, value: float) -> None:
+    def _peak(self, store: dict[tuple[int, int], float], wheel: int, t_s: float,
+              value: float) -> bool:
+        """Keep ``value`` if it is the block's largest; False for a non-finite value."""
         if not math.isfinite(value):
-            return
-        self.judged += 1
+            return False
         k = self._key(wheel, t_s)
-        if value > self.residual_max.get(k, -1.0):
-            self.residual_max[k] = value
+        if value > store.get(k, -1.0):
+            store[k] = value
+        return True
+
+    def residual(self, wheel: int, t_s: float, value: float) -> None:
+        if self._peak(self.residual_max, wheel, t_s, value):
+            self.judged += 1
 
     def theta(self, wheel: int, t_s: float, value: float) -> None:
-        if not math.isfinite(value):
-            return
-        self.theta_judged += 1
-        k = self._key(wheel, t_s)
-        if value > self.theta_max.get(k, -1.0):
-            self.theta_max[k] = value
+        if self._peak(self.theta_max, wheel, t_s, value):
+            self.theta_judged += 1
 
     def next_log(self, duration_s: float) -> None:
         """Move the block index past a log of ``duration_s`` (for the next log)."""

@@ -94,10 +94,13 @@ class Replayer:
     @property
     def channels_seen(self) -> dict[str, int]:
         """Frames read per channel."""
-        out = dict(self._channels)
+        return self._add_run(dict(self._channels))
+
+    def _add_run(self, counts: dict[str, int]) -> dict[str, int]:
+        """``counts`` with the current run of frames on one channel added to it."""
         if self._ch_run:
-            out[self._ch_last] = out.get(self._ch_last, 0) + self._ch_run
-        return out
+            counts[self._ch_last] = counts.get(self._ch_last, 0) + self._ch_run
+        return counts
 
     def feed(self, f: LogFrame) -> None:
         ch = f.channel
@@ -105,8 +108,7 @@ class Replayer:
         if ch == self._ch_last:
             self._ch_run += 1
         else:
-            if self._ch_run:
-                self._channels[self._ch_last] = self._channels.get(self._ch_last, 0) + self._ch_run
+            self._add_run(self._channels)
             self._ch_last = ch
             self._ch_run = 1
         if self.channel is not None and ch != self.channel:
