@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import errno
 import logging
+import math
 import queue
 import threading
 import time
@@ -180,6 +181,8 @@ class Daemon:
         self._dirty = [False] * len(WHEELS)
         self._synced = [0, 0, 0]  # frames, used, unmapped already in the counters
         self._socket_drops_seen = 0  # the open socket's kernel drop count, counted
+        self._drops_unlogged = 0  # socket drops counted but not yet logged
+        self._drops_log_at = -math.inf  # the next time a socket-drop warning may go out
         self._alarms_seen: dict[tuple[int, Any], int] = {}
         self._own_ids = frozenset(getattr(alarm, "frame_ids", ()) or ())
         self._link_warned = False
@@ -427,7 +430,17 @@ class Daemon:
             self._socket_drops_seen = n
             self.stats.socket_dropped += d
             self.metrics.socket_frames_dropped.inc(d)
-            log.warning("the kernel dropped %d CAN frames: the socket queue was full", d)
+            # sustained overload drops frames at every tick: the metric counts each,
+            # the log says so at most once a minute (the journal of a box is small)
+            self._drops_unlogged += d
+            now = self.clock()
+            if now >= self._drops_log_at:
+                log.warning(
+                    "the kernel dropped %d CAN frames: the socket queue was full",
+                    self._drops_unlogged,
+                )
+                self._drops_unlogged = 0
+                self._drops_log_at = now + 60.0
 
     def _publish_dirty(self) -> None:
         self._sync_socket_drops()
