@@ -3,9 +3,9 @@
 The logs are replayed through the daemon's own path (:func:`tfdaemon.replay.replay_log`:
 codec, engine, rules). What rule 1 compares with its threshold -- the *judged
 residual*, ``|y - y_hat|`` against the axle mate's, on samples where the wheel is
-excited alone, armed and not right after a resynchronisation -- is read after every
-frame from the engine's public state by :class:`JudgedProbe` (the engine is not
-modified). The same probe keeps ``|theta_hat - theta_bar|`` wherever rule 2 judges it.
+excited alone, armed and not right after a resynchronisation -- is what the engine
+reports through ``Engine.judged_sink``, collected by :class:`JudgedProbe` after every
+frame. The same probe keeps ``|theta_hat - theta_bar|`` wherever rule 2 judges it.
 
 Method: peaks over threshold on block maxima
 --------------------------------------------
@@ -74,55 +74,40 @@ class CalibrationError(TfdError):
 
 
 class JudgedProbe:
-    """Reads what rules 1 and 2 judged from the engine's public state, frame by frame.
+    """Records what rules 1 and 2 judged, frame by frame, from the engine's own report.
 
-    The engine is not modified (it may be a compiled extension, which cannot be
-    subclassed from Python). After each frame, a wheel whose sample count moved was
-    stepped; rule 1 judged it exactly when its ``(jump_count, jump_clean)`` pair moved
-    (one of the two always changes on a judged sample, neither otherwise), and the value
-    it judged is the wheel's residual minus its axle mate's as the engine saw it: the
-    engine steps the wheels of one frame in index order (FL, FR, RL, RR), so a mate
-    with a higher index still had its residual from before the frame.
+    Rule 1: the engine appends every residual it judges (the wheel's residual minus
+    its axle mate's, as compared with the threshold) to ``engine.judged_sink``,
+    including the held samples of a lone slip it judged on confirmation. Rule 2: after
+    each frame, a wheel whose sample count moved and that rule 2 judges
+    (``observable``) gives ``|theta_hat - theta_bar|``.
     """
 
     def __init__(self, engine: Engine, rec: ResidualRecorder) -> None:
         self.engine = engine
         self.rec = rec
-        n = len(engine.rules)
         self._samples = list(engine.samples)
-        self._res = [0.0] * n
-        self._pairs = [(r.jump_count, r.jump_clean) for r in engine.rules]
-        self._diff = bool(engine.rule_params.differential_residual)
+        self._sink: list[tuple[int, float, float]] = []
+        engine.judged_sink = self._sink
 
     def after(self, t_s: float) -> None:
         eng = self.engine
+        rec = self.rec
+        sink = self._sink
+        if sink:
+            for i, t, judged in sink:
+                rec.residual(i, t, abs(judged))
+            sink.clear()
         samples = eng.samples
         if samples == self._samples:
             return
         obs = eng.observers
         rules = eng.rules
-        n = len(samples)
-        stepped = [samples[i] != self._samples[i] for i in range(n)]
-        before = self._res
-        now = [o.residual_rad_s if o is not None else 0.0 for o in obs]
-        rec = self.rec
-        for i in range(n):
-            if not stepped[i]:
-                continue
-            r = rules[i]
-            pair = (r.jump_count, r.jump_clean)
-            if pair != self._pairs[i]:
-                self._pairs[i] = pair
-                judged = now[i]
-                j = i ^ 1
-                if self._diff and j < n and obs[j] is not None:
-                    judged -= before[j] if (j > i and stepped[j]) else now[j]
-                rec.residual(i, t_s, abs(judged))
-            if r.observable(t_s):
+        for i in range(len(samples)):
+            if samples[i] != self._samples[i] and rules[i].observable(t_s):
                 o = obs[i]
                 if o is not None:
                     rec.theta(i, t_s, abs(o.theta_hat - rec.theta_bar))
-        self._res = now
         self._samples = list(samples)
 
 

@@ -169,6 +169,8 @@ class Replayer:
             "frames_other_channel": self.other_channel,
             "wheel_samples": {w: self.engine.samples[i] for i, w in enumerate(WHEELS)},
             "time_anomalies": dict(self.engine.anomalies),
+            # lone-slip episodes: judged by rule 1 (confirmed) or a vehicle event (vetoed)
+            "lone_slips": {k: self.engine.lone_slips[k] for k in ("confirmed", "vetoed")},
             "duration_s": round(t1 - t0, 6),
             "alarms": alarms,
             "final_states": {w: s.name for w, s in zip(WHEELS, self.engine.states, strict=False)},

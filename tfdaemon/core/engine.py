@@ -30,11 +30,16 @@ ABS on every wheel) each observer sees a vehicle deceleration its model cannot
 explain, as a bias in ``vr_hat`` and the residual. So:
 
 * only an excited wheel adapts theta_hat and is judged by rules 1 and 2;
-* when ``common_mode_wheels`` or more wheels slip at once, none is judged (a
-  vehicle-level event, not one tire; they still adapt), and that lasts until
-  ``common_mode_hold_s`` after the last such instant (ABS/TCS cycle the wheels
-  out of phase, so in between one wheel slips alone);
-* rule 1 judges a lone slip only once it has lasted ``lone_slip_min_s``;
+* when ``common_mode_wheels`` or more wheels slipped within the last
+  ``common_mode_hold_s``, at once or in turn, none is judged (a vehicle-level
+  event, not one tire; they still adapt): ABS/TCS cycle the wheels out of phase,
+  so during a stop one wheel at a time slips alone;
+* a lone-slip episode opens when a wheel starts slipping alone; it is *confirmed*
+  ``lone_slip_min_s`` later unless a common-mode slip came first, which *vetoes* it
+  (pulling away, the first wheel of an ABS stop). Rule 1 holds the samples of an
+  unconfirmed episode and judges them, in order, on confirmation, so the wait delays
+  an alarm by ``lone_slip_min_s`` and loses no sample (``lone_slips`` counts both
+  outcomes);
 * while a wheel slips its observer integrates with ``slip_substep_s`` steps;
 * rule 1 uses the residual against the axle mate's (``differential_residual``),
   so a bias both wheels of an axle share cancels;
@@ -61,6 +66,10 @@ OMEGA_MAX_RAD_S: Final = 1000.0
 
 TORQUE_MAX_NM: Final = 100_000.0
 """Largest wheel torque accepted [N m] (a car brake gives a few thousand)."""
+
+PENDING_MAX_SAMPLES: Final = 1000
+"""An unconfirmed lone slip holds at most this many rule-1 samples, then counts as
+confirmed (10 s at 100 Hz; it bounds memory for any sample rate)."""
 
 
 class FaultEvent:
@@ -188,8 +197,16 @@ class Engine:
         self._arm_learning_s = float(rules.arm_learning_s)
         self._common_hold_s = float(rules.common_mode_hold_s)
         self._lone_min_s = float(rules.lone_slip_min_s)
-        self._last_common_s = -math.inf  # the last sample time with a common-mode slip
+        self._last_slip_s = [-math.inf] * len(WHEELS)  # per wheel, its last measured slip
         self._alone_since: list[float | None] = [None] * len(WHEELS)  # lone slip began
+        # rule-1 samples of an unconfirmed lone slip: times and judged residuals
+        self._pending_t: list[list[float]] = [[] for _ in WHEELS]
+        self._pending_r: list[list[float]] = [[] for _ in WHEELS]
+        self._episode_confirmed = [False] * len(WHEELS)
+        self.lone_slips: Counter[str] = Counter()  # episodes "confirmed" / "vetoed"
+        #: when a list, every residual rule 1 judges is appended as (wheel, t_s, judged
+        #: residual) -- for calibration; None (the default) costs one test per sample
+        self.judged_sink: list[tuple[int, float, float]] | None = None
 
     # -- inputs --------------------------------------------------------------
 
@@ -217,6 +234,10 @@ class Engine:
                     self.anomalies["torque_invalid"] += 1
         events: list[FaultEvent] = []
         omegas = inp.omega_rad_s
+        # Two passes: every speed of the frame is accepted (and becomes the wheel's
+        # latest) before any wheel is stepped, so the reference speed and the
+        # common-mode test of each wheel see the whole frame, not the wheels before it.
+        accepted = 0  # bit i: wheel i's speed accepted; bit 4 + i: it resyncs
         for i in range(4):
             om = omegas[i]
             if om is None:
@@ -224,47 +245,64 @@ class Engine:
             if not abs(om) <= OMEGA_MAX_RAD_S:
                 self.anomalies["speed_invalid"] += 1
                 continue
-            ev = self._speed_sample(i, t, om)
-            if ev is not None:
-                events.append(ev)
+            status = self._accept(i, t)
+            if status >= 0:
+                self.omega_last[i] = om
+                accepted |= (1 << i) | (status << (4 + i))
+        if accepted == 0:
+            return events
+        for i in range(4):
+            if accepted & (1 << i):
+                om = omegas[i]
+                assert om is not None
+                ev = self._speed_sample(i, t, om, bool(accepted & (1 << (4 + i))))
+                if ev is not None:
+                    events.append(ev)
         return events
 
-    def _speed_sample(self, i: int, t: float, omega: float) -> FaultEvent | None:
+    def _accept(self, i: int, t: float) -> int:
+        """Whether wheel ``i``'s speed sample at ``t`` is used: -1 no (counted), 0 yes,
+        1 yes, after a resynchronising gap (see the module doc)."""
+        if self.observers[i] is None:
+            return 0
+        t_prev = self.t_last[i]
+        assert t_prev is not None
+        dt = t - t_prev
+        if abs(dt) > self.resync_gap_s:
+            self.anomalies["time_resync"] += 1
+            return 1
+        if dt == 0.0:
+            self.anomalies["time_repeat"] += 1
+            return -1
+        if dt < 0.0:
+            self.anomalies["time_backwards"] += 1
+            return -1
+        return 0
+
+    def _speed_sample(self, i: int, t: float, omega: float, resync: bool) -> FaultEvent | None:
         obs = self.observers[i]
         judge = True
-        resync = False
-        dt = 0.0
-        if obs is not None:
-            t_prev = self.t_last[i]
-            assert t_prev is not None
-            dt = t - t_prev
-            if abs(dt) > self.resync_gap_s:
-                self.anomalies["time_resync"] += 1
-                resync = True
-            elif dt == 0.0:
-                self.anomalies["time_repeat"] += 1
-                return None
-            elif dt < 0.0:
-                self.anomalies["time_backwards"] += 1
-                return None
-        self.omega_last[i] = omega
+        t_prev = self.t_last[i]
+        dt = 0.0 if t_prev is None else t - t_prev
 
         # The reference speed: the median of the latest speeds of the live wheels.
         # (At most four values: the median is (sum - min - max) / (n - 2) for n = 3, 4,
         # the mean for n = 1, 2; no sort.)
         rules = self.rules
-        live: list[float] = []
+        omega_last = self.omega_last
+        live = 0  # bit k: wheel k is live
+        n_live = 0
         total = 0.0
         lo = math.inf
         hi = -math.inf
         for k in range(4):
-            w = self.omega_last[k]
+            w = omega_last[k]
             if w is not None and (k == i or not rules[k].stale):
-                live.append(w)
+                live |= 1 << k
+                n_live += 1
                 total += w
                 lo = w if w < lo else lo
                 hi = w if w > hi else hi
-        n_live = len(live)
         ref = (total - lo - hi) / (n_live - 2) if n_live >= 3 else total / n_live
         r = self.model.r_m
         thr = self._slip_thr_m_s
@@ -272,40 +310,70 @@ class Engine:
         if n_live >= 3:
             meas = r * (ref - omega)
             excited = moving and abs(meas) >= thr
+            # A vehicle event (ABS/TCS, pulling away): common_mode_wheels or more wheels
+            # slipped within the last common_mode_hold_s, at once or in turn (slip
+            # control cycles the wheels out of phase, so one slips alone in between).
             lim = thr / r
-            n_slipping = 0
-            for w in live:
-                if abs(ref - w) >= lim:
-                    n_slipping += 1
-            common = n_slipping >= self._common_mode_wheels
+            last = self._last_slip_s
+            hold = self._common_hold_s
+            n_recent = 0
+            for k in range(4):
+                if live & (1 << k):
+                    w = omega_last[k]
+                    if w is not None and abs(ref - w) >= lim:
+                        last[k] = t
+                lk = last[k]
+                if lk > t:
+                    last[k] = lk = -math.inf  # the time base went backwards
+                if t - lk <= hold:
+                    n_recent += 1
+            common = n_recent >= self._common_mode_wheels
             vref: float | None = r * ref
         else:
             meas = 0.0
             excited = moving and obs is not None and abs(obs.x3_m_s) >= thr
             common = False
             vref = None
-        # Slip control (ABS/TCS) cycles the wheels out of phase: between the instants
-        # two wheels slip at once, one slips alone. So a common-mode slip stays a
-        # vehicle event until common_mode_hold_s after its last instant.
-        if common:
-            self._last_common_s = t
-        elif t < self._last_common_s:
-            self._last_common_s = -math.inf  # the time base went backwards
-        common = common or t - self._last_common_s <= self._common_hold_s
         self.common_mode = common
         # the observer integrates finely while this wheel slips (slip_substep_s), from
         # a fifth of the excitation threshold on: the transient starts before
         slipping = abs(meas) >= 0.2 * thr or (obs is not None and abs(obs.x3_m_s) >= 0.2 * thr)
         adapt = excited  # every slipping wheel learns, common-mode slip included
         excited = excited and not common  # but only a wheel slipping alone is judged
-        # rule 1 judges a lone slip once it has lasted lone_slip_min_s: a slip that a
-        # second wheel joins within that time is a vehicle event, not this tire
-        since = self._alone_since[i]
-        if not excited:
-            self._alone_since[i] = since = None
-        elif since is None or t < since:
-            self._alone_since[i] = since = t
-        lone_long = since is not None and t - since >= self._lone_min_s
+        # A lone-slip episode opens at the first sample a wheel slips alone and is
+        # confirmed lone_slip_min_s later unless a common-mode slip came first (a second
+        # wheel joined: pulling away, the first wheel of an ABS stop), which vetoes it.
+        # Rule 1 holds the samples of an unconfirmed episode and judges them, in order,
+        # on confirmation: the wait delays an alarm by lone_slip_min_s, loses no sample.
+        start = self._alone_since[i]
+        if start is not None and t < start:  # the time base went backwards: start anew
+            self._pending_t[i].clear()
+            self._pending_r[i].clear()
+            self._alone_since[i] = start = None
+        if common:
+            if start is not None:
+                if not self._episode_confirmed[i]:
+                    self.lone_slips["vetoed"] += 1
+                    self._pending_t[i].clear()
+                    self._pending_r[i].clear()
+                self._alone_since[i] = start = None
+        elif excited and start is None:
+            self._alone_since[i] = start = t
+            self._episode_confirmed[i] = False
+            self._pending_t[i].clear()
+            self._pending_r[i].clear()
+        confirmed = False
+        flush = False
+        if start is not None:
+            confirmed = (t - start >= self._lone_min_s - 1e-6  # to a microsecond
+                         or len(self._pending_t[i]) >= PENDING_MAX_SAMPLES)
+            if confirmed:
+                if not self._episode_confirmed[i]:
+                    self._episode_confirmed[i] = True
+                    self.lone_slips["confirmed"] += 1
+                    flush = len(self._pending_t[i]) > 0
+                if not excited:
+                    self._alone_since[i] = None  # the confirmed episode is over
         if adapt and obs is not None and not resync:
             self.learned_s[i] += min(dt, 0.1)
         self.slip_measured_m_s[i] = meas
@@ -330,14 +398,36 @@ class Engine:
             if mate is not None:
                 judged = residual - mate.residual_rad_s
         armed = self.learned_s[i] >= self._arm_learning_s
-        upd = rules[i].update(
-            t, judged, obs.theta_hat, excited, judge_residual=judge and lone_long and armed
-        )
+        judge = judge and armed and excited
+        if flush:
+            self._flush_pending(i)
+        if judge and not confirmed:
+            self._pending_t[i].append(t)
+            self._pending_r[i].append(judged)
+            judge = False
+        sink = self.judged_sink
+        if judge and sink is not None:
+            sink.append((i, t, judged))
+        upd = rules[i].update(t, judged, obs.theta_hat, excited, judge_residual=judge)
         for rule in upd.raised:
             self.alarms[(i, rule)] += 1
         if upd.state == self._state[i]:
             return None
         return self._transition(i, t, upd.state)
+
+    def _flush_pending(self, i: int) -> None:
+        """Rule 1 on the held samples of wheel ``i``'s lone slip, now confirmed."""
+        ts = self._pending_t[i]
+        rs = self._pending_r[i]
+        rules = self.rules[i]
+        sink = self.judged_sink
+        for k in range(len(ts)):
+            if sink is not None:
+                sink.append((i, ts[k], rs[k]))
+            if rules.judge_residual(rs[k]) > 0:
+                self.alarms[(i, Rule.JUMP)] += 1
+        ts.clear()
+        rs.clear()
 
     def tick(self, now_s: float) -> list[FaultEvent]:
         """Check staleness at ``now_s`` (same time base as the samples)."""
@@ -391,6 +481,8 @@ class Engine:
         for i, r in enumerate(self.rules):
             if wheel is None or wheel == i:
                 r.reset()
+                self._pending_t[i].clear()
+                self._pending_r[i].clear()
 
     # -- persistence (plain data; the edge writes it atomically) ---------------
 

@@ -165,18 +165,11 @@ class WheelRules:
 
         # Rule 1: |y - y_hat| > threshold.
         if judge_residual:
-            if abs(residual_rad_s) > self._thr:
-                self.jump_count += 1
-                self.jump_clean = 0
-                if not self.jump_active and self.jump_count >= self._jump_n:
-                    self.jump_active = True
-                    raised = (*raised, _JUMP)
-            else:
-                self.jump_count = 0
-                self.jump_clean += 1
-                if self.jump_active and not self._latch and self.jump_clean >= self._clear_n:
-                    self.jump_active = False
-                    cleared = (*cleared, _JUMP)
+            change = self.judge_residual(residual_rad_s)
+            if change > 0:
+                raised = (_JUMP,)
+            elif change < 0:
+                cleared = (_JUMP,)
 
         # Rule 2: |theta_hat - theta_bar| > dtheta_max, judged only with excitation.
         if self.observable(t_s):
@@ -197,6 +190,24 @@ class WheelRules:
             raised,
             cleared,
         )
+
+    def judge_residual(self, residual_rad_s: float) -> int:
+        """Rule 1 on one judged residual: +1 if it raised the alarm, -1 if it cleared
+        it, else 0. (``update`` calls it; the engine also calls it for the samples of a
+        lone slip it judged only once the slip proved to be lone.)"""
+        if abs(residual_rad_s) > self._thr:
+            self.jump_count += 1
+            self.jump_clean = 0
+            if not self.jump_active and self.jump_count >= self._jump_n:
+                self.jump_active = True
+                return 1
+        else:
+            self.jump_count = 0
+            self.jump_clean += 1
+            if self.jump_active and not self._latch and self.jump_clean >= self._clear_n:
+                self.jump_active = False
+                return -1
+        return 0
 
     def check_stale(self, now_s: float) -> WheelState:
         """Mark the wheel STALE when its last sample is older than ``stale_timeout_s``.

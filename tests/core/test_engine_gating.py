@@ -1,0 +1,155 @@
+"""The engine's slip gating: which samples rule 1 judges, and when.
+
+Synthetic wheel speeds (10 ms frames, all four wheels in each) go straight into the
+engine built from the default configuration; ``Engine.judged_sink`` reports every
+residual rule 1 judges. What is asserted is the gating of the engine module doc:
+a wheel is judged only while it slips alone, a common-mode slip holds judging off for
+``rules.common_mode_hold_s``, and a lone-slip episode is judged only once it has been
+confirmed ``rules.lone_slip_min_s`` after it began -- with every held sample judged
+then, in order, exactly once.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from tfdaemon.app import Gains, build_engine, resolve_gains
+from tfdaemon.config import load_config
+from tfdaemon.core.engine import Engine
+from tfdaemon.core.types import WheelInputs, WheelState
+
+CONFIG = Path(__file__).resolve().parents[2] / "config" / "tfdaemon.yaml"
+R_M = 0.3  # config/tfdaemon.yaml vehicle.wheel_radius_m
+V_M_S = 20.0
+DT_S = 0.01
+SLIP_M_S = 1.0  # twice rules.excitation_min_slip_m_s
+
+
+@pytest.fixture(scope="module")
+def gains() -> Gains:
+    return resolve_gains(load_config(CONFIG))
+
+
+def engine(gains: Gains, **rules: float) -> Engine:
+    overrides = {"rules.arm_learning_s": 0.0, **{f"rules.{k}": v for k, v in rules.items()}}
+    cfg = load_config(CONFIG, overrides=overrides)
+    assert cfg.vehicle.wheel_radius_m == R_M
+    return build_engine(cfg, gains=gains)[0]
+
+
+def drive(slips: dict[int, list[tuple[float, float]]], t_end_s: float = 4.0):
+    """Frames at 100 Hz; wheel w slips by SLIP_M_S inside each (t0, t1) of slips[w]."""
+    n = round(t_end_s / DT_S)
+    for k in range(n):
+        t = round(k * DT_S, 6)
+        om = []
+        for w in range(4):
+            slip = any(t0 <= t < t1 for t0, t1 in slips.get(w, []))
+            om.append((V_M_S - (SLIP_M_S if slip else 0.0)) / R_M)
+        yield WheelInputs(t, tuple(om), (0.0, 0.0, 0.0, 0.0))
+
+
+def run(eng: Engine, slips, t_end_s: float = 4.0, *, watch: int | None = None):
+    """Feed the drive; returns (judged (wheel, t, value) list, events, sink sizes of
+    ``watch`` after each frame as (t, n))."""
+    sink: list[tuple[int, float, float]] = []
+    eng.judged_sink = sink
+    events = []
+    sizes = []
+    for inp in drive(slips, t_end_s):
+        events += eng.on_inputs(inp)
+        if watch is not None:
+            sizes.append((inp.t_s, sum(1 for w, _t, _v in sink if w == watch)))
+    return sink, events, sizes
+
+
+def judged_times(sink, wheel: int) -> list[float]:
+    return [round(t, 6) for w, t, _v in sink if w == wheel]
+
+
+def test_a_lone_slip_is_judged_from_its_first_sample(gains: Gains) -> None:
+    sink, _ev, _ = run(engine(gains, lone_slip_min_s=0.0), {0: [(1.0, 1.5)]})
+    times = judged_times(sink, 0)
+    assert times[0] == pytest.approx(1.0) and times[-1] == pytest.approx(1.49)
+    assert len(times) == 50
+    assert not judged_times(sink, 2) and not judged_times(sink, 3)
+
+
+def test_waiting_for_confirmation_judges_the_same_samples_later(gains: Gains) -> None:
+    slips = {0: [(1.0, 1.5)]}
+    now, _, _ = run(engine(gains, lone_slip_min_s=0.0), slips)
+    later, _, sizes = run(engine(gains, lone_slip_min_s=0.15), slips, watch=0)
+    # exactly the same (wheel, t, residual) triples, in the same order
+    assert [x for x in later if x[0] == 0] == [x for x in now if x[0] == 0]
+    # none before the confirmation at 1.15 s, then the 15 held ones at once
+    assert all(n == 0 for t, n in sizes if t < 1.15 - 1e-9)
+    at = dict(sizes)
+    assert at[1.15] == 16  # 1.00 .. 1.14 held, 1.15 itself judged directly
+    assert at[1.16] == 17
+
+
+def test_a_second_wheel_within_the_wait_vetoes_the_slip(gains: Gains) -> None:
+    # FL slips alone first, FR joins 80 ms later: a front-wheel-drive car pulling away
+    slips = {0: [(1.0, 1.3)], 1: [(1.08, 1.3)]}
+    eng = engine(gains, lone_slip_min_s=0.15)
+    sink, _, _ = run(eng, slips)
+    assert not judged_times(sink, 0) and not judged_times(sink, 1)
+    assert eng.lone_slips["vetoed"] >= 1
+    # without the wait, FL's first 80 ms are judged
+    sink0, _, _ = run(engine(gains, lone_slip_min_s=0.0), slips)
+    assert judged_times(sink0, 0)[:8] == pytest.approx([1.0 + k * DT_S for k in range(8)])
+
+
+def test_a_short_lone_slip_is_confirmed_after_it_ended(gains: Gains) -> None:
+    # 50 ms alone, nothing else: confirmed at 1.15 s although it ended at 1.05 s
+    eng = engine(gains, lone_slip_min_s=0.15)
+    sink, _, sizes = run(eng, {0: [(1.0, 1.05)]}, watch=0)
+    assert judged_times(sink, 0) == pytest.approx([1.0, 1.01, 1.02, 1.03, 1.04])
+    assert dict(sizes)[1.14] == 0 and dict(sizes)[1.15] == 5
+    assert eng.lone_slips["confirmed"] == 1 and eng.lone_slips["vetoed"] == 0
+
+
+def test_held_violations_raise_the_alarm_on_confirmation(gains: Gains) -> None:
+    # a threshold every residual exceeds: the alarm is the debounce of held samples
+    for wait, t_alarm in ((0.0, 1.02), (0.15, 1.15)):
+        eng = engine(gains, lone_slip_min_s=wait, residual_threshold_rad_s=1e-12)
+        _, events, _ = run(eng, {0: [(1.0, 1.5)]})
+        faults = [e for e in events if e.new == WheelState.JUMP_FAULT]
+        assert [(e.wheel, round(e.t_s, 6)) for e in faults] == [(0, t_alarm)], wait
+        assert sum(n for (w, _r), n in eng.alarms.items() if w == 0) == 1
+
+
+def test_common_mode_slip_holds_judging_off(gains: Gains) -> None:
+    # RL and RR slip together at 1.0-1.1 s (hold until 2.1 s); FL alone twice after
+    slips = {2: [(1.0, 1.1)], 3: [(1.0, 1.1)], 0: [(1.5, 1.7), (2.5, 2.7)]}
+    sink, _, _ = run(engine(gains, lone_slip_min_s=0.0, common_mode_hold_s=1.0), slips)
+    times = judged_times(sink, 0)
+    assert times and min(times) == pytest.approx(2.5) and max(times) < 2.7
+    assert not judged_times(sink, 2) and not judged_times(sink, 3)
+    sink, _, _ = run(engine(gains, lone_slip_min_s=0.0, common_mode_hold_s=0.0), slips)
+    assert min(judged_times(sink, 0)) == pytest.approx(1.5)
+
+
+def test_reset_drops_held_samples(gains: Gains) -> None:
+    eng = engine(gains, lone_slip_min_s=0.15, residual_threshold_rad_s=1e-12)
+    sink: list[tuple[int, float, float]] = []
+    eng.judged_sink = sink
+    events = []
+    for inp in drive({0: [(1.0, 1.5)]}, 2.0):
+        if inp.t_s == pytest.approx(1.1):
+            eng.reset_alarms(0)  # an operator reset while 10 samples are held
+        events += eng.on_inputs(inp)
+    # the held samples from before the reset are gone: judged from 1.10 s on
+    assert judged_times(sink, 0)[0] == pytest.approx(1.1)
+
+
+def test_slips_in_turn_are_a_vehicle_event(gains: Gains) -> None:
+    # ABS cycling the front wheels in turn: never two at once, each one alone
+    slips = {0: [(1.0, 1.1), (1.6, 1.7)], 1: [(1.3, 1.4)]}
+    sink, _, _ = run(engine(gains, lone_slip_min_s=0.0, common_mode_hold_s=1.0), slips)
+    assert max(judged_times(sink, 0)) < 1.1  # FL's first slip only
+    assert not judged_times(sink, 1)  # FR 0.2 s after FL
+    sink, _, _ = run(engine(gains, lone_slip_min_s=0.0, common_mode_hold_s=0.0), slips)
+    assert max(judged_times(sink, 0)) >= 1.6 and judged_times(sink, 1)
