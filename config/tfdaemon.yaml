@@ -127,12 +127,12 @@ rules:
   #                             # clear after clear_samples clean excited samples
   excitation_min_slip_m_s: 0.5  # slip against the median wheel that counts as excited [m/s]
   min_speed_m_s: 3.0            # below this vehicle speed no rule is judged [m/s]
-  common_mode_wheels: 2         # this many wheels slipping at once (ABS/TCS on the car):
-  #                             # a vehicle-level event, no wheel is judged
-  common_mode_hold_s: 1.0       # ... until this long after its last instant [s] (ABS/TCS
-  #                             # cycle the wheels out of phase: in between one slips alone)
-  lone_slip_min_s: 0.0          # rule 1 judges a lone slip once it lasted this long [s]
-  #                             # (0: at once; a wait lets theta_hat absorb a jump first)
+  common_mode_wheels: 2         # this many wheels slipping (ABS/TCS on the car, pulling
+  #                             # away): a vehicle-level event, no wheel is judged ...
+  common_mode_hold_s: 1.0       # ... counting the wheels that slipped within this long [s],
+  #                             # at once or in turn (ABS cycles the wheels out of phase)
+  lone_slip_min_s: 0.15         # a lone slip is confirmed this long after it began unless
+  #                             # another wheel slipped first; rule 1 judges its samples then
   differential_residual: true   # rule 1 on the residual against the axle mate's
   arm_learning_s: 0.3           # rule 1 armed after this much excited (learning) time [s]
   excitation_hold_s: 0.5        # rule 2 judges theta_hat this long after excitation [s]

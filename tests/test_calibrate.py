@@ -24,10 +24,11 @@ from tfdaemon.config import Config, load_config
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / "config" / "tfdaemon.yaml"
-#: Hard braking under ABS is a vehicle event by default (rules.common_mode_hold_s), so on
-#: the braking drives below rule 1 would judge nothing; with the hold off their lone slips
-#: give the judged samples these tests calibrate on.
-HOLD0 = "rules.common_mode_hold_s=0"
+#: Hard braking under ABS is a vehicle event by default (rules.common_mode_hold_s,
+#: rules.lone_slip_min_s), so on the braking drives below rule 1 would judge almost
+#: nothing; with both off their lone slips give the judged samples these tests use.
+HOLD0 = ("rules.common_mode_hold_s=0", "rules.lone_slip_min_s=0")
+SET_HOLD0 = [arg for kv in HOLD0 for arg in ("--set", kv)]
 
 
 def _write_free_drive(cfg: Config, out: Path, *, index: int, style: str, duration: float,
@@ -94,8 +95,8 @@ def test_calibrate_writes_a_config_check_config_accepts_above_every_judged_resid
     out = tmp_path / "sub" / "calibrated.yaml"
     out.parent.mkdir()
     rc, text, err = _run(capsys, "calibrate", *map(str, logs), "-c", str(CONFIG),
-                         "--block-s", "2", "--target-far", "1", "-o", str(out), "--json",
-                         "--set", "metrics.port=9999", "--set", HOLD0)
+                         "--block-s", "0.5", "--target-far", "1", "-o", str(out), "--json",
+                         "--set", "metrics.port=9999", *SET_HOLD0)
     assert rc == 0, err
     cal = json.loads(text)
     thr = cal["values"]["rules.residual_threshold_rad_s"]
@@ -116,17 +117,17 @@ def test_calibrate_writes_a_config_check_config_accepts_above_every_judged_resid
     # independent check: with a 1-sample trigger, nothing judged reaches the threshold ...
     assert _jump_alarms(logs, out, capsys, "rules.jump_trigger_samples=1") == 0
     # ... and the largest judged residual the probe reported was really judged by rule 1
-    assert written.rules.common_mode_hold_s == 0.0
-    assert _jump_alarms(logs, CONFIG, capsys, "rules.jump_trigger_samples=1", HOLD0,
+    assert written.rules.common_mode_hold_s == 0.0 and written.rules.lone_slip_min_s == 0.0
+    assert _jump_alarms(logs, CONFIG, capsys, "rules.jump_trigger_samples=1", *HOLD0,
                         f"rules.residual_threshold_rad_s={largest * 0.999}") >= 1
-    assert _jump_alarms(logs, CONFIG, capsys, "rules.jump_trigger_samples=1", HOLD0,
+    assert _jump_alarms(logs, CONFIG, capsys, "rules.jump_trigger_samples=1", *HOLD0,
                         f"rules.residual_threshold_rad_s={largest * 1.001}") == 0
 
 
 def test_calibrate_prints_values_without_output(
     logs: list[Path], capsys: pytest.CaptureFixture[str]
 ) -> None:
-    rc, out, _ = _run(capsys, "calibrate", *map(str, logs), "--block-s", "2", "--set", HOLD0)
+    rc, out, _ = _run(capsys, "calibrate", *map(str, logs), "--block-s", "0.5", *SET_HOLD0)
     assert rc == 0
     assert "residual_threshold_rad_s:" in out and "theory (2/r) dbar" in out
 
@@ -163,7 +164,7 @@ def test_calibrate_no_excitation_and_too_little_data(
     _write_free_drive(cfg, calm, index=0, style="highway", duration=30.0, road="dry")
     rc, _, err = _run(capsys, "calibrate", str(calm))
     assert rc != 0 and "no judged samples" in err and "Traceback" not in err
-    rc, _, err = _run(capsys, "calibrate", str(logs[0]), "--block-s", "600")
+    rc, _, err = _run(capsys, "calibrate", *map(str, logs), "--block-s", "600", *SET_HOLD0)
     assert rc != 0 and "too little data" in err and "need at least" in err
     rc, _, err = _run(capsys, "calibrate", str(logs[0]), "--target-far", "0")
     assert rc != 0 and "--target-far must be > 0" in err

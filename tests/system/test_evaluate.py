@@ -60,10 +60,10 @@ def test_demo_jump_under_braking_is_observable_and_detected_on_fl(
     (row,) = run_drives(EvalContext(cfg, gains, SPEC), [_demo_drive(20.0)])
     f, s = row["fault"], row["score"]
     assert f["observable"] and f["wheel"] == "FL"
-    # FL never slipped alone before (the ABS stop at 10 s moves every wheel together, no
-    # slip against the median): rule 1 learns on the fault's own slip first, and still
-    # fires within 0.6 s
-    assert not f["armed_at_onset"] and f["learned_s_at_onset"] < 0.3
+    # the ABS stop at 10 s moves every wheel together (no slip against the median, no
+    # learning); the brake pulse on FL alone at 1 s (healthy tire) arms rule 1 without
+    # an alarm, so the jump is judged from its first slip
+    assert f["armed_at_onset"] and f["learned_s_at_onset"] >= 0.3
     assert 20.0 <= f["first_excited_s"] <= 20.1
     assert s["detected"] and 0.0 < s["latency_s"] <= 0.6
     assert s["wrong_wheels"] == [] and not s["early_alarm"]

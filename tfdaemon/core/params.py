@@ -281,20 +281,21 @@ class RuleParams:
         min_speed_m_s: below this vehicle speed (r times the median wheel speed) neither
             rule is judged and the wheels are UNOBSERVABLE: near standstill slip is
             undefined and the model's g(vr) / |vr| terms carry no information [m/s].
-        common_mode_wheels: when this many wheels slip at once (ABS or traction control
-            on the whole car), the per-wheel quarter-car model of eq. (4) does not hold
-            and no wheel is judged or adapted; a tire fault shows as one wheel slipping
-            against the others.
-        common_mode_hold_s: a common-mode slip is a vehicle event until this long after
-            its last instant [s]: ABS and traction control cycle the wheels out of
-            phase, so between the instants two wheels slip at once one slips alone,
-            which alone is what a fault looks like. 0: instantaneous (the old rule).
-        lone_slip_min_s: rule 1 judges a wheel slipping alone once its lone slip has
-            lasted this long [s]: a second wheel that starts slipping within it makes
-            the slip a vehicle event (pulling away on a slippery road, one drive wheel
-            a few tens of ms before the other). Off (0) by default: while rule 1 waits,
-            theta_hat learns the jumped theta and the residual fades (0.1 s left the
-            paper-jump scenario undetected); see README, Detection quality.
+        common_mode_wheels: when this many wheels slipped within the last
+            ``common_mode_hold_s`` (ABS or traction control on the whole car, pulling
+            away), the per-wheel quarter-car model of eq. (4) does not hold and no
+            wheel is judged (they still adapt); a tire fault shows as one wheel
+            slipping against the others.
+        common_mode_hold_s: the window in which slips of different wheels count
+            together [s], at once or in turn: ABS and traction control cycle the
+            wheels out of phase, so during a stop one wheel at a time slips alone,
+            which alone is what a fault looks like. 0: only slips at the same instant.
+        lone_slip_min_s: a wheel slipping alone is confirmed this long after the slip
+            began unless another wheel slipped in between (the slip is then a vehicle
+            event: one drive wheel a few tens of ms before the other when pulling
+            away, the first wheel of an ABS stop) [s]. Rule 1 holds the samples until
+            the confirmation and judges them then, in order: the wait delays an alarm
+            by this much and loses no sample. 0: judged at once.
         differential_residual: rule 1 compares ``|(y - y_hat)_i - (y - y_hat)_mate|``
             against the threshold, the mate being the other wheel of the same axle, so
             that a bias both wheels of an axle share (drive torque on one axle, the
@@ -315,7 +316,7 @@ class RuleParams:
     min_speed_m_s: float = 3.0
     common_mode_wheels: int = 2
     common_mode_hold_s: float = 1.0
-    lone_slip_min_s: float = 0.0
+    lone_slip_min_s: float = 0.15
     differential_residual: bool = True
     arm_learning_s: float = 0.3
 
