@@ -919,7 +919,9 @@ def _targets(by_type: dict[str, Any], n_fa: int, hours: float, wrong: int, n_fau
     add("false alarms in fault-free hours", f"{n_fa} in {hours:.1f} h", "0 in 200 h",
         n_fa == 0 and hours >= 200.0 if n_fa == 0 else False,
         "" if hours >= 200.0 or n_fa else f"only {hours:.1f} h simulated: run --hours 200")
-    add("wrong-wheel alarms", f"{wrong}/{n_faults} fault drives", "0", wrong == 0)
+    add("wrong-wheel alarms", f"{wrong}/{n_faults} fault drives", "0",
+        None if not n_faults else wrong == 0,
+        "" if n_faults else "no fault drive in the matrix")
     return out
 
 

@@ -33,6 +33,7 @@ from tfdaemon.evaluate import (
     MatrixSpec,
     draw_drive,
     excited_alone,
+    rescore,
     run_drives,
     score_fault,
 )
@@ -166,6 +167,19 @@ def test_report_schema(report: dict[str, Any]) -> None:
     # 0.05 h cannot pass a 200-h target: never PASS on too few hours
     (fa_t,) = [t for t in report["targets"] if t["target"].startswith("false alarms")]
     assert fa_t["result"] == "FAIL"
+
+
+def test_fault_targets_without_fault_drives_have_no_verdict(
+    report: dict[str, Any], cfg: Config, gains: Gains
+) -> None:
+    # a fault-free-only run (--jumps 0 --limit-jumps 0 --shifts 0) says nothing about
+    # detection or wrong wheels: n/a, never PASS
+    rep = rescore({**report, "drives": []}, cfg, gains)
+    res = {t["target"]: t["result"] for t in rep["targets"]}
+    assert res["wrong-wheel alarms"] == "n/a"
+    assert res["jump |dtheta|>=1.5 while excited: detection"] == "n/a"
+    assert res["shift (observable): detected within 2 s of leaving the band"] == "n/a"
+    assert rep["false_alarms"] == report["false_alarms"]
 
 
 def test_every_drive_is_scored_against_the_fault_that_caused_it(
