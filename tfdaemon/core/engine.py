@@ -345,25 +345,22 @@ class Engine:
         # wheel joined: pulling away, the first wheel of an ABS stop), which vetoes it.
         # Rule 1 holds the samples of an unconfirmed episode and judges them, in order,
         # on confirmation: the wait delays an alarm by lone_slip_min_s, loses no sample.
+        # (Held samples exist only inside an unconfirmed episode: appended while it
+        # waits, judged at its confirmation, dropped when it is vetoed or restarted.)
         start = self._alone_since[i]
         if start is not None and t < start:  # the time base went backwards: start anew
-            self._pending_t[i].clear()
-            self._pending_r[i].clear()
+            self._drop_pending(i)
             self._alone_since[i] = start = None
         if common:
             if start is not None:
                 if not self._episode_confirmed[i]:
                     self.lone_slips["vetoed"] += 1
-                    self._pending_t[i].clear()
-                    self._pending_r[i].clear()
+                    self._drop_pending(i)
                 self._alone_since[i] = start = None
         elif excited and start is None:
             self._alone_since[i] = start = t
             self._episode_confirmed[i] = False
-            self._pending_t[i].clear()
-            self._pending_r[i].clear()
         confirmed = False
-        flush = False
         if start is not None:
             confirmed = (t - start >= self._lone_min_s - 1e-6  # to a microsecond
                          or len(self._pending_t[i]) >= PENDING_MAX_SAMPLES)
@@ -371,7 +368,6 @@ class Engine:
                 if not self._episode_confirmed[i]:
                     self._episode_confirmed[i] = True
                     self.lone_slips["confirmed"] += 1
-                    flush = len(self._pending_t[i]) > 0
                 if not excited:
                     self._alone_since[i] = None  # the confirmed episode is over
         if adapt and obs is not None and not resync:
@@ -399,8 +395,8 @@ class Engine:
                 judged = residual - mate.residual_rad_s
         armed = self.learned_s[i] >= self._arm_learning_s
         judge = judge and armed and excited
-        if flush:
-            self._flush_pending(i)
+        if confirmed and self._pending_t[i]:
+            self._flush_pending(i)  # the episode was confirmed at this sample
         if judge and not confirmed:
             self._pending_t[i].append(t)
             self._pending_r[i].append(judged)
@@ -426,8 +422,11 @@ class Engine:
                 sink.append((i, ts[k], rs[k]))
             if rules.judge_residual(rs[k]) > 0:
                 self.alarms[(i, Rule.JUMP)] += 1
-        ts.clear()
-        rs.clear()
+        self._drop_pending(i)
+
+    def _drop_pending(self, i: int) -> None:
+        self._pending_t[i].clear()
+        self._pending_r[i].clear()
 
     def tick(self, now_s: float) -> list[FaultEvent]:
         """Check staleness at ``now_s`` (same time base as the samples)."""
@@ -481,8 +480,7 @@ class Engine:
         for i, r in enumerate(self.rules):
             if wheel is None or wheel == i:
                 r.reset()
-                self._pending_t[i].clear()
-                self._pending_r[i].clear()
+                self._drop_pending(i)
 
     # -- persistence (plain data; the edge writes it atomically) ---------------
 
