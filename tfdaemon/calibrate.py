@@ -420,17 +420,15 @@ def calibrated_config_text(cfg: Any, cal: Calibration, *, command: str = "",
     """
     import yaml
 
+    from tfdaemon.config import apply_overrides
+
     src = Path(cfg.source)
     doc = yaml.safe_load(src.read_text(encoding="utf-8"))
     if not isinstance(doc, dict):
         raise CalibrationError(f"{src}: not a mapping")
     base = src.resolve().parent
-    for dotted, val in (overrides or {}).items():
-        tgt: Any = doc
-        parts = dotted.split(".")
-        for k in parts[:-1]:
-            tgt = tgt.setdefault(k, {})
-        tgt[parts[-1]] = val
+    problems: list[str] = []
+    apply_overrides(doc, overrides or {}, problems)
     for keys in _PATH_KEYS:
         node: Any = doc
         for k in keys[:-1]:
@@ -439,12 +437,9 @@ def calibrated_config_text(cfg: Any, cal: Calibration, *, command: str = "",
             p = Path(node[keys[-1]])
             if not p.is_absolute():
                 node[keys[-1]] = str((base / p).resolve())
-    for dotted, val in cal.values.items():
-        node = doc
-        parts = dotted.split(".")
-        for k in parts[:-1]:
-            node = node.setdefault(k, {})
-        node[parts[-1]] = val
+    apply_overrides(doc, cal.values, problems)
+    if problems:
+        raise CalibrationError(f"{src}: " + "; ".join(problems))
     f = cal.residual
     head = [
         "# tfdaemon configuration written by `tfdaemon calibrate`",

@@ -1288,9 +1288,12 @@ def _metrics(ck: _Checker, raw: Any) -> MetricsConfig | None:
 # --------------------------------------------------------------------------
 
 
-def _apply_overrides(
+def apply_overrides(
     data: Any, overrides: Mapping[str, Any], problems: list[str]
 ) -> tuple[Any, set[KeyPath]]:
+    """Set dotted keys (``"rules.latch"``) in a parsed YAML document, creating the
+    mappings on the way; returns the document and the key paths set. A key below a
+    non-mapping is not set and goes to ``problems``."""
     if data is None:
         data = {}
     done: set[KeyPath] = set()
@@ -1334,7 +1337,7 @@ def parse_config(
         raise ConfigError([f"({where}): YAML syntax error: {err.problem or err}"]) from err
     except yaml.YAMLError as err:
         raise ConfigError([f"YAML error: {err}"]) from err
-    data, overridden = _apply_overrides(data, overrides or {}, problems)
+    data, overridden = apply_overrides(data, overrides or {}, problems)
     ck = _Checker(lines, overridden)
     ck.problems.extend(problems)
     top = ck.mapping(data, (), _TOP_KEYS)
