@@ -109,6 +109,10 @@ observer:
   #                             # (0: the paper's law; it jumps to a bound when a wheel slides)
   slip_substep_s: 0.001         # sub-step while the wheel slips [s] (<= max_substep_s; 0: off):
   #                             # 10 ms steps let theta_hat run to a bound at the grip limit
+  grip_bound: true              # a rolling wheel bounds theta_hat: its measured friction
+  #                             # |x1| proves theta <= mu_s/|x1| (false: the paper's observer)
+  grip_bound_trigger: 0.03      # once theta_hat > mu_s/((1+t)|x1|) (model nearly at its limit)
+  grip_bound_margin: 0.3        # ... it is set to mu_s/((1+m)|x1|): headroom for the model
   design_objective: printed     # gains: design -> "printed" (smallest Theorem 1 dbar; L ~ 0 for
   #                             # a car: v_ref injection does the tracking), "lemma", "margin"
   gains: design                 # "design": L, P, gamma2 from the LMI (17)-(18) at start-up

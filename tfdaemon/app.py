@@ -143,6 +143,9 @@ def observer_model(cfg: Config, gains: Gains) -> ObserverModel:
             adapt_min_slip_m_s=og.adapt_min_slip_m_s,
             speed_ref_gain_per_s=og.speed_ref_gain_per_s,
             adapt_bandwidth_per_s=og.adapt_bandwidth_per_s,
+            grip_bound=og.grip_bound,
+            grip_margin=og.grip_bound_margin,
+            grip_trigger=og.grip_bound_trigger,
         )
     except ValueError as err:
         raise ConfigError([f"observer: {err}"]) from err

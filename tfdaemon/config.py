@@ -227,6 +227,9 @@ class ObserverConfig:
         speed_ref_gain_per_s: vehicle-speed injection gain (see ObserverGains) [1/s].
         adapt_bandwidth_per_s: normalised-adaptation bandwidth (see ObserverGains) [1/s].
         slip_substep_s: largest sub-step while the wheel slips (see ObserverGains) [s].
+        grip_bound: the rolling-grip bound on theta_hat (see ObserverGains).
+        grip_bound_margin: the headroom the bound restores (see ObserverGains) [-].
+        grip_bound_trigger: where the bound acts (see ObserverGains) [-].
     """
 
     gamma1: float = 200.0
@@ -242,6 +245,9 @@ class ObserverConfig:
     speed_ref_gain_per_s: float = 30.0
     adapt_bandwidth_per_s: float = 300.0
     slip_substep_s: float = 0.001
+    grip_bound: bool = True
+    grip_bound_margin: float = 0.3
+    grip_bound_trigger: float = 0.03
 
 
 _RULE_DEFAULTS: dict[str, Any] = {
@@ -1011,6 +1017,9 @@ def _observer(ck: _Checker, raw: Any, band: ThetaBand | None) -> ObserverConfig 
             "speed_ref_gain_per_s",
             "adapt_bandwidth_per_s",
             "slip_substep_s",
+            "grip_bound",
+            "grip_bound_margin",
+            "grip_bound_trigger",
             "gains",
         ),
     )
@@ -1029,6 +1038,15 @@ def _observer(ck: _Checker, raw: Any, band: ThetaBand | None) -> ObserverConfig 
     kv = ck.number(m, "speed_ref_gain_per_s", path, d.speed_ref_gain_per_s, ge=0)
     bw = ck.number(m, "adapt_bandwidth_per_s", path, d.adapt_bandwidth_per_s, ge=0)
     slip_sub = ck.number(m, "slip_substep_s", path, d.slip_substep_s, ge=0, le=0.1)
+    grip = ck.boolean(m, "grip_bound", path, d.grip_bound)
+    grip_margin = ck.number(m, "grip_bound_margin", path, d.grip_bound_margin, ge=0, le=1)
+    grip_trigger = ck.number(m, "grip_bound_trigger", path, d.grip_bound_trigger, ge=0, le=1)
+    if _ok(grip_margin, grip_trigger) and grip_trigger > grip_margin:
+        ck.error(
+            (*path, "grip_bound_trigger"),
+            f"must be <= grip_bound_margin ({grip_margin:g}), got {grip_trigger:g}",
+        )
+        grip_trigger = _MISSING
     if _ok(sub, slip_sub) and slip_sub > sub:
         ck.error((*path, "slip_substep_s"), f"must be <= max_substep_s ({sub:g}), got {slip_sub:g}")
         slip_sub = _MISSING
@@ -1055,10 +1073,12 @@ def _observer(ck: _Checker, raw: Any, band: ThetaBand | None) -> ObserverConfig 
             f"[{band.low:g}, {band.high:g}]: rule 2 cannot fire on the clipped side",
         )
     gains = _gains(ck, m.get("gains", DESIGN), (*path, "gains"))
-    if not _ok(gamma1, k_sgn, bl, tmin, tmax, tinit, sub, gains, dz, objective, kv, bw, slip_sub):
+    if not _ok(gamma1, k_sgn, bl, tmin, tmax, tinit, sub, gains, dz, objective, kv, bw, slip_sub,
+               grip, grip_margin, grip_trigger):
         return None
     return ObserverConfig(
-        gamma1, k_sgn, bl, tmin, tmax, tinit, sub, gains, dz, objective, kv, bw, slip_sub
+        gamma1, k_sgn, bl, tmin, tmax, tinit, sub, gains, dz, objective, kv, bw, slip_sub,
+        grip, grip_margin, grip_trigger,
     )
 
 

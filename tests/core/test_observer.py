@@ -156,7 +156,9 @@ def test_compiled_kernel_equals_its_interpreted_source() -> None:
     pure = interpreted_module("tfdaemon.core.observer")
     assert not pure.__file__.endswith(".so")
     rng = np.random.default_rng(11)
-    model_b = make_model(gamma1=200.0, k=0.5, eps=0.1)
+    model_b = dataclasses.replace(
+        make_model(gamma1=200.0, k=0.5, eps=0.1), grip_tau_s=0.12, grip_margin=0.2
+    )
     fields = {f.name: getattr(model_b, f.name) for f in dataclasses.fields(model_b)}
     model_p = pure.ObserverModel(**fields)
     ob = built.WheelObserver(model_b, 2.5, 60.0)
@@ -169,8 +171,9 @@ def test_compiled_kernel_equals_its_interpreted_source() -> None:
         tq = float(rng.uniform(-800, 2500))
         adapt = bool(k % 7)
         vref = None if k % 11 == 0 else 0.3 * omega + float(rng.normal(0, 0.1))
-        rb = ob.step(dt, omega, tq, adapt, vref)
-        rp = op.step(dt, omega, tq, adapt, vref)
+        rolling = k % 5 != 0  # the rolling-grip bound on most steps, off on some
+        rb = ob.step(dt, omega, tq, adapt, vref, False, rolling)
+        rp = op.step(dt, omega, tq, adapt, vref, False, rolling)
         for a, b in ((rb, rp), (ob.theta_hat, op.theta_hat), (ob.x1, op.x1),
                      (ob.x2_m_s, op.x2_m_s), (ob.x3_m_s, op.x3_m_s)):
             worst = max(worst, abs(a - b) / max(1.0, abs(b)))
@@ -209,16 +212,20 @@ finite = st.floats(allow_nan=False, allow_infinity=False)
     k=st.sampled_from([0.0, 0.5, 5.0]),
     eps=st.sampled_from([0.0, 0.1]),
     theta0=st.floats(0.2, 6.0),
+    grip=st.booleans(),
 )
-def test_bounded_and_finite_for_any_input(seq, gamma1, k, eps, theta0) -> None:
+def test_bounded_and_finite_for_any_input(seq, gamma1, k, eps, theta0, grip) -> None:
     model = make_model(gamma1=gamma1, k=k, eps=eps)
+    if grip:  # the rolling-grip bound on every step (its x1_meas sees every input)
+        model = dataclasses.replace(model, grip_tau_s=0.12, grip_margin=0.3, grip_trigger=0.03)
     o = WheelObserver(model, theta0, seq[0][1])
     pending = 0.0
     for dt, omega, tq, drop in seq:
         pending += dt
         if drop:
             continue
-        r = o.step(pending, omega, tq)
+        r = o.step(pending, omega, tq, True, None, False, grip)
+        assert math.isfinite(o.x1_meas)
         pending = 0.0
         assert math.isfinite(r)
         assert model.theta_min <= o.theta_hat <= model.theta_max
@@ -241,3 +248,108 @@ def test_first_order_hold_is_exact_for_a_torque_ramp() -> None:
     fine = run(True, 0.001)
     assert run(True, 0.01) == pytest.approx(fine, rel=2e-3, abs=1e-4)
     assert abs(run(False, 0.01) - fine) > 10 * abs(run(True, 0.01) - fine)
+
+
+# -- the rolling-grip bound ----------------------------------------------------
+
+
+def rolling_wheel(mu_d: float, decel_m_s2: float = 3.0, t_end_s: float = 1.5):
+    """Samples (t, omega, T) of a wheel that rolls (vr = 0) while the road transmits
+    ``mu_d`` of braking friction: r omega_dot = -decel, and the wheel equation
+    J omega_dot = -r mu Fn - T with mu = -mu_d gives T = J decel / r + r mu_d Fn.
+    In the model's units: u_T = decel + (alpha - g) mu_d."""
+    alpha_minus_g = SS.A[2, 0] - SS.A[1, 0]
+    torque_nm = (decel_m_s2 + alpha_minus_g * mu_d) / SS.u_per_torque
+    t = np.arange(0.0, t_end_s, 0.01)
+    omega = (25.0 - decel_m_s2 * t) / SS.r_m
+    return t, omega, torque_nm
+
+
+def run_rolling(
+    mu_d: float, rolling: bool, on: bool = True, margin: float = 0.0, trigger: float = 0.0
+):
+    m = ObserverModel.from_design(
+        SS,
+        dataclasses.replace(_gains(), grip_bound=on, grip_margin=margin, grip_trigger=trigger),
+    )
+    m = dataclasses.replace(m, foh=False)
+    t, omega, tq = rolling_wheel(mu_d)
+    ob = WheelObserver(m, 2.5, float(omega[0]))
+    thetas, x1 = [], []
+    for k in range(1, len(t)):
+        ob.step(float(t[k] - t[k - 1]), float(omega[k]), tq, False, None, False, rolling)
+        thetas.append(ob.theta_hat)
+        x1.append(ob.x1_meas)
+    return t[1:], np.array(thetas), np.array(x1), m
+
+
+def _gains() -> P.ObserverGains:
+    return P.ObserverGains(L=L_CAR, gamma1=50.0, k_sgn=0.0, theta_min=0.2, theta_max=6.0,
+                           max_substep_s=0.005)
+
+
+def test_measured_bristle_friction_is_mu_through_the_lag_sigma1_over_sigma0() -> None:
+    """A step of 0.6 braking friction at t = 0 (the wheel rolls from the first sample):
+    x1 = sigma0 z follows tau1 x1' = mu - x1 with tau1 = sigma1 / sigma0 (0.124 s for
+    the car), so x1(t) = -0.6 (1 - exp(-t / tau1)), sampled exactly; the sign is the
+    model's (braking friction is negative)."""
+    t, _, x1, m = run_rolling(0.6, rolling=True)
+    tau1 = SS.tire.sigma1_s_per_m / SS.tire.sigma0_per_m
+    assert m.grip_tau_s == pytest.approx(tau1)
+    # the first sample only starts the finite difference: the lag runs from t[0]
+    ref = -0.6 * (1.0 - np.exp(-(t - t[0]) / tau1))
+    np.testing.assert_allclose(x1, ref, rtol=1e-9, atol=1e-12)
+
+
+def test_rolling_under_demand_bounds_theta_hat_by_mu_s_over_demand() -> None:
+    """0.6 of friction on a rolling wheel proves theta <= mu_s / 0.6 = 1.5 (mu_s 0.9):
+    once x1 has settled theta_hat sits at the bound; it only ever falls."""
+    mu_s = SS.tire.mu_s
+    t, thetas, x1, _ = run_rolling(0.6, rolling=True)
+    bound = np.full_like(x1, np.inf)
+    np.divide(mu_s, np.abs(x1), out=bound, where=x1 != 0.0)
+    np.testing.assert_allclose(thetas, np.minimum(2.5, bound), rtol=1e-12)
+    assert thetas[-1] == pytest.approx(mu_s / 0.6, rel=1e-4)
+    assert np.all(np.diff(thetas) <= 0.0)
+
+
+@pytest.mark.parametrize("trigger", [0.0, 0.05])
+def test_a_violated_bound_is_restored_with_headroom(trigger: float) -> None:
+    """With grip_margin = 0.3, whenever the model could hold less than 1 + trigger
+    times the measured |x1| (theta_hat |x1| (1 + trigger) > mu_s), theta_hat drops to
+    mu_s / (1.3 |x1|), so the model again holds 1.3 times the measured friction; in
+    between it stays. It ends between the headroom bound and the trigger's."""
+    mu_s = SS.tire.mu_s
+    _, thetas, x1, _ = run_rolling(0.6, rolling=True, margin=0.3, trigger=trigger)
+    drops = np.flatnonzero(np.diff(thetas) < 0.0) + 1
+    assert len(drops) >= 2  # x1 rose through several clamps
+    np.testing.assert_allclose(thetas[drops], mu_s / (1.3 * np.abs(x1[drops])), rtol=1e-12)
+    # just before each drop theta_hat was still allowed by the trigger
+    before = thetas[drops - 1] * np.abs(x1[drops - 1]) * (1.0 + trigger)
+    assert np.all(before <= mu_s + 1e-12)
+    assert mu_s / (1.3 * 0.6) <= thetas[-1] <= mu_s / ((1.0 + trigger) * 0.6)
+    held = np.setdiff1d(np.arange(1, len(thetas)), drops)
+    assert np.all(thetas[held] == thetas[held - 1])
+
+
+def test_no_bound_when_the_demand_is_below_the_models_grip() -> None:
+    """0.2 of demand bounds theta by 4.5, above theta_hat = 2.5: nothing changes."""
+    _, thetas, x1, _ = run_rolling(0.2, rolling=True)
+    assert np.all(thetas == 2.5)
+    assert x1[-1] == pytest.approx(-0.2, rel=1e-4)
+
+
+def test_no_bound_while_slipping() -> None:
+    """At the grip limit |x1| is mu_s / theta: the headroom would hold theta_hat below
+    the road's theta against eq. (12), so a slipping wheel is not bounded (x1 is still
+    measured: the lag runs through slips)."""
+    _, thetas, x1, _ = run_rolling(0.6, rolling=False)
+    assert np.all(thetas == 2.5)
+    assert x1[-1] == pytest.approx(-0.6, rel=1e-4)
+
+
+def test_switched_off_is_the_papers_observer() -> None:
+    _, thetas, x1, m = run_rolling(0.6, rolling=True, on=False)
+    assert m.grip_tau_s == 0.0
+    assert np.all(thetas == 2.5)
+    assert np.all(x1 == 0.0)

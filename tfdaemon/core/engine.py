@@ -307,9 +307,11 @@ class Engine:
         r = self.model.r_m
         thr = self._slip_thr_m_s
         moving = r * ref >= self._min_speed_m_s  # near standstill nothing is judged
+        rolling = False
         if n_live >= 3:
             meas = r * (ref - omega)
             excited = moving and abs(meas) >= thr
+            rolling = moving and not excited  # a rolling wheel bounds theta (observer)
             # A vehicle event (ABS/TCS, pulling away): common_mode_wheels or more wheels
             # slipped within the last common_mode_hold_s, at once or in turn (slip
             # control cycles the wheels out of phase, so one slips alone in between).
@@ -385,7 +387,7 @@ class Engine:
             judge = False
             residual = 0.0
         else:
-            residual = obs.step(dt, omega, self.torque_nm[i], adapt, vref, slipping)
+            residual = obs.step(dt, omega, self.torque_nm[i], adapt, vref, slipping, rolling)
         self.t_last[i] = t
         self.samples[i] += 1
         judged = residual

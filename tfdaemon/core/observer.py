@@ -58,6 +58,54 @@ After each sub-step theta_hat is projected onto ``[theta_min, theta_max]``
 never exceeds ``mu_s / theta``). This keeps the estimate bounded and finite for
 every input in the physical range and every ``dt`` (see the property tests).
 
+The rolling-grip bound (not in the paper)
+-----------------------------------------
+Eq. (12) learns theta only from slip (``phi -> 0`` as ``vr -> 0``, and the engine
+gates it to excited samples), so between slips theta_hat keeps whatever value it
+had: theta_bar at start-up, 2.5 for the car, which is 0.36 of grip on a dry road
+that gives 0.9. In a hard stop the model wheel then breaks away where the real one
+rolls, and y_hat drifts by hundreds of rad/s. The measurements rule that out:
+
+* **The bristle friction is measured.** mu = x1 + sigma1 zdot - sigma2 vr and
+  x1 = sigma0 z (eqs. 1-2) give ``(sigma1 / sigma0) x1' = mu + sigma2 vr - x1``
+  exactly, in every regime: x1 is mu through a first-order lag with
+  ``tau1 = sigma1 / sigma0`` (0.12 s for the car). mu comes from the wheel
+  equation ``J omega_dot = -r mu Fn - T``, i.e. ``mu = -(u_T + r omega_dot) /
+  (alpha - g)`` (``alpha - g = r^2 Fn / J``), with ``omega_dot`` the finite
+  difference of the last two samples and ``u_T`` the mean over the interval.
+  So ``x1_meas`` is that mu through the exact discretised lag (sigma2 vr,
+  below 1e-2, is left out). The lag matters: in an ABS re-apply ``|mu|`` reaches
+  1.1 on a dry road (the sigma1 zdot transient) while ``|x1|`` stays below 0.9.
+* **x1 is bounded by the road.** ``|z| <= mu_s / (theta sigma0)`` is invariant for
+  eq. (1) (Canudas de Wit et al., 1995), so ``|x1| <= mu_s / theta`` always, and a
+  measured ``x1_meas`` proves ``theta <= mu_s / |x1_meas|``.
+* **The model needs headroom.** The model's own x1 has the same lag, so a
+  theta_hat that is only just allowed lets the model wheel break away at the same
+  moment, and a sliding LuGre wheel keeps sliding (its friction falls towards
+  mu_c / theta). So once the model could hold less than ``1 + t`` times the
+  measured friction (``t = grip_trigger``, 0.03), theta_hat is set with
+  ``grip_margin`` (``m``, 0.3) of headroom:
+
+  .. math::
+
+      (1 + t)\,\hat\theta\,|x_{1,\mathrm{meas}}| > \mu_s \;\Rightarrow\;
+      \hat\theta \leftarrow \frac{\mu_s}{(1 + m)\,|x_{1,\mathrm{meas}}|}
+
+  and the model again holds ``1 + m`` times the measured friction. A theta_hat with
+  more headroom than ``t`` is left alone: a wheel that runs near its limit without
+  slipping (before an ABS cycle ``|x1|`` reaches 95 % of ``mu_s / theta``) must not
+  pull a correct theta_hat down. (Measured on the shipped scenarios and the
+  evaluation matrix: ``t`` 0 lets the model break away, as does ``m`` 0.1; ``t``
+  above 0.05 pulls a correct theta_hat down in paper-shift's ABS cycles.)
+* **Only while rolling.** The engine applies it only while it measures the wheel
+  rolling (slip below the excitation threshold); a slipping wheel is left to
+  eq. (12).
+
+Like every projection here the bound never raises theta_hat. It lowers it only
+from within ``t`` of what the road proves, to no less than ``(1 + t) / (1 + m)``
+of the road's theta (the next slip corrects that); it cannot hide a loss of grip,
+which makes the wheel slip. ``grip_bound: false`` is the paper's observer.
+
 Sample intervals come from timestamps: ``dt`` is split into
 ``n = ceil(dt / max_substep_s)`` equal sub-steps. Between the previous and the
 newest sample, ``y`` and ``u`` follow a first-order hold (``y`` taken at the end
@@ -128,6 +176,11 @@ class ObserverModel:
     sigma1: float = 0.0
     sigma2: float = 0.0
     g_m_s2: float = 9.8
+    mu_s: float = 0.0
+    inv_alpha_minus_g: float = 0.0  # 1 / (a31 - a21) = J / (r^2 Fn) [s^2/m]
+    grip_tau_s: float = 0.0  # rolling-grip bound: sigma1 / sigma0 [s] when on; 0 = off
+    grip_margin: float = 0.0
+    grip_trigger: float = 0.0
 
     @classmethod
     def from_design(cls, ss: StateSpace, gains: ObserverGains) -> ObserverModel:
@@ -166,6 +219,11 @@ class ObserverModel:
             ),
             sigma1=t.sigma1_s_per_m,
             sigma2=t.sigma2_s_per_m,
+            mu_s=t.mu_s,
+            inv_alpha_minus_g=1.0 / (float(A[2, 0]) - float(A[1, 0])),
+            grip_tau_s=t.sigma1_s_per_m / t.sigma0_per_m if gains.grip_bound else 0.0,
+            grip_margin=gains.grip_margin,
+            grip_trigger=gains.grip_trigger,
         )
 
 
@@ -321,10 +379,13 @@ class WheelObserver:
         x1, x2_m_s, x3_m_s: x_hat = [sigma0 z_hat, v_hat, vr_hat].
         theta_hat: the estimate of theta.
         residual_rad_s: y - y_hat after the last step.
+        x1_meas: the bristle friction sigma0 z measured through the wheel equation
+            (the rolling-grip bound; 0 while it is off).
     """
 
     __slots__ = (
-        "_u_prev", "_y_prev", "m", "residual_rad_s", "theta_hat", "x1", "x2_m_s", "x3_m_s"
+        "_u_prev", "_y_prev", "m", "x1_meas", "residual_rad_s", "theta_hat", "x1", "x2_m_s",
+        "x3_m_s",
     )
 
     def __init__(self, model: ObserverModel, theta0: float, omega0_rad_s: float = 0.0) -> None:
@@ -334,6 +395,7 @@ class WheelObserver:
         self.x2_m_s = model.r_m * omega0_rad_s
         self.x3_m_s = 0.0
         self.residual_rad_s = 0.0
+        self.x1_meas = 0.0
         self._y_prev: float | None = None
         self._u_prev: float | None = None
 
@@ -343,6 +405,7 @@ class WheelObserver:
         self.x2_m_s = self.m.r_m * omega_rad_s
         self.x3_m_s = 0.0
         self.residual_rad_s = 0.0
+        self.x1_meas = 0.0
         self._y_prev = self._u_prev = None
 
     def step(
@@ -353,6 +416,7 @@ class WheelObserver:
         adapt: bool = True,
         vref_m_s: float | None = None,
         slipping: bool = False,
+        rolling: bool = False,
     ) -> float:
         """Advance by ``dt_s`` to a sample (omega, T); returns the residual y - y_hat [rad/s].
 
@@ -360,7 +424,8 @@ class WheelObserver:
         False freezes theta_hat for this interval (no excitation). ``vref_m_s`` is
         the vehicle reference speed from the other wheels (None: no injection).
         ``slipping`` (the engine measures slip) selects the finer ``slip_substep_s``
-        when it is set.
+        when it is set. ``rolling`` (the engine measures no slip) applies the
+        rolling-grip bound to theta_hat before the interval is integrated.
         """
         m = self.m
         x1, x2, x3, th = self.x1, self.x2_m_s, self.x3_m_s, self.theta_hat
@@ -379,6 +444,8 @@ class WheelObserver:
         if y0 is None or u0 is None or not m.foh:
             y0, u0 = omega_rad_s, u
         dy, du = omega_rad_s - y0, u - u0
+        if m.grip_tau_s > 0.0:
+            th = self._grip_bound(th, rolling, dt_s, omega_rad_s, u)
         for j in range(n):
             # First-order hold between the previous and this sample: y at the end of
             # the sub-step, u at its middle (exact for a torque ramp).
@@ -391,6 +458,25 @@ class WheelObserver:
         self.residual_rad_s = ye
         self._y_prev, self._u_prev = omega_rad_s, u
         return ye
+
+    def _grip_bound(
+        self, th: float, rolling: bool, dt_s: float, omega_rad_s: float, u: float
+    ) -> float:
+        """The grip bound on theta_hat (see the module doc); returns the new th."""
+        m = self.m
+        y0, u0 = self._y_prev, self._u_prev
+        if y0 is None or u0 is None:
+            return th
+        # mu from the wheel equation over the interval: -(u + r omega_dot) / (alpha - g)
+        mu = -(0.5 * (u0 + u) + m.r_m * (omega_rad_s - y0) / dt_s) * m.inv_alpha_minus_g
+        # x1 = sigma0 z obeys tau1 x1' = mu - x1 exactly (tau1 = sigma1 / sigma0)
+        a = 1.0 - math.exp(-dt_s / m.grip_tau_s)
+        x1 = self.x1_meas + a * (mu - self.x1_meas)
+        self.x1_meas = x1
+        lim = abs(x1)
+        if rolling and th * lim * (1.0 + m.grip_trigger) > m.mu_s:
+            th = max(m.mu_s / (lim * (1.0 + m.grip_margin)), m.theta_min)  # with headroom
+        return th
 
     @property
     def mu_hat(self) -> float:

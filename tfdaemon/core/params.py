@@ -159,6 +159,17 @@ class ObserverGains:
             1/s for a sliding car wheel) at this bandwidth [1/s]. Without it theta_hat
             jumps to a projection bound in one sample whenever a wheel starts to slide.
             0 is the paper's law.
+        grip_bound: the rolling-grip bound (see :mod:`tfdaemon.core.observer`): while
+            the engine says the wheel rolls, a theta_hat above
+            ``mu_s / ((1 + grip_trigger) |x1_meas|)``
+            (``x1_meas`` the bristle friction measured through the wheel equation) is
+            set to ``mu_s / ((1 + grip_margin) |x1_meas|)``. False is the paper's
+            observer.
+        grip_margin: the headroom the bound restores [-]: the model then holds
+            ``1 + grip_margin`` times the measured friction.
+        grip_trigger: the bound acts once the model could hold less than
+            ``1 + grip_trigger`` times the measured friction [-] (0: at the physical
+            bound itself; at most grip_margin).
     """
 
     L: tuple[float, float, float]
@@ -172,6 +183,9 @@ class ObserverGains:
     adapt_min_slip_m_s: float = 0.0
     speed_ref_gain_per_s: float = 0.0
     adapt_bandwidth_per_s: float = 0.0
+    grip_bound: bool = False
+    grip_margin: float = 0.3
+    grip_trigger: float = 0.03
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.adapt_bandwidth_per_s) and self.adapt_bandwidth_per_s >= 0):
@@ -184,6 +198,12 @@ class ObserverGains:
             )
         if not (math.isfinite(self.adapt_min_slip_m_s) and self.adapt_min_slip_m_s >= 0):
             raise ValueError(f"adapt_min_slip_m_s must be >= 0, got {self.adapt_min_slip_m_s!r}")
+        if not (math.isfinite(self.grip_margin) and self.grip_margin >= 0):
+            raise ValueError(f"grip_margin must be >= 0, got {self.grip_margin!r}")
+        if not (math.isfinite(self.grip_trigger) and 0 <= self.grip_trigger <= self.grip_margin):
+            raise ValueError(
+                f"grip_trigger must be in [0, grip_margin], got {self.grip_trigger!r}"
+            )
         if len(self.L) != 3 or not all(math.isfinite(v) for v in self.L):
             raise ValueError(f"L must be 3 finite numbers, got {self.L!r}")
         if not (math.isfinite(self.gamma1) and self.gamma1 > 0):
