@@ -594,6 +594,27 @@ def test_demo_scrape_has_the_per_wheel_series(demo_scrape: Scrape) -> None:
     assert demo_scrape.families["tfdaemon_loop_latency_seconds"] == "histogram"
 
 
+def test_demo_scrape_shows_the_rolling_grip_bound(demo_scrape: Scrape) -> None:
+    """The demo car starts with theta_hat = theta_bar = 2.5 (0.36 of grip) on a dry road
+    and brakes hard with its wheels rolling: the bound must lower theta_hat on the wheels
+    that roll, and the measured bristle friction must have been seen braking (< 0) there.
+    Values from the scrapes over HTTP, as Prometheus would read them."""
+    last: dict[str, float] = {}
+    lowest: dict[str, float] = {}
+    for text in demo_scrape.texts:
+        for fam in text_string_to_metric_families(text):
+            for smp in fam.samples:
+                w = smp.labels.get("wheel")
+                if smp.name == "tfdaemon_grip_bounds_total":
+                    last[w] = smp.value
+                elif smp.name == "tfdaemon_bristle_friction":
+                    lowest[w] = min(lowest.get(w, 0.0), smp.value)
+    assert set(last) == set(lowest) == {"FL", "FR", "RL", "RR"}
+    rolled = {w for w, n in last.items() if n > 0}
+    assert {"FR", "RL", "RR"} <= rolled, last  # FL slips (its brake pulse, then the jump)
+    assert all(lowest[w] < -0.36 for w in rolled), lowest  # what 2.5 could not hold
+
+
 # ---------------------------------------------------------------- a real Prometheus server
 
 

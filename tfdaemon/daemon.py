@@ -178,6 +178,7 @@ class Daemon:
         self._last_status = ""
         self._lock = threading.Lock()
         self._samples_published = [0] * len(WHEELS)
+        self._grip_published = [0] * len(WHEELS)
         self._dirty = [False] * len(WHEELS)
         self._synced = [0, 0, 0]  # frames, used, unmapped already in the counters
         self._socket_drops_seen = 0  # the open socket's kernel drop count, counted
@@ -467,6 +468,10 @@ class Daemon:
         if s.samples > self._samples_published[i]:
             self.metrics.sample_counter(i).inc(s.samples - self._samples_published[i])
             self._samples_published[i] = s.samples
+        self.metrics.set_friction(i, s.x1_meas)
+        if s.grip_bounds > self._grip_published[i]:
+            self.metrics.grip_counter(i).inc(s.grip_bounds - self._grip_published[i])
+            self._grip_published[i] = s.grip_bounds
 
     def _sync_alarms(self) -> None:
         """Count every rule the engine raised, also one raised under a fault already

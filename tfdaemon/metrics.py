@@ -81,6 +81,19 @@ class Metrics:
             ["wheel"],
             registry=r,
         )
+        self.bristle_friction = Gauge(
+            "tfdaemon_bristle_friction",
+            "Bristle friction sigma0 z measured through the wheel equation (mu through the"
+            " sigma1/sigma0 lag; negative brakes); it bounds theta by mu_s/|x1|.",
+            ["wheel"],
+            registry=r,
+        )
+        self.grip_bounds = Counter(
+            "tfdaemon_grip_bounds_total",
+            "Times the rolling-grip bound lowered theta_hat (a rolling wheel proved more grip).",
+            ["wheel"],
+            registry=r,
+        )
         self.alarms = Counter(
             "tfdaemon_alarms_total",
             "Alarms raised, by wheel and rule.",
@@ -176,6 +189,8 @@ class Metrics:
             self.state.labels(w).state(WheelState.INIT.name)
             self.state_code.labels(w).set(int(WheelState.INIT))
             self.slip.labels(w)
+            self.bristle_friction.labels(w)
+            self.grip_bounds.labels(w)
             self.samples.labels(w)
             for rule in (Rule.JUMP, Rule.SHIFT):
                 self.alarms.labels(w, rule.name.lower())
@@ -200,9 +215,17 @@ class Metrics:
         }
         self._rejected_seen: dict[str, int] = {}
         self._sample_children = [self.samples.labels(w) for w in WHEELS]
+        self._friction_children = [self.bristle_friction.labels(w) for w in WHEELS]
+        self._grip_children = [self.grip_bounds.labels(w) for w in WHEELS]
 
     def sample_counter(self, wheel: int) -> Any:
         return self._sample_children[wheel]
+
+    def grip_counter(self, wheel: int) -> Any:
+        return self._grip_children[wheel]
+
+    def set_friction(self, wheel: int, x1_meas: float) -> None:
+        self._friction_children[wheel].set(x1_meas)
 
     def set_config(
         self, info: Mapping[str, str], threshold: float, low: float, high: float

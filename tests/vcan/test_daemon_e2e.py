@@ -670,8 +670,14 @@ def test_live_events_match_the_offline_replay(e2e: E2E, candump):
     for w in WHEELS:
         last = _live_frames(run.capture, w, run.t_last)[-1]
         assert last.states[w] == summ["final_states"][w], w
-        if w != "FL":  # stuck wheels: theta_hat never adapts
-            assert last.theta_hat[w] == pytest.approx(summ["final_theta_hat"][w], abs=0.0006)
+        if w != "FL":
+            # The healthy wheels never slip, so eq. (12) never moves their theta_hat; the
+            # rolling-grip bound does (paper-jump brakes them at |mu| about 0.37 from 3 s, and
+            # theta_hat starts at 2.5: 0.36 of grip). Its bristle friction comes from
+            # omega_dot over the sample interval, the kernel's receive times live and the
+            # log's offline, so the bounded values differ by that timing jitter (0.13 %
+            # measured in the emulated VM); 1 % is far below what a wrong bound would do.
+            assert last.theta_hat[w] == pytest.approx(summ["final_theta_hat"][w], rel=0.01)
 
 
 # --------------------------------------------------------------------------- 3. faults

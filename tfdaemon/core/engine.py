@@ -129,7 +129,8 @@ class WheelSnapshot:
     """One wheel's view for metrics and displays (read-only)."""
 
     __slots__ = (
-        "last_sample_s", "residual_rad_s", "rule", "samples", "slip_m_s", "state", "theta_hat"
+        "grip_bounds", "last_sample_s", "residual_rad_s", "rule", "samples", "slip_m_s", "state",
+        "theta_hat", "x1_meas",
     )
 
     def __init__(
@@ -141,6 +142,8 @@ class WheelSnapshot:
         slip_m_s: float,
         samples: int,
         last_sample_s: float | None,
+        x1_meas: float = 0.0,
+        grip_bounds: int = 0,
     ) -> None:
         self.state: Final = state
         self.rule: Final = rule
@@ -149,6 +152,8 @@ class WheelSnapshot:
         self.slip_m_s: Final = slip_m_s
         self.samples: Final = samples
         self.last_sample_s: Final = last_sample_s
+        self.x1_meas: Final = x1_meas  # measured bristle friction (rolling-grip bound)
+        self.grip_bounds: Final = grip_bounds  # times the bound lowered theta_hat
 
 
 class Engine:
@@ -471,6 +476,8 @@ class Engine:
             slip_m_s=obs.x3_m_s if obs is not None else 0.0,
             samples=self.samples[i],
             last_sample_s=self.t_last[i],
+            x1_meas=obs.x1_meas if obs is not None else 0.0,
+            grip_bounds=obs.grip_bounds if obs is not None else 0,
         )
 
     @property

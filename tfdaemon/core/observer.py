@@ -381,11 +381,12 @@ class WheelObserver:
         residual_rad_s: y - y_hat after the last step.
         x1_meas: the bristle friction sigma0 z measured through the wheel equation
             (the rolling-grip bound; 0 while it is off).
+        grip_bounds: how many times the rolling-grip bound lowered theta_hat.
     """
 
     __slots__ = (
-        "_u_prev", "_y_prev", "m", "x1_meas", "residual_rad_s", "theta_hat", "x1", "x2_m_s",
-        "x3_m_s",
+        "_u_prev", "_y_prev", "grip_bounds", "m", "residual_rad_s", "theta_hat", "x1",
+        "x1_meas", "x2_m_s", "x3_m_s",
     )
 
     def __init__(self, model: ObserverModel, theta0: float, omega0_rad_s: float = 0.0) -> None:
@@ -396,6 +397,7 @@ class WheelObserver:
         self.x3_m_s = 0.0
         self.residual_rad_s = 0.0
         self.x1_meas = 0.0
+        self.grip_bounds = 0
         self._y_prev: float | None = None
         self._u_prev: float | None = None
 
@@ -476,6 +478,7 @@ class WheelObserver:
         lim = abs(x1)
         if rolling and th * lim * (1.0 + m.grip_trigger) > m.mu_s:
             th = max(m.mu_s / (lim * (1.0 + m.grip_margin)), m.theta_min)  # with headroom
+            self.grip_bounds += 1
         return th
 
     @property
