@@ -83,6 +83,7 @@ def test_defaults_are_the_passenger_car() -> None:
     assert o.design_objective == "printed"
     assert (o.theta_min, o.theta_max, o.max_substep_s) == (0.2, 6.0, 0.01)
     assert o.theta_init == PAPER_BAND.theta_bar and o.gains == DESIGN
+    assert (o.grip_bound, o.grip_bound_trigger, o.grip_bound_margin) == (True, 0.03, 0.3)
     assert cfg.rules.residual_threshold_rad_s == 5.0
     assert cfg.alarm.enabled and cfg.alarm.cycle_s == 0.1 and cfg.alarm.send_on_change
     assert cfg.metrics.address == "127.0.0.1"
@@ -254,6 +255,21 @@ def test_many_problems_reported_at_once() -> None:
     for e in expected:
         assert any(p.startswith(e) for p in probs), f"missing: {e}\ngot:\n" + "\n".join(probs)
     assert len(probs) == len(expected), "\n".join(probs)
+
+
+def test_grip_bound_keys_are_checked() -> None:
+    """The rolling-grip bound's keys: a boolean, two fractions, trigger <= margin."""
+    base = MINIMAL + "observer:\n"
+    assert problems_of(base + "  grip_bound: 1\n") == [
+        "observer.grip_bound (line 8): must be true or false, got int 1"
+    ]
+    probs = problems_of(base + "  grip_bound_margin: 0.1\n  grip_bound_trigger: 0.2\n")
+    assert probs == ["observer.grip_bound_trigger (line 9): must be <= grip_bound_margin "
+                     "(0.1), got 0.2"]
+    probs = problems_of(base + "  grip_bound_margin: -0.1\n")
+    assert len(probs) == 1 and probs[0].startswith("observer.grip_bound_margin (line 8): must be")
+    off = parse_config(base + "  grip_bound: false\n").observer
+    assert off.grip_bound is False
 
 
 def test_missing_dbc_and_sections(tmp_path: Path) -> None:
