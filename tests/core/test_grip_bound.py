@@ -26,7 +26,6 @@ import pytest
 from tfdaemon.app import build_engine, resolve_gains
 from tfdaemon.config import load_config
 from tfdaemon.core.plant import Drive
-from tfdaemon.core.types import WheelInputs
 from tfdaemon.scenario import load_scenario
 
 CONFIG = Path(__file__).resolve().parents[2] / "config" / "tfdaemon.yaml"
@@ -38,27 +37,12 @@ def drive() -> Drive:
     return load_scenario("brake-accel").simulate()
 
 
-def inputs(d: Drive):
-    """The drive's samples in time order, torque first on ties (as drive_frames)."""
-    st, so = d.speed.t_s.tolist(), d.speed.omega_rad_s.tolist()
-    tt, tq = d.torque.t_s.tolist(), d.torque.torque_nm.tolist()
-    i = j = 0
-    none = (None, None, None, None)
-    while i < len(st) or j < len(tt):
-        if j < len(tt) and (i >= len(st) or tt[j] <= st[i]):
-            yield WheelInputs(tt[j], none, tuple(tq[j]))
-            j += 1
-        else:
-            yield WheelInputs(st[i], tuple(so[i]), none)
-            i += 1
-
-
 def run(d: Drive, on: bool):
     """(t, theta_hat (n, 4), residual (n, 4), engine) at every speed sample."""
     cfg = load_config(CONFIG, overrides={"observer.grip_bound": on})
     eng = build_engine(cfg, gains=resolve_gains(cfg))[0]
     t, th, res = [], [], []
-    for inp in inputs(d):
+    for inp in d.wheel_inputs():
         eng.on_inputs(inp)
         if inp.omega_rad_s[0] is not None:
             t.append(inp.t_s)
