@@ -349,7 +349,10 @@ def test_no_bound_while_slipping() -> None:
 
 
 def test_switched_off_is_the_papers_observer() -> None:
+    """Off, theta_hat is left alone; x1 is still measured (the engine's breakaway test
+    reads it), and exactly as when the bound is on."""
     _, thetas, x1, m = run_rolling(0.6, rolling=True, on=False)
-    assert m.grip_tau_s == 0.0
+    _, _, x1_on, _ = run_rolling(0.6, rolling=True, on=True)
+    assert not m.grip_bound_on and m.grip_tau_s > 0.0
     assert np.all(thetas == 2.5)
-    assert np.all(x1 == 0.0)
+    assert np.array_equal(x1, x1_on) and x1[-1] == pytest.approx(-0.6, rel=1e-4)

@@ -178,9 +178,10 @@ class ObserverModel:
     g_m_s2: float = 9.8
     mu_s: float = 0.0
     inv_alpha_minus_g: float = 0.0  # 1 / (a31 - a21) = J / (r^2 Fn) [s^2/m]
-    grip_tau_s: float = 0.0  # rolling-grip bound: sigma1 / sigma0 [s] when on; 0 = off
+    grip_tau_s: float = 0.0  # the x1 measurement's lag sigma1 / sigma0 [s]; 0 = not measured
     grip_margin: float = 0.0
     grip_trigger: float = 0.0
+    grip_bound_on: bool = True  # the rolling-grip bound acts on theta_hat (when measured)
 
     @classmethod
     def from_design(cls, ss: StateSpace, gains: ObserverGains) -> ObserverModel:
@@ -221,9 +222,10 @@ class ObserverModel:
             sigma2=t.sigma2_s_per_m,
             mu_s=t.mu_s,
             inv_alpha_minus_g=1.0 / (float(A[2, 0]) - float(A[1, 0])),
-            grip_tau_s=t.sigma1_s_per_m / t.sigma0_per_m if gains.grip_bound else 0.0,
+            grip_tau_s=t.sigma1_s_per_m / t.sigma0_per_m,
             grip_margin=gains.grip_margin,
             grip_trigger=gains.grip_trigger,
+            grip_bound_on=gains.grip_bound,
         )
 
 
@@ -380,7 +382,8 @@ class WheelObserver:
         theta_hat: the estimate of theta.
         residual_rad_s: y - y_hat after the last step.
         x1_meas: the bristle friction sigma0 z measured through the wheel equation
-            (the rolling-grip bound; 0 while it is off).
+            (for the rolling-grip bound and the engine's breakaway test; measured
+            whether or not the bound is on, 0 when ``grip_tau_s`` is 0).
         grip_bounds: how many times the rolling-grip bound lowered theta_hat.
     """
 
@@ -464,7 +467,8 @@ class WheelObserver:
     def _grip_bound(
         self, th: float, rolling: bool, dt_s: float, omega_rad_s: float, u: float
     ) -> float:
-        """The grip bound on theta_hat (see the module doc); returns the new th."""
+        """Measure x1 (always) and apply the grip bound on theta_hat when it is on (see
+        the module doc); returns the new th."""
         m = self.m
         y0, u0 = self._y_prev, self._u_prev
         if y0 is None or u0 is None:
@@ -476,7 +480,7 @@ class WheelObserver:
         x1 = self.x1_meas + a * (mu - self.x1_meas)
         self.x1_meas = x1
         lim = abs(x1)
-        if rolling and th * lim * (1.0 + m.grip_trigger) > m.mu_s:
+        if rolling and m.grip_bound_on and th * lim * (1.0 + m.grip_trigger) > m.mu_s:
             th = max(m.mu_s / (lim * (1.0 + m.grip_margin)), m.theta_min)  # with headroom
             self.grip_bounds += 1
         return th
