@@ -139,6 +139,11 @@ rules:
   #                             # another wheel slipped first; rule 1 judges its samples then
   differential_residual: true   # rule 1 on the residual against the axle mate's
   arm_learning_s: 0.3           # rule 1 armed after this much excited (learning) time [s]
+  breakaway_dtheta_min: 0.75    # rule 1 judges a lone slip only if the theta it broke away
+  #                             # at (mu_s / max |x1_meas|) is this much above theta_hat: a
+  #                             # loss of grip, not the wheel at its limit (not in the paper;
+  #                             # half the smallest jump of interest, 1.5); 0: judge all
+  breakaway_window_s: 0.5       # ... reading the largest friction of the last 0.25-0.5 s [s]
   excitation_hold_s: 0.5        # rule 2 judges theta_hat this long after excitation [s]
   stale_timeout_s: 0.1          # no speed sample for this long: the wheel is STALE [s]
 

@@ -25,9 +25,11 @@ from tfdaemon.config import Config, load_config
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / "config" / "tfdaemon.yaml"
 #: Hard braking under ABS is a vehicle event by default (rules.common_mode_hold_s,
-#: rules.lone_slip_min_s), so on the braking drives below rule 1 would judge almost
-#: nothing; with both off their lone slips give the judged samples these tests use.
-HOLD0 = ("rules.common_mode_hold_s=0", "rules.lone_slip_min_s=0")
+#: rules.lone_slip_min_s), and a lone slip at the wheel's own grip limit is not judged
+#: (rules.breakaway_dtheta_min), so on the braking drives below rule 1 would judge almost
+#: nothing; with all three off their lone slips give the judged samples these tests use.
+HOLD0 = ("rules.common_mode_hold_s=0", "rules.lone_slip_min_s=0",
+         "rules.breakaway_dtheta_min=0")
 SET_HOLD0 = [arg for kv in HOLD0 for arg in ("--set", kv)]
 
 
@@ -118,6 +120,7 @@ def test_calibrate_writes_a_config_check_config_accepts_above_every_judged_resid
     assert _jump_alarms(logs, out, capsys, "rules.jump_trigger_samples=1") == 0
     # ... and the largest judged residual the probe reported was really judged by rule 1
     assert written.rules.common_mode_hold_s == 0.0 and written.rules.lone_slip_min_s == 0.0
+    assert written.rules.breakaway_dtheta_min == 0.0
     assert _jump_alarms(logs, CONFIG, capsys, "rules.jump_trigger_samples=1", *HOLD0,
                         f"rules.residual_threshold_rad_s={largest * 0.999}") >= 1
     assert _jump_alarms(logs, CONFIG, capsys, "rules.jump_trigger_samples=1", *HOLD0,

@@ -272,6 +272,21 @@ def test_grip_bound_keys_are_checked() -> None:
     assert off.grip_bound is False
 
 
+def test_breakaway_keys_are_checked() -> None:
+    """The breakaway test's keys: a threshold >= 0 (0 switches it off), a window > 0;
+    both reach the engine's rule parameters."""
+    base = MINIMAL + "rules:\n"
+    probs = problems_of(base + "  breakaway_dtheta_min: -0.5\n")
+    assert len(probs) == 1 and probs[0].startswith("rules.breakaway_dtheta_min (line 8): must be")
+    probs = problems_of(base + "  breakaway_window_s: 0\n")
+    assert len(probs) == 1 and probs[0].startswith("rules.breakaway_window_s (line 8): must be")
+    probs = problems_of(base + "  breakaway_window_s: soon\n")
+    assert len(probs) == 1 and probs[0].startswith("rules.breakaway_window_s (line 8):")
+    rules = parse_config(base + "  breakaway_dtheta_min: 0\n  breakaway_window_s: 1.5\n").rules
+    params = rules.to_rule_params(1.0)
+    assert (params.breakaway_dtheta_min, params.breakaway_window_s) == (0.0, 1.5)
+
+
 def test_missing_dbc_and_sections(tmp_path: Path) -> None:
     probs = problems_of("dbc: nowhere.dbc\n", base=tmp_path)
     assert probs == [

@@ -276,6 +276,8 @@ class RulesConfig:
     lone_slip_min_s: float = _RULE_DEFAULTS["lone_slip_min_s"]
     differential_residual: bool = _RULE_DEFAULTS["differential_residual"]
     arm_learning_s: float = _RULE_DEFAULTS["arm_learning_s"]
+    breakaway_dtheta_min: float = _RULE_DEFAULTS["breakaway_dtheta_min"]
+    breakaway_window_s: float = _RULE_DEFAULTS["breakaway_window_s"]
 
     def to_rule_params(self, theory_threshold_rad_s: float | None = None) -> RuleParams:
         """The core :class:`RuleParams`, with ``"theory"`` replaced by the given value.
@@ -1153,12 +1155,14 @@ def _rules(ck: _Checker, raw: Any) -> RulesConfig | None:
     floats = [
         ck.number(m, n, path, getattr(d, n), ge=0)
         for n in ("excitation_min_slip_m_s", "excitation_hold_s", "stale_timeout_s",
-                  "min_speed_m_s", "arm_learning_s", "common_mode_hold_s", "lone_slip_min_s")
+                  "min_speed_m_s", "arm_learning_s", "common_mode_hold_s", "lone_slip_min_s",
+                  "breakaway_dtheta_min")
     ]
     if _ok(floats[2]) and floats[2] == 0:
         ck.error((*path, "stale_timeout_s"), "must be > 0")
         floats[2] = _MISSING
-    if not _ok(thr, latch, diff, *ints, *floats):
+    window = ck.number(m, "breakaway_window_s", path, d.breakaway_window_s, gt=0)
+    if not _ok(thr, latch, diff, window, *ints, *floats):
         return None
     return RulesConfig(
         residual_threshold_rad_s=thr,
@@ -1175,6 +1179,8 @@ def _rules(ck: _Checker, raw: Any) -> RulesConfig | None:
         arm_learning_s=floats[4],
         common_mode_hold_s=floats[5],
         lone_slip_min_s=floats[6],
+        breakaway_dtheta_min=floats[7],
+        breakaway_window_s=window,
     )
 
 

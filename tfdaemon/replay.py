@@ -169,8 +169,10 @@ class Replayer:
             "frames_other_channel": self.other_channel,
             "wheel_samples": {w: self.engine.samples[i] for i, w in enumerate(WHEELS)},
             "time_anomalies": dict(self.engine.anomalies),
-            # lone-slip episodes: judged by rule 1 (confirmed) or a vehicle event (vetoed)
-            "lone_slips": {k: self.engine.lone_slips[k] for k in ("confirmed", "vetoed")},
+            # lone-slip episodes: confirmed (judged by rule 1 unless also counted as
+            # grip_consistent by the breakaway test) or a vehicle event (vetoed)
+            "lone_slips": {k: self.engine.lone_slips[k]
+                           for k in ("confirmed", "vetoed", "grip_consistent")},
             "duration_s": round(t1 - t0, 6),
             "alarms": alarms,
             "final_states": {w: s.name for w, s in zip(WHEELS, self.engine.states, strict=False)},

@@ -11,6 +11,7 @@ then, in order, exactly once.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import pytest
@@ -153,3 +154,84 @@ def test_slips_in_turn_are_a_vehicle_event(gains: Gains) -> None:
     assert not judged_times(sink, 1)  # FR 0.2 s after FL
     sink, _, _ = run(engine(gains, lone_slip_min_s=0.0, common_mode_hold_s=0.0), slips)
     assert max(judged_times(sink, 0)) >= 1.6 and judged_times(sink, 1)
+
+
+# -- the breakaway test (rules.breakaway_dtheta_min) -------------------------------
+#
+# All four wheels brake the car at DECEL_M_S2 with the torque that, by the wheel
+# equation J omega_dot = -r mu Fn - T, makes each road contact carry the friction
+# `demand` (|mu|); FL then slips away from the others. The observer measures that
+# friction through the lag sigma1 / sigma0 (x1_meas), so the theta FL broke away at is
+# mu_s / demand: an independent value the engine's reading is checked against.
+
+DECEL_M_S2 = 2.0
+
+
+def braking(demand: list[tuple[float, float]], slip_from_s: float, t_end_s: float):
+    """Frames at 100 Hz; ``demand`` holds (from_s, |mu|) steps; FL's slip ramps from 0
+    to SLIP_M_S over 0.1 s from ``slip_from_s`` on (the other wheels roll)."""
+    veh = load_config(CONFIG).vehicle
+    r, j, fn = veh.wheel_radius_m, veh.wheel_inertia_kg_m2, veh.normal_force_n
+    omega_dot = -DECEL_M_S2 / r
+    n = round(t_end_s / DT_S)
+    for k in range(n):
+        t = round(k * DT_S, 6)
+        mu = [m for t0, m in demand if t >= t0][-1]
+        torque = r * mu * fn - j * omega_dot  # J omega_dot = -r (-mu) Fn - T
+        v = 25.0 - DECEL_M_S2 * t
+        slip = SLIP_M_S * min(max((t - slip_from_s) / 0.1, 0.0), 1.0)
+        om = [(v - slip) / R_M] + [v / R_M] * 3
+        yield WheelInputs(t, tuple(om), (torque,) * 4)
+
+
+def run_braking(eng: Engine, demand=((0.0, 0.3),), slip_from_s: float = 2.0,
+                t_end_s: float = 2.6):
+    sink: list[tuple[int, float, float]] = []
+    eng.judged_sink = sink
+    for inp in braking(list(demand), slip_from_s, t_end_s):
+        eng.on_inputs(inp)
+    return sink
+
+
+def engine_theta0(gains: Gains, theta0: float, **rules: float) -> Engine:
+    overrides = {"rules.arm_learning_s": 0.0, "observer.theta_init": theta0,
+                 **{f"rules.{k}": v for k, v in rules.items()}}
+    return build_engine(load_config(CONFIG, overrides=overrides), gains=gains)[0]
+
+
+def test_the_breakaway_reading_is_the_theta_of_the_friction_carried(gains: Gains) -> None:
+    mu_s = load_config(CONFIG).tire.mu_s
+    eng = engine_theta0(gains, 1.0)
+    run_braking(eng)
+    assert eng.lone_slips["confirmed"] == 1
+    assert eng.breakaway_theta[0] == pytest.approx(mu_s / 0.3, rel=0.01)
+    assert eng.breakaway_theta[1:] == [math.inf] * 3  # no episode on the other wheels
+
+
+def test_the_breakaway_reading_looks_back_one_window(gains: Gains) -> None:
+    # 0.6 carried until 1.0 s, 0.3 from then on, the slip at 2.0 s: a 0.5 s window
+    # reads 0.3; a 3 s window still sees the 0.6
+    mu_s = load_config(CONFIG).tire.mu_s
+    demand = ((0.0, 0.6), (1.0, 0.3))
+    for window, carried in ((0.5, 0.3), (3.0, 0.6)):
+        eng = engine_theta0(gains, 1.0, breakaway_window_s=window)
+        run_braking(eng, demand)
+        assert eng.breakaway_theta[0] == pytest.approx(mu_s / carried, rel=0.01), window
+
+
+def test_a_slip_at_the_grip_theta_hat_promised_is_not_judged(gains: Gains) -> None:
+    """theta_hat 0.1 short of the threshold below the breakaway theta: the wheel only
+    reached its own limit; 0.1 beyond: a loss of grip, judged as before."""
+    mu_s = load_config(CONFIG).tire.mu_s
+    d = load_config(CONFIG).rules.breakaway_dtheta_min
+    theta_brk = mu_s / 0.3
+    near = engine_theta0(gains, theta_brk - d + 0.1)
+    assert not judged_times(run_braking(near), 0)
+    assert near.lone_slips["grip_consistent"] == 1 and near.lone_slips["confirmed"] == 1
+    far = engine_theta0(gains, theta_brk - d - 0.1)
+    times = judged_times(run_braking(far), 0)
+    assert times and times[0] == pytest.approx(2.05, abs=0.011)  # from the slip's start
+    assert far.lone_slips["grip_consistent"] == 0
+    # 0 switches the test off: the same slip as `near` is judged
+    off = engine_theta0(gains, theta_brk - d + 0.1, breakaway_dtheta_min=0.0)
+    assert judged_times(run_braking(off), 0) == times

@@ -40,6 +40,18 @@ explain, as a bias in ``vr_hat`` and the residual. So:
   unconfirmed episode and judges them, in order, on confirmation, so the wait delays
   an alarm by ``lone_slip_min_s`` and loses no sample (``lone_slips`` counts both
   outcomes);
+* the breakaway test (not in the paper): at its confirmation a lone slip reads the
+  theta the wheel broke away at, ``theta_brk = mu_s / max |x1_meas|`` over the last
+  ``breakaway_window_s`` (the bristle friction the observer measures through the
+  wheel equation; ``|x1| <= mu_s / theta`` is the LuGre bristle bound, reached at
+  breakaway). If ``theta_brk - theta_hat < breakaway_dtheta_min`` (theta_hat as the
+  slip began), the wheel lost no grip it was believed to have: it reached its own
+  limit on a road theta_hat was somewhat wrong about, which a LuGre wheel amplifies
+  into a residual of tens of rad/s. Rule 1 does not judge that slip
+  (``lone_slips["grip_consistent"]``, its held samples are dropped); the wheel still
+  adapts. A jump fault is a step of theta: the slip it causes reads a theta above
+  theta_hat by about the step. Without a torque signal ``x1_meas`` is only the
+  wheel's inertia share (near 0, so ``theta_brk`` is huge) and every slip is judged;
 * while a wheel slips its observer integrates with ``slip_substep_s`` steps;
 * rule 1 uses the residual against the axle mate's (``differential_residual``),
   so a bias both wheels of an axle share cancels;
@@ -208,7 +220,20 @@ class Engine:
         self._pending_t: list[list[float]] = [[] for _ in WHEELS]
         self._pending_r: list[list[float]] = [[] for _ in WHEELS]
         self._episode_confirmed = [False] * len(WHEELS)
-        self.lone_slips: Counter[str] = Counter()  # episodes "confirmed" / "vetoed"
+        self.lone_slips: Counter[str] = Counter()  # "confirmed" / "vetoed" / "grip_consistent"
+        # the breakaway test: whether rule 1 judges the episode, theta_hat when it
+        # opened, and the largest |x1_meas| of the last breakaway_window_s (two buckets)
+        self._breakaway_dtheta = float(rules.breakaway_dtheta_min)
+        self._bucket_s = 0.5 * float(rules.breakaway_window_s)
+        #: per wheel, theta_hat when its current (or last) lone slip began
+        self.slip_theta_hat = [self.theta0] * len(WHEELS)
+        self._episode_judged = [True] * len(WHEELS)
+        self._x1_peak = [0.0] * len(WHEELS)  # this bucket
+        self._x1_peak_prev = [0.0] * len(WHEELS)  # the bucket before
+        self._x1_bucket_t = [-math.inf] * len(WHEELS)  # when this bucket began
+        #: per wheel, the theta its last confirmed lone slip showed at breakaway,
+        #: ``mu_s / max |x1_meas|`` over the window (inf: no friction measured)
+        self.breakaway_theta = [math.inf] * len(WHEELS)
         #: when a list, every residual rule 1 judges is appended as (wheel, t_s, judged
         #: residual) -- for calibration; None (the default) costs one test per sample
         self.judged_sink: list[tuple[int, float, float]] | None = None
@@ -367,6 +392,8 @@ class Engine:
         elif excited and start is None:
             self._alone_since[i] = start = t
             self._episode_confirmed[i] = False
+            self._episode_judged[i] = True
+            self.slip_theta_hat[i] = obs.theta_hat if obs is not None else self.theta0
         confirmed = False
         if start is not None:
             confirmed = (t - start >= self._lone_min_s - 1e-6  # to a microsecond
@@ -375,6 +402,7 @@ class Engine:
                 if not self._episode_confirmed[i]:
                     self._episode_confirmed[i] = True
                     self.lone_slips["confirmed"] += 1
+                    self._breakaway_test(i)
                 if not excited:
                     self._alone_since[i] = None  # the confirmed episode is over
         if adapt and obs is not None and not resync:
@@ -393,6 +421,17 @@ class Engine:
             residual = 0.0
         else:
             residual = obs.step(dt, omega, self.torque_nm[i], adapt, vref, slipping, rolling)
+        # the largest |x1_meas| of the last breakaway_window_s: the maximum of this
+        # bucket and the one before (so between a half and a whole window back)
+        x1a = abs(obs.x1_meas)
+        t_b = self._x1_bucket_t[i]
+        if not t_b <= t < t_b + self._bucket_s:
+            keep = t_b <= t < t_b + 2.0 * self._bucket_s  # the bucket before is recent
+            self._x1_peak_prev[i] = self._x1_peak[i] if keep else 0.0
+            self._x1_peak[i] = 0.0
+            self._x1_bucket_t[i] = t
+        if x1a > self._x1_peak[i]:
+            self._x1_peak[i] = x1a
         self.t_last[i] = t
         self.samples[i] += 1
         judged = residual
@@ -401,7 +440,7 @@ class Engine:
             if mate is not None:
                 judged = residual - mate.residual_rad_s
         armed = self.learned_s[i] >= self._arm_learning_s
-        judge = judge and armed and excited
+        judge = judge and armed and excited and self._episode_judged[i]
         if confirmed and self._pending_t[i]:
             self._flush_pending(i)  # the episode was confirmed at this sample
         if judge and not confirmed:
@@ -417,6 +456,29 @@ class Engine:
         if upd.state == self._state[i]:
             return None
         return self._transition(i, t, upd.state)
+
+    def _breakaway_test(self, i: int) -> None:
+        """At the confirmation of wheel ``i``'s lone slip: was it a loss of grip?
+
+        The wheel broke away at the largest bristle friction of the last
+        ``breakaway_window_s``; by the bristle bound that reads
+        ``theta_brk = mu_s / max |x1_meas|``. A slip that shows no less grip than
+        theta_hat promised, ``theta_brk - theta_hat < breakaway_dtheta_min`` (theta_hat
+        when the slip began), is the wheel reaching its own limit on a road theta_hat
+        was slightly wrong about; rule 1 does not judge it (``grip_consistent``), and
+        its held samples are dropped. No friction measured (no torque signal): judged.
+        Either way ``breakaway_theta`` keeps the reading.
+        """
+        pk = self._x1_peak[i]
+        if self._x1_peak_prev[i] > pk:
+            pk = self._x1_peak_prev[i]
+        theta_brk = self.model.mu_s / pk if pk > 0.0 else math.inf
+        self.breakaway_theta[i] = theta_brk
+        if (self._breakaway_dtheta > 0.0
+                and theta_brk - self.slip_theta_hat[i] < self._breakaway_dtheta):
+            self._episode_judged[i] = False
+            self.lone_slips["grip_consistent"] += 1
+            self._drop_pending(i)
 
     def _flush_pending(self, i: int) -> None:
         """Rule 1 on the held samples of wheel ``i``'s lone slip, now confirmed."""

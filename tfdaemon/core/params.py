@@ -323,6 +323,15 @@ class RuleParams:
         arm_learning_s: rule 1 is armed once the wheel has adapted theta_hat for this
             long in all (excited time, summed): before that the residual mostly says
             that theta_hat has not learnt the road yet, not that the tire changed [s].
+        breakaway_dtheta_min: the breakaway test (not in the paper; see
+            :mod:`tfdaemon.core.engine`): at its confirmation a lone slip reads the
+            theta it broke away at, ``mu_s / max |x1_meas|`` over the last
+            ``breakaway_window_s``; when that is less than this above the theta_hat the
+            slip began with, the wheel only reached its own limit and rule 1 does not
+            judge the slip [-]. A jump fault is a step of theta; the default 0.75 is
+            half the smallest one the targets ask for (1.5). 0: every slip is judged.
+        breakaway_window_s: how far back the breakaway friction is read [s] (the
+            largest ``|x1_meas|`` of the last half to whole window).
     """
 
     residual_threshold_rad_s: float
@@ -339,6 +348,8 @@ class RuleParams:
     lone_slip_min_s: float = 0.15
     differential_residual: bool = True
     arm_learning_s: float = 0.3
+    breakaway_dtheta_min: float = 0.75
+    breakaway_window_s: float = 0.5
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.residual_threshold_rad_s) and self.residual_threshold_rad_s > 0):
@@ -362,7 +373,10 @@ class RuleParams:
             "arm_learning_s",
             "common_mode_hold_s",
             "lone_slip_min_s",
+            "breakaway_dtheta_min",
         ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be >= 0, got {v!r}")
+        if not (math.isfinite(self.breakaway_window_s) and self.breakaway_window_s > 0):
+            raise ValueError(f"breakaway_window_s must be > 0, got {self.breakaway_window_s!r}")
