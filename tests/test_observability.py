@@ -23,6 +23,7 @@ except with CI=true where a skip would hide a broken pipeline, so they fail inst
 from __future__ import annotations
 
 import json
+import math
 import os
 import queue
 import re
@@ -613,6 +614,29 @@ def test_demo_scrape_shows_the_rolling_grip_bound(demo_scrape: Scrape) -> None:
     rolled = {w for w, n in last.items() if n > 0}
     assert {"FR", "RL", "RR"} <= rolled, last  # FL slips (its brake pulse, then the jump)
     assert all(lowest[w] < -0.36 for w in rolled), lowest  # what 2.5 could not hold
+
+
+def test_demo_scrape_shows_the_breakaway_test(demo_scrape: Scrape) -> None:
+    """The demo's FL is healthy on a dry road (theta 1.0) until its theta jumps to 3.0
+    at 20 s. Its brake pulse at 1 s breaks away at the grip theta_hat promised: counted
+    as a slip at its own limit, and the reading is the road's theta (about 10 % high,
+    as the bristles let go just below mu_s / theta). After the jump the reading is the
+    faulty tire's theta, while the slip raised JUMP_FAULT. Values from the scrapes."""
+    readings: list[float] = []
+    consistent = 0.0
+    for text in demo_scrape.texts:
+        for fam in text_string_to_metric_families(text):
+            for smp in fam.samples:
+                if smp.labels.get("wheel") != "FL":
+                    continue
+                if smp.name == "tfdaemon_breakaway_theta" and math.isfinite(smp.value):
+                    readings.append(smp.value)
+                elif smp.name == "tfdaemon_grip_consistent_slips_total":
+                    consistent = max(consistent, smp.value)
+    assert consistent >= 1
+    assert readings, "no breakaway reading of FL in any scrape"
+    assert 0.95 <= readings[0] <= 1.3, readings[:3]  # the dry road
+    assert 2.7 <= readings[-1] <= 3.6, readings[-3:]  # the faulty tire
 
 
 # ---------------------------------------------------------------- a real Prometheus server

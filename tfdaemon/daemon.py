@@ -179,6 +179,7 @@ class Daemon:
         self._lock = threading.Lock()
         self._samples_published = [0] * len(WHEELS)
         self._grip_published = [0] * len(WHEELS)
+        self._consistent_published = [0] * len(WHEELS)
         self._dirty = [False] * len(WHEELS)
         self._synced = [0, 0, 0]  # frames, used, unmapped already in the counters
         self._socket_drops_seen = 0  # the open socket's kernel drop count, counted
@@ -472,6 +473,12 @@ class Daemon:
         if s.grip_bounds > self._grip_published[i]:
             self.metrics.grip_counter(i).inc(s.grip_bounds - self._grip_published[i])
             self._grip_published[i] = s.grip_bounds
+        if s.grip_consistent > self._consistent_published[i]:
+            self.metrics.consistent_counter(i).inc(
+                s.grip_consistent - self._consistent_published[i])
+            self._consistent_published[i] = s.grip_consistent
+        if math.isfinite(s.breakaway_theta):
+            self.metrics.set_breakaway(i, s.breakaway_theta)
 
     def _sync_alarms(self) -> None:
         """Count every rule the engine raised, also one raised under a fault already

@@ -8,6 +8,7 @@ modem, and ``start_http_server`` would otherwise listen on every interface.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
@@ -91,6 +92,20 @@ class Metrics:
         self.grip_bounds = Counter(
             "tfdaemon_grip_bounds_total",
             "Times the rolling-grip bound lowered theta_hat (a rolling wheel proved more grip).",
+            ["wheel"],
+            registry=r,
+        )
+        self.breakaway_theta = Gauge(
+            "tfdaemon_breakaway_theta",
+            "The theta the wheel's last lone slip broke away at, mu_s/max|x1| (breakaway"
+            " test; NaN before the first).",
+            ["wheel"],
+            registry=r,
+        )
+        self.grip_consistent = Counter(
+            "tfdaemon_grip_consistent_slips_total",
+            "Lone slips rule 1 did not judge: the wheel broke away at the grip theta_hat"
+            " promised (breakaway test).",
             ["wheel"],
             registry=r,
         )
@@ -191,6 +206,8 @@ class Metrics:
             self.slip.labels(w)
             self.bristle_friction.labels(w)
             self.grip_bounds.labels(w)
+            self.breakaway_theta.labels(w).set(math.nan)
+            self.grip_consistent.labels(w)
             self.samples.labels(w)
             for rule in (Rule.JUMP, Rule.SHIFT):
                 self.alarms.labels(w, rule.name.lower())
@@ -217,12 +234,20 @@ class Metrics:
         self._sample_children = [self.samples.labels(w) for w in WHEELS]
         self._friction_children = [self.bristle_friction.labels(w) for w in WHEELS]
         self._grip_children = [self.grip_bounds.labels(w) for w in WHEELS]
+        self._consistent_children = [self.grip_consistent.labels(w) for w in WHEELS]
+        self._breakaway_children = [self.breakaway_theta.labels(w) for w in WHEELS]
 
     def sample_counter(self, wheel: int) -> Any:
         return self._sample_children[wheel]
 
     def grip_counter(self, wheel: int) -> Any:
         return self._grip_children[wheel]
+
+    def consistent_counter(self, wheel: int) -> Any:
+        return self._consistent_children[wheel]
+
+    def set_breakaway(self, wheel: int, theta: float) -> None:
+        self._breakaway_children[wheel].set(theta)
 
     def set_friction(self, wheel: int, x1_meas: float) -> None:
         self._friction_children[wheel].set(x1_meas)

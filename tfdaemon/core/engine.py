@@ -141,8 +141,8 @@ class WheelSnapshot:
     """One wheel's view for metrics and displays (read-only)."""
 
     __slots__ = (
-        "grip_bounds", "last_sample_s", "residual_rad_s", "rule", "samples", "slip_m_s", "state",
-        "theta_hat", "x1_meas",
+        "breakaway_theta", "grip_bounds", "grip_consistent", "last_sample_s", "residual_rad_s",
+        "rule", "samples", "slip_m_s", "state", "theta_hat", "x1_meas",
     )
 
     def __init__(
@@ -156,6 +156,8 @@ class WheelSnapshot:
         last_sample_s: float | None,
         x1_meas: float = 0.0,
         grip_bounds: int = 0,
+        grip_consistent: int = 0,
+        breakaway_theta: float = math.inf,
     ) -> None:
         self.state: Final = state
         self.rule: Final = rule
@@ -166,6 +168,8 @@ class WheelSnapshot:
         self.last_sample_s: Final = last_sample_s
         self.x1_meas: Final = x1_meas  # measured bristle friction (rolling-grip bound)
         self.grip_bounds: Final = grip_bounds  # times the bound lowered theta_hat
+        self.grip_consistent: Final = grip_consistent  # lone slips the breakaway test passed
+        self.breakaway_theta: Final = breakaway_theta  # its last reading (inf: none)
 
 
 class Engine:
@@ -234,6 +238,8 @@ class Engine:
         #: per wheel, the theta its last confirmed lone slip showed at breakaway,
         #: ``mu_s / max |x1_meas|`` over the window (inf: no friction measured)
         self.breakaway_theta = [math.inf] * len(WHEELS)
+        #: per wheel, the lone slips rule 1 did not judge (the breakaway test)
+        self.grip_consistent = [0] * len(WHEELS)
         #: when a list, every residual rule 1 judges is appended as (wheel, t_s, judged
         #: residual) -- for calibration; None (the default) costs one test per sample
         self.judged_sink: list[tuple[int, float, float]] | None = None
@@ -478,6 +484,7 @@ class Engine:
                 and theta_brk - self.slip_theta_hat[i] < self._breakaway_dtheta):
             self._episode_judged[i] = False
             self.lone_slips["grip_consistent"] += 1
+            self.grip_consistent[i] += 1
             self._drop_pending(i)
 
     def _flush_pending(self, i: int) -> None:
@@ -540,6 +547,8 @@ class Engine:
             last_sample_s=self.t_last[i],
             x1_meas=obs.x1_meas if obs is not None else 0.0,
             grip_bounds=obs.grip_bounds if obs is not None else 0,
+            grip_consistent=self.grip_consistent[i],
+            breakaway_theta=self.breakaway_theta[i],
         )
 
     @property
