@@ -47,6 +47,13 @@ when its wheel is excited alone for at least ``min_excited_s`` (0.1 s) in total 
 time the true theta leaves the band and ``window_s`` 2 s for a shift. The targets apply
 to observable faults; the others are reported separately (detected or not).
 
+That label counts the wheels slipping at the same instant. The engine also treats
+slips of different wheels within ``rules.common_mode_hold_s`` as one vehicle event
+(ABS cycles the wheels in turn); ``outside_vehicle_events`` marks the observable faults
+whose wheel is excited alone for ``min_excited_s`` with, in addition, fewer than
+``common_mode_wheels`` wheels slipping within that hold on the truth: the part rule 1
+is designed to judge. It is a reported subset; the targets keep the label above.
+
 Scoring
 -------
 * A fault is *detected* when its wheel enters JUMP_FAULT or SHIFT_FAULT at or after
@@ -486,6 +493,24 @@ def excited_alone(drive: Drive, slip_min_m_s: float, min_speed_m_s: float,
     return slipping & moving[:, None] & ~common[:, None]
 
 
+def outside_vehicle_events(drive: Drive, alone: np.ndarray, slip_min_m_s: float,
+                           common_mode_wheels: int, hold_s: float) -> np.ndarray:
+    """``alone`` where, in addition, fewer than ``common_mode_wheels`` wheels slipped
+    within the last ``hold_s`` (the engine's vehicle-event hold, on the truth): the
+    part of the excitation rule 1 is designed to judge. (k, 4) bool."""
+    r = drive.params.vehicle.wheel_radius_m
+    t = np.asarray(drive.truth.t_s)
+    om = np.asarray(drive.truth.omega_rad_s)
+    ref = np.median(om, axis=1)
+    slipping = np.abs(r * (ref[:, None] - om)) >= slip_min_m_s
+    dt = float(t[1] - t[0]) if t.size > 1 else 1.0
+    w = max(round(hold_s / dt), 0)
+    cs = np.vstack([np.zeros((1, 4)), np.cumsum(slipping, axis=0)])
+    lo = np.maximum(np.arange(1, t.size + 1) - (w + 1), 0)
+    recent = (cs[1:] - cs[lo]) > 0  # slipped in the last w + 1 samples
+    return alone & (recent.sum(axis=1) < common_mode_wheels)[:, None]
+
+
 def _excited_time(t: np.ndarray, alone: np.ndarray, wheel: int, t0: float, t1: float
                   ) -> tuple[float, float | None]:
     """Excited-alone time of ``wheel`` in [t0, t1] and the first excited instant."""
@@ -604,6 +629,10 @@ def run_drives(ctx: EvalContext, drives: Sequence[DriveSpec]) -> list[dict[str, 
                 exc_s, first = _excited_time(tt, alone, f.wheel, t_ref, t_ref + win)
             later_s, later_first = _excited_time(
                 tt, alone, f.wheel, t_ref if t_ref is not None else f.onset_s, 1e9)
+            held = outside_vehicle_events(drive, alone, rp.excitation_min_slip_m_s,
+                                          rp.common_mode_wheels, rp.common_mode_hold_s)
+            held_s = 0.0 if t_ref is None else _excited_time(
+                tt, held, f.wheel, t_ref, t_ref + win)[0]
             th = np.asarray(drive.truth.theta)
             i_on = int(np.searchsorted(tt, f.onset_s))
             row["fault"] = {
@@ -616,6 +645,9 @@ def run_drives(ctx: EvalContext, drives: Sequence[DriveSpec]) -> list[dict[str, 
                 "excited_s_in_window": round(exc_s, 4),
                 "first_excited_s": None if first is None else round(first, 4),
                 "observable": t_ref is not None and exc_s >= ctx.spec.min_excited_s - 1e-9,
+                # observable and, for as long, outside vehicle events (no second wheel
+                # slipped within rules.common_mode_hold_s): where rule 1 can judge
+                "outside_vehicle_events": held_s >= ctx.spec.min_excited_s - 1e-9,
                 # the engine's excited learning time of the wheel at the onset: rule 1 is
                 # armed from rules.arm_learning_s on (an engine state, not a label)
                 "learned_s_at_onset": round(learned[0], 4) if learned else None,
@@ -784,6 +816,8 @@ def build_report(rows: Sequence[dict[str, Any]], spec: MatrixSpec, cfg: Any, gai
             entry["observable_dtheta_ge_1.5_unmasked_armed"] = _fault_stats(
                 [r for r in big if not r["score"]["masked"]
                  and r["fault"].get("armed_at_onset")])
+            entry["observable_dtheta_ge_1.5_outside_events"] = _fault_stats(
+                [r for r in big if r["fault"].get("outside_vehicle_events")])
             entry["observable_dtheta_lt_1.5"] = _fault_stats(
                 [r for r in obs if abs(r["fault"]["magnitude"]) < TARGET_JUMP_MIN_DTHETA])
             entry["observable_downward"] = _fault_stats(
@@ -894,6 +928,7 @@ def _targets(by_type: dict[str, Any], n_fa: int, hours: float, wrong: int, n_fau
     j = by_type["jump"]["observable_dtheta_ge_1.5_unmasked"]
     j_masked = by_type["jump"]["observable_dtheta_ge_1.5"]["masked_drives"]
     j_armed = by_type["jump"]["observable_dtheta_ge_1.5_unmasked_armed"]
+    j_out = by_type["jump"]["observable_dtheta_ge_1.5_outside_events"]
     s = by_type["shift"]["observable_unmasked"]
     s_masked = by_type["shift"]["observable"]["masked_drives"]
     s_within = by_type["shift"]["observable_unmasked_detected_within_2s"]
@@ -909,7 +944,8 @@ def _targets(by_type: dict[str, Any], n_fa: int, hours: float, wrong: int, n_fau
         ">= 99 %", None if not n else j["detected"] / n >= TARGET_DETECTION,
         (f"{j_masked} more masked by a false alarm latched before the onset; "
          if j_masked else "") + f"rule 1 armed at the onset: {j_armed['detected']} of "
-        f"{j_armed['drives']} detected" if n else "no observable jump of that size in the matrix")
+        f"{j_armed['drives']} detected; outside vehicle events: {j_out['detected']} of "
+        f"{j_out['drives']}" if n else "no observable jump of that size in the matrix")
     add("jump |dtheta|>=1.5 while excited: p95 latency", j["latency_p95_s"], "<= 0.5 s",
         None if j["latency_p95_s"] is None else j["latency_p95_s"] <= TARGET_JUMP_P95_S)
     ns = s["drives"]
@@ -951,6 +987,7 @@ def format_report(rep: dict[str, Any]) -> str:
         if typ == "jump":
             subsets += ["observable_dtheta_ge_1.5", "observable_dtheta_ge_1.5_unmasked",
                         "observable_dtheta_ge_1.5_unmasked_armed",
+                        "observable_dtheta_ge_1.5_outside_events",
                         "observable_dtheta_lt_1.5", "observable_downward", "placed_random",
                         "placed_random_observable", "placed_at-limit",
                         "placed_at-limit_observable"]

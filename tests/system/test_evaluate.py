@@ -33,6 +33,7 @@ from tfdaemon.evaluate import (
     MatrixSpec,
     draw_drive,
     excited_alone,
+    outside_vehicle_events,
     rescore,
     run_drives,
     score_fault,
@@ -94,6 +95,37 @@ def test_labelling_finds_paper_shift_documented_excitation(drive: Any, cfg: Conf
         assert alone[(t >= a) & (t < a + 1.0), 0].any()
     assert not alone[t < 1.8, 0].any()
     assert not alone[:, 1:].any()
+
+
+def test_vehicle_events_hold_slips_of_other_wheels(cfg: Config) -> None:
+    """Synthetic truth at 100 Hz: FR slips 1.0-1.1 s, FL at 1.5-1.7 s (0.4 s after FR
+    ended: one vehicle event with the 1 s hold) and at 2.5-2.7 s (1.4 s after: alone).
+    Both FL slips are excited alone at their instants; only the second is outside
+    vehicle events."""
+    from types import SimpleNamespace
+
+    rp = cfg.rules
+    r = cfg.vehicle.wheel_radius_m
+    t = np.round(np.arange(0.0, 4.0, 0.01), 6)
+    om = np.full((t.size, 4), 20.0 / r)
+    slip = 2.0 * rp.excitation_min_slip_m_s / r
+    for w, (a, b) in ((1, (1.0, 1.1)), (0, (1.5, 1.7)), (0, (2.5, 2.7))):
+        om[(t >= a) & (t < b), w] -= slip
+    d: Any = SimpleNamespace(params=SimpleNamespace(vehicle=cfg.vehicle),
+                             truth=SimpleNamespace(t_s=t, omega_rad_s=om))
+    alone = excited_alone(d, rp.excitation_min_slip_m_s, rp.min_speed_m_s,
+                          rp.common_mode_wheels)
+    held = outside_vehicle_events(d, alone, rp.excitation_min_slip_m_s,
+                                  rp.common_mode_wheels, rp.common_mode_hold_s)
+    first, second = (t >= 1.5) & (t < 1.7), (t >= 2.5) & (t < 2.7)
+    assert alone[first, 0].all() and alone[second, 0].all()
+    assert not held[first, 0].any() and held[second, 0].all()
+    # the hold looks back, as the engine's: FR slipped first, with nothing before it
+    assert held[(t >= 1.0) & (t < 1.1), 1].all()
+    assert (held <= alone).all()
+    # with no hold, the label is the instantaneous one
+    assert np.array_equal(outside_vehicle_events(
+        d, alone, rp.excitation_min_slip_m_s, rp.common_mode_wheels, 0.0), alone)
 
 
 def _label(row: dict[str, Any], cfg: Config) -> tuple[bool, float]:
