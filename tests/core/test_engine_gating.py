@@ -235,3 +235,22 @@ def test_a_slip_at_the_grip_theta_hat_promised_is_not_judged(gains: Gains) -> No
     # 0 switches the test off: the same slip as `near` is judged
     off = engine_theta0(gains, theta_brk - d + 0.1, breakaway_dtheta_min=0.0)
     assert judged_times(run_braking(off), 0) == times
+
+
+def test_a_vehicle_event_ends_rule_2s_hold(gains: Gains) -> None:
+    """theta_hat starts outside the band (5.5 > theta_bar + dtheta_max = 4.5). FL slips
+    alone for 30 ms: rule 2 keeps judging for excitation_hold_s (0.5 s) after, and its
+    10-sample debounce raises SHIFT_FAULT. If FR starts slipping right after FL (a
+    vehicle event), the hold ends there: 3 judged samples, no alarm."""
+    cfg = load_config(CONFIG)
+    assert cfg.band.theta_bar + cfg.band.dtheta_max < 5.5
+    assert cfg.rules.shift_trigger_samples == 10 and cfg.rules.excitation_hold_s == 0.5
+    alone = {0: [(1.0, 1.03)]}
+    event = {0: [(1.0, 1.03)], 1: [(1.03, 1.3)]}
+    for slips, raised in ((alone, True), (event, False)):
+        eng = engine_theta0(gains, 5.5, lone_slip_min_s=0.0)
+        _, events, _ = run(eng, slips)
+        shifts = [e for e in events if e.new == WheelState.SHIFT_FAULT]
+        assert bool(shifts) == raised, slips
+        if raised:
+            assert shifts[0].wheel == 0 and 1.08 < shifts[0].t_s < 1.53

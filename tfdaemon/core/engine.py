@@ -40,6 +40,10 @@ explain, as a bias in ``vr_hat`` and the residual. So:
   unconfirmed episode and judges them, in order, on confirmation, so the wait delays
   an alarm by ``lone_slip_min_s`` and loses no sample (``lone_slips`` counts both
   outcomes);
+* rule 2 judges theta_hat while the wheel slips alone and for ``excitation_hold_s``
+  after, unless a vehicle event began in between: the observers still adapt then, and
+  against the quarter-car model's errors a theta_hat can run to its projection bound
+  within a few ABS cycles;
 * the breakaway test (not in the paper): at its confirmation a lone slip reads the
   theta the wheel broke away at, ``theta_brk = mu_s / max |x1_meas|`` over the last
   ``breakaway_window_s`` (the bristle friction the observer measures through the
@@ -373,6 +377,8 @@ class Engine:
             common = False
             vref = None
         self.common_mode = common
+        if common:
+            rules[i].end_excitation()  # rule 2's hold ends where a vehicle event begins
         # the observer integrates finely while this wheel slips (slip_substep_s), from
         # a fifth of the excitation threshold on: the transient starts before
         slipping = abs(meas) >= 0.2 * thr or (obs is not None and abs(obs.x3_m_s) >= 0.2 * thr)

@@ -117,6 +117,11 @@ class WheelRules:
     def params(self) -> RuleParams:
         return self._p
 
+    def end_excitation(self) -> None:
+        """End rule 2's ``excitation_hold_s`` now: a vehicle event began, and the
+        theta_hat it adapts against the quarter-car model's errors is not judged."""
+        self.last_excited_s = None
+
     def observable(self, t_s: float) -> bool:
         """Whether rule 2 may judge theta_hat at ``t_s``."""
         return self.last_excited_s is not None and (
