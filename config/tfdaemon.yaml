@@ -138,8 +138,8 @@ rules:
   lone_slip_min_s: 0.15         # a lone slip is confirmed this long after it began unless
   #                             # another wheel slipped first; rule 1 judges its samples then
   differential_residual: true   # rule 1 on the residual against the axle mate's
-  arm_learning_s: 0.0           # rule 1 armed after this much excited (learning) time [s];
-  #                             # 0: at once (the breakaway test below does its job)
+  arm_learning_s: 0.3           # rule 1 armed after this much excited (learning) time [s];
+  #                             # 0: at once (faster detection, more false alarms: README)
   breakaway_dtheta_min: 0.75    # rule 1 judges a lone slip only if the theta it broke away
   #                             # at (mu_s / max |x1_meas|) is this much above theta_hat: a
   #                             # loss of grip, not the wheel at its limit (not in the paper;

@@ -323,9 +323,9 @@ class RuleParams:
         arm_learning_s: rule 1 is armed once the wheel has adapted theta_hat for this
             long in all (excited time, summed): before that the residual mostly says
             that theta_hat has not learnt the road yet, not that the tire changed [s].
-            0 (the default since the breakaway test): armed at once; the breakaway test
-            keeps a slip of a wheel whose theta_hat has not learnt the road from rule 1
-            unless the wheel broke away at less grip than theta_hat promised.
+            0: armed at once (the breakaway test then decides those first slips; it
+            finds jumps on wheels that never slipped before within 0.2 s, but in 200
+            fault-free hours it gave 40 false alarms against at most 16 with 0.3).
         breakaway_dtheta_min: the breakaway test (not in the paper; see
             :mod:`tfdaemon.core.engine`): at its confirmation a lone slip reads the
             theta it broke away at, ``mu_s / max |x1_meas|`` over the last
@@ -350,7 +350,7 @@ class RuleParams:
     common_mode_hold_s: float = 1.0
     lone_slip_min_s: float = 0.15
     differential_residual: bool = True
-    arm_learning_s: float = 0.0
+    arm_learning_s: float = 0.3
     breakaway_dtheta_min: float = 0.75
     breakaway_window_s: float = 0.5
 
