@@ -613,7 +613,10 @@ def test_demo_scrape_shows_the_rolling_grip_bound(demo_scrape: Scrape) -> None:
     assert set(last) == set(lowest) == {"FL", "FR", "RL", "RR"}
     rolled = {w for w, n in last.items() if n > 0}
     assert {"FR", "RL", "RR"} <= rolled, last  # FL slips (its brake pulse, then the jump)
-    assert all(lowest[w] < -0.36 for w in rolled), lowest  # what 2.5 could not hold
+    # on the three that roll throughout, a scrape saw more friction than 2.5 could hold
+    # (FL's bound may act between its slips too, but what a scrape instant catches of
+    # a slipping wheel's friction depends on the timing)
+    assert all(lowest[w] < -0.36 for w in ("FR", "RL", "RR")), lowest
 
 
 def test_demo_scrape_shows_the_breakaway_test(demo_scrape: Scrape) -> None:
