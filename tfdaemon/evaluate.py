@@ -480,15 +480,20 @@ def draw_drive(spec: MatrixSpec, params: ModelParams, band_low: float, band_high
 # ---------------------------------------------------------------------------
 
 
-def excited_alone(drive: Drive, slip_min_m_s: float, min_speed_m_s: float,
-                  common_mode_wheels: int) -> np.ndarray:
-    """(k, 4) bool on the truth grid: each wheel excited alone (module doc)."""
+def _truth_slipping(drive: Drive, slip_min_m_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """The reference speed (median wheel) [rad/s] and, (k, 4) bool, each wheel slipping
+    against it by at least ``slip_min_m_s``, on the truth grid (the engine's test)."""
     r = drive.params.vehicle.wheel_radius_m
     om = np.asarray(drive.truth.omega_rad_s)
     ref = np.median(om, axis=1)
-    s = r * (ref[:, None] - om)
-    slipping = np.abs(s) >= slip_min_m_s
-    moving = r * ref >= min_speed_m_s
+    return ref, np.abs(r * (ref[:, None] - om)) >= slip_min_m_s
+
+
+def excited_alone(drive: Drive, slip_min_m_s: float, min_speed_m_s: float,
+                  common_mode_wheels: int) -> np.ndarray:
+    """(k, 4) bool on the truth grid: each wheel excited alone (module doc)."""
+    ref, slipping = _truth_slipping(drive, slip_min_m_s)
+    moving = drive.params.vehicle.wheel_radius_m * ref >= min_speed_m_s
     common = slipping.sum(axis=1) >= common_mode_wheels
     return slipping & moving[:, None] & ~common[:, None]
 
@@ -498,11 +503,8 @@ def outside_vehicle_events(drive: Drive, alone: np.ndarray, slip_min_m_s: float,
     """``alone`` where, in addition, fewer than ``common_mode_wheels`` wheels slipped
     within the last ``hold_s`` (the engine's vehicle-event hold, on the truth): the
     part of the excitation rule 1 is designed to judge. (k, 4) bool."""
-    r = drive.params.vehicle.wheel_radius_m
     t = np.asarray(drive.truth.t_s)
-    om = np.asarray(drive.truth.omega_rad_s)
-    ref = np.median(om, axis=1)
-    slipping = np.abs(r * (ref[:, None] - om)) >= slip_min_m_s
+    _, slipping = _truth_slipping(drive, slip_min_m_s)
     dt = float(t[1] - t[0]) if t.size > 1 else 1.0
     w = max(round(hold_s / dt), 0)
     cs = np.vstack([np.zeros((1, 4)), np.cumsum(slipping, axis=0)])
