@@ -102,6 +102,14 @@ class DaemonStats:
     events: list[FaultEvent] = field(default_factory=list)
 
 
+def _count_up(child: Any, published: list[int], i: int, total: int) -> None:
+    """Advance a Prometheus counter to the engine's running ``total`` of wheel ``i``:
+    increment by what was counted since ``published[i]``, the last value published."""
+    if total > published[i]:
+        child.inc(total - published[i])
+        published[i] = total
+
+
 class Daemon:
     """The tfdaemon main loop. All collaborators are injected.
 
@@ -466,17 +474,11 @@ class Daemon:
     def _publish_wheel(self, i: int) -> None:
         s = self.engine.snapshot(i)
         self.metrics.set_wheel(i, s.theta_hat, s.residual_rad_s, s.slip_m_s, s.state)
-        if s.samples > self._samples_published[i]:
-            self.metrics.sample_counter(i).inc(s.samples - self._samples_published[i])
-            self._samples_published[i] = s.samples
+        _count_up(self.metrics.sample_counter(i), self._samples_published, i, s.samples)
         self.metrics.set_friction(i, s.x1_meas)
-        if s.grip_bounds > self._grip_published[i]:
-            self.metrics.grip_counter(i).inc(s.grip_bounds - self._grip_published[i])
-            self._grip_published[i] = s.grip_bounds
-        if s.grip_consistent > self._consistent_published[i]:
-            self.metrics.consistent_counter(i).inc(
-                s.grip_consistent - self._consistent_published[i])
-            self._consistent_published[i] = s.grip_consistent
+        _count_up(self.metrics.grip_counter(i), self._grip_published, i, s.grip_bounds)
+        _count_up(self.metrics.consistent_counter(i), self._consistent_published, i,
+                  s.grip_consistent)
         if math.isfinite(s.breakaway_theta):
             self.metrics.set_breakaway(i, s.breakaway_theta)
 
