@@ -145,6 +145,11 @@ rules:
   #                             # loss of grip, not the wheel at its limit (not in the paper;
   #                             # half the smallest jump of interest, 1.5); 0: judge all
   breakaway_window_s: 0.5       # ... reading the largest friction of the last 0.25-0.5 s [s]
+  breakaway_drift_per_s: 0.1    # ... and this much more per second [1/s] above the wheel's
+  #                             # last reading that was no such step (every slip is
+  #                             # read): the road may change while a wheel does not slip
+  breakaway_step_readings: 2    # this many such steps of a wheel in a row, lone or in ABS
+  #                             # stops, raise JUMP_FAULT (not in the paper); 0: off
   excitation_hold_s: 0.5        # rule 2 judges theta_hat this long after excitation [s]
   stale_timeout_s: 0.1          # no speed sample for this long: the wheel is STALE [s]
 

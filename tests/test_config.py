@@ -273,8 +273,9 @@ def test_grip_bound_keys_are_checked() -> None:
 
 
 def test_breakaway_keys_are_checked() -> None:
-    """The breakaway test's keys: a threshold >= 0 (0 switches it off), a window > 0;
-    both reach the engine's rule parameters."""
+    """The breakaway test's keys: a threshold >= 0 (0 switches it off), a window > 0, a
+    drift >= 0, a whole number of step readings >= 0; they reach the engine's rule
+    parameters."""
     base = MINIMAL + "rules:\n"
     probs = problems_of(base + "  breakaway_dtheta_min: -0.5\n")
     assert len(probs) == 1 and probs[0].startswith("rules.breakaway_dtheta_min (line 8): must be")
@@ -282,9 +283,19 @@ def test_breakaway_keys_are_checked() -> None:
     assert len(probs) == 1 and probs[0].startswith("rules.breakaway_window_s (line 8): must be")
     probs = problems_of(base + "  breakaway_window_s: soon\n")
     assert len(probs) == 1 and probs[0].startswith("rules.breakaway_window_s (line 8):")
-    rules = parse_config(base + "  breakaway_dtheta_min: 0\n  breakaway_window_s: 1.5\n").rules
+    for bad in ("-1", "1.5", "two"):
+        probs = problems_of(base + f"  breakaway_step_readings: {bad}\n")
+        assert len(probs) == 1 and probs[0].startswith(
+            "rules.breakaway_step_readings (line 8):"), bad
+    assert parse_config(base + "  breakaway_step_readings: 0\n").rules.breakaway_step_readings == 0
+    probs = problems_of(base + "  breakaway_drift_per_s: -0.1\n")
+    assert len(probs) == 1 and probs[0].startswith("rules.breakaway_drift_per_s (line 8): must")
+    rules = parse_config(base + "  breakaway_dtheta_min: 0\n  breakaway_window_s: 1.5\n"
+                         "  breakaway_drift_per_s: 0\n").rules
     params = rules.to_rule_params(1.0)
-    assert (params.breakaway_dtheta_min, params.breakaway_window_s) == (0.0, 1.5)
+    assert (params.breakaway_dtheta_min, params.breakaway_window_s,
+            params.breakaway_drift_per_s) == (0.0, 1.5, 0.0)
+    assert parse_config(MINIMAL).rules.to_rule_params(1.0).breakaway_drift_per_s == 0.1
 
 
 def test_missing_dbc_and_sections(tmp_path: Path) -> None:

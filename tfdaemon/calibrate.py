@@ -251,8 +251,10 @@ def fit_threshold(peaks: Sequence[float], *, hours: float, target_per_1000h: flo
     if n == 0:
         raise CalibrationError(
             f"no judged samples of the {what}: no wheel slipped alone (excited, above "
-            "rules.min_speed_m_s, not common-mode) in the logs; calibration needs drives with "
-            "braking or acceleration that makes single wheels slip")
+            "rules.min_speed_m_s, not common-mode) in the logs, or the breakaway test "
+            "found every lone slip at the grip the wheel was known to have "
+            "(rules.breakaway_dtheta_min); calibration needs drives with braking or "
+            "acceleration that makes single wheels slip")
     if n < MIN_BLOCKS:
         raise CalibrationError(
             f"too little data: {n} {block_s:g}-s wheel-blocks with judged samples of the {what} "

@@ -278,6 +278,8 @@ class RulesConfig:
     arm_learning_s: float = _RULE_DEFAULTS["arm_learning_s"]
     breakaway_dtheta_min: float = _RULE_DEFAULTS["breakaway_dtheta_min"]
     breakaway_window_s: float = _RULE_DEFAULTS["breakaway_window_s"]
+    breakaway_drift_per_s: float = _RULE_DEFAULTS["breakaway_drift_per_s"]
+    breakaway_step_readings: int = _RULE_DEFAULTS["breakaway_step_readings"]
 
     def to_rule_params(self, theory_threshold_rad_s: float | None = None) -> RuleParams:
         """The core :class:`RuleParams`, with ``"theory"`` replaced by the given value.
@@ -1156,13 +1158,15 @@ def _rules(ck: _Checker, raw: Any) -> RulesConfig | None:
         ck.number(m, n, path, getattr(d, n), ge=0)
         for n in ("excitation_min_slip_m_s", "excitation_hold_s", "stale_timeout_s",
                   "min_speed_m_s", "arm_learning_s", "common_mode_hold_s", "lone_slip_min_s",
-                  "breakaway_dtheta_min")
+                  "breakaway_dtheta_min", "breakaway_drift_per_s")
     ]
     if _ok(floats[2]) and floats[2] == 0:
         ck.error((*path, "stale_timeout_s"), "must be > 0")
         floats[2] = _MISSING
     window = ck.number(m, "breakaway_window_s", path, d.breakaway_window_s, gt=0)
-    if not _ok(thr, latch, diff, window, *ints, *floats):
+    steps = ck.number(m, "breakaway_step_readings", path, d.breakaway_step_readings, ge=0,
+                      integer=True)
+    if not _ok(thr, latch, diff, window, steps, *ints, *floats):
         return None
     return RulesConfig(
         residual_threshold_rad_s=thr,
@@ -1181,6 +1185,8 @@ def _rules(ck: _Checker, raw: Any) -> RulesConfig | None:
         lone_slip_min_s=floats[6],
         breakaway_dtheta_min=floats[7],
         breakaway_window_s=window,
+        breakaway_drift_per_s=floats[8],
+        breakaway_step_readings=steps,
     )
 
 

@@ -606,6 +606,8 @@ def run_drives(ctx: EvalContext, drives: Sequence[DriveSpec]) -> list[dict[str, 
             "style": d.style, "road": d.road,
             "sensor": d.sensor, "duration_s": d.case.duration_s, "alarms": alarms,
             "alarms_raised": n_alarms,
+            # of the jump alarms, those raised by the breakaway step, per wheel
+            "step_alarms": {w: n for w, n in res.summary["breakaway_step_alarms"].items() if n},
             "states_s": state_shares(res.events, d.case.duration_s),
             "sim_wall_s": sim_wall / len(drives), "replay_wall_s": replay_wall,
         }

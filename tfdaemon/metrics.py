@@ -97,8 +97,8 @@ class Metrics:
         )
         self.breakaway_theta = Gauge(
             "tfdaemon_breakaway_theta",
-            "The theta the wheel's last lone slip broke away at, mu_s/max|x1| (breakaway"
-            " test; NaN before the first).",
+            "The theta the wheel's last slip broke away at, mu_s/max|x1|, lone or in a"
+            " vehicle event (breakaway test; NaN before the first).",
             ["wheel"],
             registry=r,
         )
@@ -106,6 +106,14 @@ class Metrics:
             "tfdaemon_grip_consistent_slips_total",
             "Lone slips rule 1 did not judge: the wheel broke away at the grip theta_hat"
             " promised (breakaway test).",
+            ["wheel"],
+            registry=r,
+        )
+        self.step_alarms = Counter(
+            "tfdaemon_breakaway_step_alarms_total",
+            "Jump alarms raised by the breakaway step (rules.breakaway_step_readings), not"
+            " by rule 1's residual; they are counted in tfdaemon_alarms_total{rule=\"jump\"}"
+            " too.",
             ["wheel"],
             registry=r,
         )
@@ -208,6 +216,7 @@ class Metrics:
             self.grip_bounds.labels(w)
             self.breakaway_theta.labels(w).set(math.nan)
             self.grip_consistent.labels(w)
+            self.step_alarms.labels(w)
             self.samples.labels(w)
             for rule in (Rule.JUMP, Rule.SHIFT):
                 self.alarms.labels(w, rule.name.lower())
@@ -235,6 +244,7 @@ class Metrics:
         self._friction_children = [self.bristle_friction.labels(w) for w in WHEELS]
         self._grip_children = [self.grip_bounds.labels(w) for w in WHEELS]
         self._consistent_children = [self.grip_consistent.labels(w) for w in WHEELS]
+        self._step_children = [self.step_alarms.labels(w) for w in WHEELS]
         self._breakaway_children = [self.breakaway_theta.labels(w) for w in WHEELS]
 
     def sample_counter(self, wheel: int) -> Any:
@@ -245,6 +255,9 @@ class Metrics:
 
     def consistent_counter(self, wheel: int) -> Any:
         return self._consistent_children[wheel]
+
+    def step_counter(self, wheel: int) -> Any:
+        return self._step_children[wheel]
 
     def set_breakaway(self, wheel: int, theta: float) -> None:
         self._breakaway_children[wheel].set(theta)

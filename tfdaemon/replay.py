@@ -175,6 +175,9 @@ class Replayer:
                            for k in ("confirmed", "vetoed", "grip_consistent")},
             "duration_s": round(t1 - t0, 6),
             "alarms": alarms,
+            # of the jump alarms, those the breakaway step raised (not rule 1's residual)
+            "breakaway_step_alarms": {w: self.engine.step_alarms[i]
+                                      for i, w in enumerate(WHEELS)},
             "final_states": {w: s.name for w, s in zip(WHEELS, self.engine.states, strict=False)},
             "final_theta_hat": {
                 w: _finite(self.engine.snapshot(i).theta_hat) for i, w in enumerate(WHEELS)

@@ -19,7 +19,7 @@ import pytest
 from tfdaemon.app import Gains, build_engine, resolve_gains
 from tfdaemon.config import load_config
 from tfdaemon.core.engine import Engine
-from tfdaemon.core.types import WheelInputs, WheelState
+from tfdaemon.core.types import Rule, WheelInputs, WheelState
 
 CONFIG = Path(__file__).resolve().parents[2] / "config" / "tfdaemon.yaml"
 R_M = 0.3  # config/tfdaemon.yaml vehicle.wheel_radius_m
@@ -167,28 +167,34 @@ def test_slips_in_turn_are_a_vehicle_event(gains: Gains) -> None:
 DECEL_M_S2 = 2.0
 
 
-def braking(demand: list[tuple[float, float]], slip_from_s: float, t_end_s: float):
-    """Frames at 100 Hz; ``demand`` holds (from_s, |mu|) steps; FL's slip ramps from 0
-    to SLIP_M_S over 0.1 s from ``slip_from_s`` on (the other wheels roll)."""
+def braking(demand: list[tuple[float, float]], slips: list[tuple[float, float]],
+            t_end_s: float, v0_m_s: float = 25.0, fr_slips: bool = False,
+            wheel_demand: dict[int, list[tuple[float, float]]] | None = None):
+    """Frames at 100 Hz; ``demand`` holds (from_s, |mu|) steps (``wheel_demand`` may
+    give a wheel its own); FL slips inside each (t0, t1) of ``slips``, ramping from 0
+    to SLIP_M_S over 0.1 s from t0 (the other wheels roll; FR slips with FL when
+    ``fr_slips``)."""
     veh = load_config(CONFIG).vehicle
     r, j, fn = veh.wheel_radius_m, veh.wheel_inertia_kg_m2, veh.normal_force_n
     omega_dot = -DECEL_M_S2 / r
+    steps = [(wheel_demand or {}).get(w, demand) for w in range(4)]
     n = round(t_end_s / DT_S)
     for k in range(n):
         t = round(k * DT_S, 6)
-        mu = [m for t0, m in demand if t >= t0][-1]
-        torque = r * mu * fn - j * omega_dot  # J omega_dot = -r (-mu) Fn - T
-        v = 25.0 - DECEL_M_S2 * t
-        slip = SLIP_M_S * min(max((t - slip_from_s) / 0.1, 0.0), 1.0)
-        om = [(v - slip) / R_M] + [v / R_M] * 3
-        yield WheelInputs(t, tuple(om), (torque,) * 4)
+        mus = [[m for t0, m in st if t >= t0][-1] for st in steps]
+        torques = tuple(r * mu * fn - j * omega_dot for mu in mus)  # J w' = -r (-mu) Fn - T
+        v = v0_m_s - DECEL_M_S2 * t
+        slip = sum(SLIP_M_S * min(max((t - t0) / 0.1, 0.0), 1.0)
+                   for t0, t1 in slips if t < t1)
+        om = [(v - slip) / R_M, (v - (slip if fr_slips else 0.0)) / R_M] + [v / R_M] * 2
+        yield WheelInputs(t, tuple(om), torques)
 
 
 def run_braking(eng: Engine, demand=((0.0, 0.3),), slip_from_s: float = 2.0,
-                t_end_s: float = 2.6):
+                t_end_s: float = 2.6, **kw):
     sink: list[tuple[int, float, float]] = []
     eng.judged_sink = sink
-    for inp in braking(list(demand), slip_from_s, t_end_s):
+    for inp in braking(list(demand), [(slip_from_s, math.inf)], t_end_s, **kw):
         eng.on_inputs(inp)
     return sink
 
@@ -254,3 +260,124 @@ def test_a_vehicle_event_ends_rule_2s_hold(gains: Gains) -> None:
         assert bool(shifts) == raised, slips
         if raised:
             assert shifts[0].wheel == 0 and 1.08 < shifts[0].t_s < 1.53
+
+
+def fl_slips(gains: Gains, starts: list[float], demand: list[tuple[float, float]],
+             theta0: float = 2.8, **rules: float) -> tuple[Engine, list[list[float]]]:
+    """FL slips for 0.3 s from each of ``starts`` under the ``demand`` steps; returns
+    the engine and, per slip, the times rule 1 judged."""
+    eng = engine_theta0(gains, theta0, **rules)
+    sink: list[tuple[int, float, float]] = []
+    eng.judged_sink = sink
+    for inp in braking(demand, [(t0, t0 + 0.3) for t0 in starts], starts[-1] + 0.5,
+                       v0_m_s=40.0):
+        eng.on_inputs(inp)
+    times = judged_times(sink, 0)
+    bounds = [*starts, math.inf]
+    return eng, [[t for t in times if bounds[k] <= t < bounds[k + 1]]
+                 for k in range(len(starts))]
+
+
+def two_slips(gains: Gains, gap_s: float, **rules: float) -> tuple[Engine, list[float]]:
+    """FL slips at 2.0 s carrying 0.3 (reads mu_s/0.3 = 3.0; with theta_hat 2.8 that
+    slip shows no loss of grip), then, ``gap_s`` later, carrying 0.2 (reads 4.5: 1.5
+    less grip); returns the engine and the judged times of the second slip."""
+    eng, judged = fl_slips(gains, [2.0, 2.0 + gap_s], [(0.0, 0.3), (2.6, 0.2)], **rules)
+    return eng, judged[1]
+
+
+def test_a_lone_slip_is_judged_against_the_wheels_previous_reading(gains: Gains) -> None:
+    """1.5 less grip than the reading gap_s before is a jump while 0.75 + 0.1 gap_s
+    (breakaway_dtheta_min + breakaway_drift_per_s * gap) is smaller: at 5 s (1.25), not
+    at 10 s (1.75), where the road may have changed in between; drift 0 judges both."""
+    cfg = load_config(CONFIG)
+    mu_s = cfg.tire.mu_s
+    assert (cfg.rules.breakaway_dtheta_min, cfg.rules.breakaway_drift_per_s) == (0.75, 0.1)
+    near, times = two_slips(gains, 5.0)
+    assert times and times[0] == pytest.approx(7.05, abs=0.011)
+    assert near.lone_slips["grip_consistent"] == 1  # the first slip only
+    assert near.breakaway_theta[0] == pytest.approx(mu_s / 0.2, rel=0.01)
+    # read at the confirmation, lone_slip_min_s after the slip began
+    assert near.breakaway_t_s[0] - times[0] == pytest.approx(cfg.rules.lone_slip_min_s,
+                                                             abs=0.011)
+    far, times = two_slips(gains, 10.0)
+    assert times == [] and far.lone_slips["grip_consistent"] == 2
+    assert far.slip_theta_hat[0] < mu_s / 0.2 - 0.75  # theta_hat alone would judge it
+    _, times = two_slips(gains, 10.0, breakaway_drift_per_s=0.0)
+    assert times and times[0] == pytest.approx(12.05, abs=0.011)
+
+
+def test_a_slip_in_a_vehicle_event_is_read_too(gains: Gains) -> None:
+    """FL and FR slip together: no lone slip, no judged sample, and both readings are
+    the theta of the friction carried (the reference of the wheels' next lone slip)."""
+    mu_s = load_config(CONFIG).tire.mu_s
+    eng = engine_theta0(gains, 1.0)
+    assert not judged_times(run_braking(eng, fr_slips=True), 0)
+    assert eng.lone_slips["confirmed"] == 0
+    assert eng.breakaway_theta[:2] == pytest.approx([mu_s / 0.3] * 2, rel=0.01)
+    assert all(2.0 < t < 2.6 for t in eng.breakaway_t_s[:2])
+
+
+def test_a_step_of_grip_does_not_become_the_reference(gains: Gains) -> None:
+    """3.0, then 4.5 two seconds later (a step: judged), then 4.5 again 0.6 s after
+    that: still a step against 3.0, so judged too. Had the first reading of the new
+    grip become the reference, the third slip would look like no loss at all."""
+    starts = [2.0, 4.0, 4.6]
+    eng, judged = fl_slips(gains, starts, [(0.0, 0.3), (2.6, 0.2)])
+    assert judged[0] == [] and judged[1] and judged[2]
+    assert eng.lone_slips["grip_consistent"] == 1  # the first slip only
+    assert eng.slip_theta_hat[0] < 4.5 - 0.75  # theta_hat has not learnt 4.5 yet
+
+
+# -- the breakaway step (rules.breakaway_step_readings) ---------------------------
+#
+# Two ABS stops as the engine sees them: FL and FR slip together for 0.2 s every
+# 0.5 s (a vehicle event, so rule 1 judges nothing), each cycle read. Both carry 0.3
+# (read about mu_s / 0.3) until FL's grip drops at 2.6 s, between the stops, to carry
+# 0.2 (reads about mu_s / 0.2: a step of 1.2-1.4 against the last reading of the
+# first stop, beyond 0.75 + 0.1/s of drift). The second stop's cycles read it.
+
+CYCLES = [2.0, 2.5, 3.5, 4.0, 4.5]
+
+
+def abs_stop(gains: Gains, fl: float = 0.2, fr: float = 0.3, **rules: float):
+    eng = engine_theta0(gains, 2.5, **rules)
+    sink: list[tuple[int, float, float]] = []
+    eng.judged_sink = sink
+    events = []
+    demand = {0: [(0.0, 0.3), (2.6, fl)], 1: [(0.0, 0.3), (2.6, fr)]}
+    for inp in braking([(0.0, 0.3)], [(t0, t0 + 0.2) for t0 in CYCLES], 5.0, v0_m_s=40.0,
+                       fr_slips=True, wheel_demand=demand):
+        events += eng.on_inputs(inp)
+    return eng, events, sink
+
+
+def test_steps_of_grip_in_an_abs_stop_raise_a_jump_on_that_wheel(gains: Gains) -> None:
+    mu_s = load_config(CONFIG).tire.mu_s
+    assert load_config(CONFIG).rules.breakaway_step_readings == 2
+    eng, events, sink = abs_stop(gains)
+    assert sink == [] and eng.lone_slips["confirmed"] == 0  # rule 1 is blind here
+    raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
+    assert [(e.wheel, e.rule) for e in raised] == [(0, Rule.JUMP)]
+    # the second step, read in the cycle from 4.0 s
+    assert 4.1 <= raised[0].t_s <= 4.3
+    assert eng.step_alarms == [1, 0, 0, 0] and eng.alarms[(0, Rule.JUMP)] == 1
+    # the reading: the friction carried, less the wheel's inertia share of the slip
+    assert eng.breakaway_theta[0] == pytest.approx(mu_s / 0.2, rel=0.08)
+    assert eng.breakaway_theta[1] == pytest.approx(mu_s / 0.3, rel=0.08)
+    # three readings in a row: one cycle later; 0: off
+    _, events, _ = abs_stop(gains, breakaway_step_readings=3)
+    raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
+    assert len(raised) == 1 and 4.6 <= raised[0].t_s <= 4.8
+    eng, events, _ = abs_stop(gains, breakaway_step_readings=0)
+    assert not [e for e in events if e.new == WheelState.JUMP_FAULT]
+    assert eng.step_alarms == [0, 0, 0, 0]
+
+
+def test_the_larger_step_of_an_axle_is_the_faulty_wheel(gains: Gains) -> None:
+    """FL reads 1.2 less grip, FR 2.5 less (carrying 0.15): only FR's steps count."""
+    eng, events, _ = abs_stop(gains, fl=0.2, fr=0.15)
+    raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
+    assert [e.wheel for e in raised] == [1]
+    assert eng.step_alarms == [0, 1, 0, 0]
+

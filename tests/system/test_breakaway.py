@@ -6,11 +6,14 @@ matrix (seed 1), judged against the plant's truth.
   below the road's theta, and the paper's rule 1 raises JUMP_FAULT on a healthy tire
   (one of the false alarms the evaluation counted). With the test the slip is counted
   ``grip_consistent`` and nothing is raised, and the theta FL broke away at is the
-  plant's theta of FL (it reads about 10 % high: the bristles do not quite reach
+  plant's theta of FL (it reads 5-15 % high: the bristles do not quite reach
   ``mu_s / theta`` before the wheel lets go).
 * ``jump-limit-23``: FL's theta jumps from 2.45 to 5.75 at 21.24 s in a brake
-  application. It is detected at the same moment with and without the test, and the
-  breakaway reading is far above theta_hat.
+  application. The paper's rule 1 finds it at the first slip after the onset (0.18 s).
+  That slip reads the demand FL carried when its grip dropped below it (3.1), not the
+  new theta, and no more than FL's reading before the onset (2.7, 14 s earlier) plus
+  the drift allowance, so the test does not judge it; the next slip, 0.37 s later,
+  reads 5.8 and raises JUMP_FAULT 0.55 s after the onset.
 """
 
 from __future__ import annotations
@@ -89,15 +92,26 @@ def test_a_healthy_wheel_at_its_own_limit_is_not_a_jump(
         assert theta_brk - theta0 < cfg.rules.breakaway_dtheta_min
 
 
-def test_a_jump_at_the_limit_is_detected_as_before(cfg: Config, gains: Gains) -> None:
+def test_a_jump_at_the_limit_is_detected_at_the_slip_that_reads_it(
+    cfg: Config, gains: Gains
+) -> None:
     spec, drive = _matrix_drive(cfg, "jump-limit", 23, 0)
     f = spec.fault
     assert f is not None and f.wheel == FL and f.magnitude >= 1.5
     _, alarms0, _ = _replay(cfg, gains, drive, 0.0)
-    _, alarms, readings = _replay(cfg, gains, drive, cfg.rules.breakaway_dtheta_min)
-    assert alarms and alarms == alarms0[:len(alarms)]
-    assert 0.0 < alarms[0][0] - f.onset_s <= 0.5
-    # the slip that raised it broke away far above theta_hat
-    t_brk, theta_brk, theta0 = [r for r in readings if r[0] <= alarms[0][0] + 1e-9][-1]
-    assert t_brk >= f.onset_s
-    assert theta_brk - theta0 >= cfg.rules.breakaway_dtheta_min
+    assert alarms0 and 0.0 < alarms0[0][0] - f.onset_s <= 0.5  # the paper's rule 1
+    eng, alarms, readings = _replay(cfg, gains, drive, cfg.rules.breakaway_dtheta_min)
+    assert alarms and alarms[0][1] == "jump"
+    tt = np.asarray(drive.truth.t_s)
+    after = [r for r in readings if f.onset_s <= r[0] <= alarms[0][0] + 1e-9]
+    # the first slip after the onset reads the demand the wheel carried when its grip
+    # dropped under it, no more than the reading before the onset: not judged
+    before = [r for r in readings if r[0] < f.onset_s][-1]
+    assert len(after) >= 2 and after[0][1] < before[1] + cfg.rules.breakaway_dtheta_min
+    assert eng.lone_slips["grip_consistent"] >= 1
+    # the slip that raised it read the new theta, far above the previous reading
+    t_brk, theta_brk, _ = after[-1]
+    truth = float(drive.truth.theta[int(np.searchsorted(tt, t_brk)), FL])
+    assert 0.95 * truth <= theta_brk <= 1.2 * truth
+    assert theta_brk - after[-2][1] >= cfg.rules.breakaway_dtheta_min
+    assert 0.0 < alarms[0][0] - f.onset_s <= 1.0

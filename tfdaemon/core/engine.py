@@ -54,8 +54,23 @@ explain, as a bias in ``vr_hat`` and the residual. So:
   into a residual of tens of rad/s. Rule 1 does not judge that slip
   (``lone_slips["grip_consistent"]``, its held samples are dropped); the wheel still
   adapts. A jump fault is a step of theta: the slip it causes reads a theta above
-  theta_hat by about the step. Without a torque signal ``x1_meas`` is only the
-  wheel's inertia share (near 0, so ``theta_brk`` is huge) and every slip is judged;
+  theta_hat by about the step. Every slip is read this way, in vehicle events too
+  (``breakaway_theta``, ``breakaway_t_s``), and a lone slip must also read at least
+  ``breakaway_dtheta_min + breakaway_drift_per_s * (t - t_ref)`` above the wheel's
+  reference, its last reading that was no such step: theta_hat lags the road (it
+  learns only while the wheel slips), and within the paper's disturbance model
+  (``|theta_dot| <= tau``) a wheel unseen for a minute may meet a road that changed
+  meanwhile; a jump is a step beyond that.
+  Without a torque signal ``x1_meas`` is only the wheel's inertia share (near 0, so
+  ``theta_brk`` is huge) and every slip is judged;
+* the breakaway step (not in the paper): ``breakaway_step_readings`` readings in a row
+  that are such steps against the wheel's reference raise JUMP_FAULT (``Rule.JUMP``,
+  the fault class; ``step_alarms`` counts them apart from rule 1). It needs no lone
+  slip: in an ABS stop every wheel breaks away in every cycle, so this judges the
+  wheels exactly where rule 1 cannot, each against its own grip of the cycles before.
+  A step counts only if it is larger than the axle mate's: a wheel that loses grip
+  disturbs its mate's readings too (measured: a healthy rear wheel read 1.5 high in
+  three ABS cycles next to a faulty mate that read 2-2.4 high);
 * while a wheel slips its observer integrates with ``slip_substep_s`` steps;
 * rule 1 uses the residual against the axle mate's (``differential_residual``),
   so a bias both wheels of an axle share cancels;
@@ -146,7 +161,7 @@ class WheelSnapshot:
 
     __slots__ = (
         "breakaway_theta", "grip_bounds", "grip_consistent", "last_sample_s", "residual_rad_s",
-        "rule", "samples", "slip_m_s", "state", "theta_hat", "x1_meas",
+        "rule", "samples", "slip_m_s", "state", "step_alarms", "theta_hat", "x1_meas",
     )
 
     def __init__(
@@ -162,6 +177,7 @@ class WheelSnapshot:
         grip_bounds: int = 0,
         grip_consistent: int = 0,
         breakaway_theta: float = math.inf,
+        step_alarms: int = 0,
     ) -> None:
         self.state: Final = state
         self.rule: Final = rule
@@ -173,7 +189,8 @@ class WheelSnapshot:
         self.x1_meas: Final = x1_meas  # measured bristle friction (rolling-grip bound)
         self.grip_bounds: Final = grip_bounds  # times the bound lowered theta_hat
         self.grip_consistent: Final = grip_consistent  # lone slips the breakaway test passed
-        self.breakaway_theta: Final = breakaway_theta  # its last reading (inf: none)
+        self.breakaway_theta: Final = breakaway_theta  # last slip's reading (inf: none)
+        self.step_alarms: Final = step_alarms  # jump alarms raised by the breakaway step
 
 
 class Engine:
@@ -239,9 +256,25 @@ class Engine:
         self._x1_peak = [0.0] * len(WHEELS)  # this bucket
         self._x1_peak_prev = [0.0] * len(WHEELS)  # the bucket before
         self._x1_bucket_t = [-math.inf] * len(WHEELS)  # when this bucket began
-        #: per wheel, the theta its last confirmed lone slip showed at breakaway,
-        #: ``mu_s / max |x1_meas|`` over the window (inf: no friction measured)
+        self._drift_per_s = float(rules.breakaway_drift_per_s)
+        # every slip, lone or in a vehicle event, is read once, lone_slip_min_s after
+        # it began: when it began (None: not slipping) and whether it has been read
+        self._slip_since: list[float | None] = [None] * len(WHEELS)
+        self._slip_read = [False] * len(WHEELS)
+        #: per wheel, the theta its last slip (lone or in a vehicle event) showed at
+        #: breakaway, ``mu_s / max |x1_meas|`` over the window (inf: no reading, or no
+        #: friction measured), and when it was read (-inf: never)
         self.breakaway_theta = [math.inf] * len(WHEELS)
+        self.breakaway_t_s = [-math.inf] * len(WHEELS)
+        # the reference of the next lone slip: the last reading that was no step of
+        # grip beyond drift, and its time (a step does not move it)
+        self._grip_ref = [math.inf] * len(WHEELS)
+        self._grip_ref_t = [-math.inf] * len(WHEELS)
+        # the breakaway step alarm: readings in a row that were steps, per wheel
+        self._step_n = int(rules.breakaway_step_readings)
+        self._step_run = [0] * len(WHEELS)
+        #: per wheel, the jump alarms raised by the breakaway step (not rule 1)
+        self.step_alarms = [0] * len(WHEELS)
         #: per wheel, the lone slips rule 1 did not judge (the breakaway test)
         self.grip_consistent = [0] * len(WHEELS)
         #: when a list, every residual rule 1 judges is appended as (wheel, t_s, judged
@@ -391,6 +424,17 @@ class Engine:
         # on confirmation: the wait delays an alarm by lone_slip_min_s, loses no sample.
         # (Held samples exist only inside an unconfirmed episode: appended while it
         # waits, judged at its confirmation, dropped when it is vetoed or restarted.)
+        # every slip gives a grip reading (below), in a vehicle event too
+        since = self._slip_since[i]
+        if since is not None and t < since:  # the time base went backwards
+            since = None
+        if since is None:
+            if adapt:
+                since = t
+                self._slip_read[i] = False
+        elif self._slip_read[i] and not adapt:
+            since = None  # read, and over
+        self._slip_since[i] = since
         start = self._alone_since[i]
         if start is not None and t < start:  # the time base went backwards: start anew
             self._drop_pending(i)
@@ -414,9 +458,12 @@ class Engine:
                 if not self._episode_confirmed[i]:
                     self._episode_confirmed[i] = True
                     self.lone_slips["confirmed"] += 1
-                    self._breakaway_test(i)
+                    self._breakaway_test(i, t)
                 if not excited:
                     self._alone_since[i] = None  # the confirmed episode is over
+        if (since is not None and not self._slip_read[i]
+                and t - since >= self._lone_min_s - 1e-6):
+            self._read_grip(i, t)
         if adapt and obs is not None and not resync:
             self.learned_s[i] += min(dt, 0.1)
         self.slip_measured_m_s[i] = meas
@@ -469,25 +516,96 @@ class Engine:
             return None
         return self._transition(i, t, upd.state)
 
-    def _breakaway_test(self, i: int) -> None:
-        """At the confirmation of wheel ``i``'s lone slip: was it a loss of grip?
-
-        The wheel broke away at the largest bristle friction of the last
-        ``breakaway_window_s``; by the bristle bound that reads
-        ``theta_brk = mu_s / max |x1_meas|``. A slip that shows no less grip than
-        theta_hat promised, ``theta_brk - theta_hat < breakaway_dtheta_min`` (theta_hat
-        when the slip began), is the wheel reaching its own limit on a road theta_hat
-        was slightly wrong about; rule 1 does not judge it (``grip_consistent``), and
-        its held samples are dropped. No friction measured (no torque signal): judged.
-        Either way ``breakaway_theta`` keeps the reading.
-        """
+    def _grip_reading(self, i: int) -> float:
+        """``mu_s / max |x1_meas|`` of wheel ``i`` over the last breakaway window."""
         pk = self._x1_peak[i]
         if self._x1_peak_prev[i] > pk:
             pk = self._x1_peak_prev[i]
-        theta_brk = self.model.mu_s / pk if pk > 0.0 else math.inf
-        self.breakaway_theta[i] = theta_brk
-        if (self._breakaway_dtheta > 0.0
-                and theta_brk - self.slip_theta_hat[i] < self._breakaway_dtheta):
+        return self.model.mu_s / pk if pk > 0.0 else math.inf
+
+    def _grip_step(self, i: int, theta: float, t: float) -> bool:
+        """Whether ``theta``, read at ``t``, shows less grip than wheel ``i``'s reference
+        by more than drift allows: ``theta - theta_ref >= breakaway_dtheta_min +
+        breakaway_drift_per_s (t - t_ref)``. False without a reference (one from after
+        ``t``, the time base having gone backwards, is dropped)."""
+        ref = self._grip_ref[i]
+        t_ref = self._grip_ref_t[i]
+        if t_ref > t:
+            self._grip_ref[i] = ref = math.inf
+            self._grip_ref_t[i] = -math.inf
+        if ref == math.inf:
+            return False
+        return theta - ref >= self._breakaway_dtheta + self._drift_per_s * (t - t_ref)
+
+    def _read_grip(self, i: int, t: float) -> None:
+        """Read wheel ``i``'s current slip at ``t``.
+
+        A reading above the projection bound ``theta_max`` is no grip reading (the
+        wheel slipped carrying next to no friction, as in an ABS release, or no torque
+        is measured) and changes nothing else. Otherwise it becomes the reference
+        unless it is a step of grip against it; ``breakaway_step_readings`` steps in a
+        row raise JUMP_FAULT (the breakaway step, ``step_alarms``). A step counts only
+        if it is larger than the axle mate's (its latest grip reading, within
+        ``common_mode_hold_s``, against its reference); one that is not neither counts
+        nor breaks the row.
+        """
+        theta = self._grip_reading(i)
+        self.breakaway_theta[i] = theta
+        self.breakaway_t_s[i] = t
+        self._slip_read[i] = True
+        if not theta <= self.model.theta_max:
+            return
+        if self._breakaway_dtheta > 0.0 and self._grip_step(i, theta, t):
+            # it counts only if it is the larger step of the axle: a wheel that loses
+            # grip disturbs its mate's readings too (brake balance, the reference speed)
+            m = i ^ 1
+            mate = -math.inf
+            if (t - self.breakaway_t_s[m] <= self._common_hold_s
+                    and self._grip_ref[m] < math.inf
+                    and self.breakaway_theta[m] <= self.model.theta_max):
+                mate = self.breakaway_theta[m] - self._grip_ref[m]
+            if theta - self._grip_ref[i] > mate:
+                self._step_run[i] += 1
+                if self._step_run[i] == self._step_n and self.rules[i].raise_jump():
+                    self.alarms[(i, Rule.JUMP)] += 1
+                    self.step_alarms[i] += 1
+            return
+        self._step_run[i] = 0
+        self._grip_ref[i] = theta
+        self._grip_ref_t[i] = t
+
+    def _breakaway_test(self, i: int, t: float) -> None:
+        """At the confirmation of wheel ``i``'s lone slip (at ``t``): a loss of grip?
+
+        The wheel broke away at the largest bristle friction of the last
+        ``breakaway_window_s``; by the bristle bound that reads
+        ``theta_brk = mu_s / max |x1_meas|``. Rule 1 judges the slip only if it shows
+        less grip than the wheel was known to have, on both counts:
+
+        * ``theta_brk - theta_hat >= breakaway_dtheta_min`` (theta_hat when the slip
+          began): otherwise the wheel reached its own limit on a road theta_hat was
+          slightly wrong about;
+        * if an earlier slip of the wheel was read (in a vehicle event too), against
+          the last reading that was no step of grip, ``theta_ref`` at ``t_ref``: a
+          step is ``theta_brk - theta_ref >= breakaway_dtheta_min +
+          breakaway_drift_per_s (t - t_ref)``. Within the paper's disturbance model
+          theta drifts at most ``tau`` per second, so a wheel unseen for a minute may
+          meet a road that changed meanwhile (dry to wet); a jump is a step beyond
+          that. A step does not become the reference: until theta_hat has learnt the
+          new theta, the next slips are judged against the old grip, not against the
+          first reading of the new one.
+
+        A slip that fails either is ``grip_consistent``: its held samples are dropped.
+        No friction measured (no torque signal): judged. Either way the reading is kept
+        (``breakaway_theta``, ``breakaway_t_s``).
+        """
+        theta_brk = self._grip_reading(i)
+        d = self._breakaway_dtheta
+        step = self._grip_step(i, theta_brk, t)
+        lost = d <= 0.0 or (theta_brk - self.slip_theta_hat[i] >= d
+                            and (step or self._grip_ref[i] == math.inf))
+        self._read_grip(i, t)  # the reference now, unless it was a step
+        if not lost:
             self._episode_judged[i] = False
             self.lone_slips["grip_consistent"] += 1
             self.grip_consistent[i] += 1
@@ -555,6 +673,7 @@ class Engine:
             grip_bounds=obs.grip_bounds if obs is not None else 0,
             grip_consistent=self.grip_consistent[i],
             breakaway_theta=self.breakaway_theta[i],
+            step_alarms=self.step_alarms[i],
         )
 
     @property
@@ -567,6 +686,7 @@ class Engine:
             if wheel is None or wheel == i:
                 r.reset()
                 self._drop_pending(i)
+                self._step_run[i] = 0
 
     # -- persistence (plain data; the edge writes it atomically) ---------------
 

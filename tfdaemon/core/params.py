@@ -335,6 +335,17 @@ class RuleParams:
             half the smallest one the targets ask for (1.5). 0: every slip is judged.
         breakaway_window_s: how far back the breakaway friction is read [s] (the
             largest ``|x1_meas|`` of the last half to whole window).
+        breakaway_drift_per_s: the theta drift allowed between two readings of a wheel
+            [1/s]: every slip is read (in vehicle events too), and a lone slip is judged
+            only if it also reads ``breakaway_dtheta_min + breakaway_drift_per_s * dt``
+            above the wheel's last reading that was no such step, ``dt`` seconds
+            before (a step does not move that reference). The default is the paper's
+            disturbance bound ``band.tau_per_s`` (0.1): a wheel unseen for a minute
+            may meet a road that changed meanwhile. 0: ``breakaway_dtheta_min`` above
+            that reading, however old.
+        breakaway_step_readings: the breakaway step (not in the paper): this many
+            readings of a wheel in a row, lone slips or slips in a vehicle event (ABS),
+            that are steps against its reference as above raise JUMP_FAULT; 0: off.
     """
 
     residual_threshold_rad_s: float
@@ -353,6 +364,8 @@ class RuleParams:
     arm_learning_s: float = 0.3
     breakaway_dtheta_min: float = 0.75
     breakaway_window_s: float = 0.5
+    breakaway_drift_per_s: float = 0.1
+    breakaway_step_readings: int = 2
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.residual_threshold_rad_s) and self.residual_threshold_rad_s > 0):
@@ -368,6 +381,9 @@ class RuleParams:
             v = getattr(self, name)
             if not (isinstance(v, int) and v >= 1):
                 raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
+        v = self.breakaway_step_readings
+        if not (isinstance(v, int) and v >= 0):
+            raise ValueError(f"breakaway_step_readings must be an integer >= 0, got {v!r}")
         for name in (
             "excitation_min_slip_m_s",
             "excitation_hold_s",
@@ -377,6 +393,7 @@ class RuleParams:
             "common_mode_hold_s",
             "lone_slip_min_s",
             "breakaway_dtheta_min",
+            "breakaway_drift_per_s",
         ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):

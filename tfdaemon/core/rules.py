@@ -214,6 +214,15 @@ class WheelRules:
                 return -1
         return 0
 
+    def raise_jump(self) -> bool:
+        """Raise the jump alarm from outside rule 1 (the engine's breakaway step);
+        True if it was not raised already. It clears as rule 1's does."""
+        if self.jump_active:
+            return False
+        self.jump_active = True
+        self.jump_clean = 0
+        return True
+
     def check_stale(self, now_s: float) -> WheelState:
         """Mark the wheel STALE when its last sample is older than ``stale_timeout_s``.
 
