@@ -340,12 +340,13 @@ def test_a_step_of_grip_does_not_become_the_reference(gains: Gains) -> None:
 CYCLES = [2.0, 2.5, 3.5, 4.0, 4.5]
 
 
-def abs_stop(gains: Gains, fl: float = 0.2, fr: float = 0.3, **rules: float):
+def abs_stop(gains: Gains, fl: float = 0.2, fr: float = 0.3, fr0: float = 0.3,
+             **rules: float):
     eng = engine_theta0(gains, 2.5, **rules)
     sink: list[tuple[int, float, float]] = []
     eng.judged_sink = sink
     events = []
-    demand = {0: [(0.0, 0.3), (2.6, fl)], 1: [(0.0, 0.3), (2.6, fr)]}
+    demand = {0: [(0.0, 0.3), (2.6, fl)], 1: [(0.0, fr0), (2.6, fr)]}
     for inp in braking([(0.0, 0.3)], [(t0, t0 + 0.2) for t0 in CYCLES], 5.0, v0_m_s=40.0,
                        fr_slips=True, wheel_demand=demand):
         events += eng.on_inputs(inp)
@@ -374,10 +375,27 @@ def test_steps_of_grip_in_an_abs_stop_raise_a_jump_on_that_wheel(gains: Gains) -
     assert eng.step_alarms == [0, 0, 0, 0]
 
 
-def test_the_larger_step_of_an_axle_is_the_faulty_wheel(gains: Gains) -> None:
-    """FL reads 1.2 less grip, FR 2.5 less (carrying 0.15): only FR's steps count."""
-    eng, events, _ = abs_stop(gains, fl=0.2, fr=0.15)
+def test_a_step_counts_only_if_the_axle_mate_reads_no_step(gains: Gains) -> None:
+    """FL reads 1.2 less grip while FR reads 0.35 less (carrying 0.27, no step): FL's
+    steps count. With FR at 2.5 less too (carrying 0.15) both wheels of the axle step
+    at once: the axle, not a tire, and neither counts."""
+    eng, events, _ = abs_stop(gains, fl=0.2, fr=0.27)
     raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
-    assert [e.wheel for e in raised] == [1]
-    assert eng.step_alarms == [0, 1, 0, 0]
+    assert [e.wheel for e in raised] == [0] and eng.step_alarms == [1, 0, 0, 0]
+    eng, events, _ = abs_stop(gains, fl=0.2, fr=0.15)
+    assert not [e for e in events if e.new == WheelState.JUMP_FAULT]
+    assert eng.step_alarms == [0, 0, 0, 0]
+
+
+def test_a_step_counts_only_if_the_wheel_reads_less_grip_than_its_mate(
+    gains: Gains,
+) -> None:
+    """FR carries 0.2 throughout (its grip reads about mu_s / 0.2 every cycle); FL
+    carries 0.3 in the first stop and 0.2 in the second: a step against FL's own
+    reference, but FL reads what its mate reads. That is FL's reference having been
+    low, not a tire losing grip: nothing is raised."""
+    eng, events, _ = abs_stop(gains, fl=0.2, fr=0.2, fr0=0.2)
+    assert eng.breakaway_theta[0] == pytest.approx(eng.breakaway_theta[1], abs=0.1)
+    assert not [e for e in events if e.new == WheelState.JUMP_FAULT]
+    assert eng.step_alarms == [0, 0, 0, 0]
 

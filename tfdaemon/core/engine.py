@@ -68,9 +68,13 @@ explain, as a bias in ``vr_hat`` and the residual. So:
   the fault class; ``step_alarms`` counts them apart from rule 1). It needs no lone
   slip: in an ABS stop every wheel breaks away in every cycle, so this judges the
   wheels exactly where rule 1 cannot, each against its own grip of the cycles before.
-  A step counts only if it is larger than the axle mate's: a wheel that loses grip
-  disturbs its mate's readings too (measured: a healthy rear wheel read 1.5 high in
-  three ABS cycles next to a faulty mate that read 2-2.4 high);
+  A step counts only if the axle mate's latest reading was no step: a wheel that
+  loses grip disturbs its mate's readings too (measured: a healthy rear wheel read 1.5
+  high in three ABS cycles next to a faulty mate that read 2-2.4 high), and both rear
+  wheels stepping together (0.8 and 1.0 in a wet stop) is the axle, not a tire; and
+  only if the wheel reads ``breakaway_dtheta_min`` less grip than its mate's latest
+  reading too (a healthy rear wheel whose reference was one low reading, 3.3 on snow,
+  read 4.3-4.4 like its mate for 1.4 s);
 * while a wheel slips its observer integrates with ``slip_substep_s`` steps;
 * rule 1 uses the residual against the axle mate's (``differential_residual``),
   so a bias both wheels of an axle share cancels;
@@ -544,10 +548,11 @@ class Engine:
         wheel slipped carrying next to no friction, as in an ABS release, or no torque
         is measured) and changes nothing else. Otherwise it becomes the reference
         unless it is a step of grip against it; ``breakaway_step_readings`` steps in a
-        row raise JUMP_FAULT (the breakaway step, ``step_alarms``). A step counts only
-        if it is larger than the axle mate's (its latest grip reading, within
-        ``common_mode_hold_s``, against its reference); one that is not neither counts
-        nor breaks the row.
+        row raise JUMP_FAULT (the breakaway step, ``step_alarms``). If the axle mate
+        has a grip reading within ``common_mode_hold_s``, a step counts only if that
+        reading was no step against the mate's reference and this one is at least
+        ``breakaway_dtheta_min`` above it; one that does not count neither counts nor
+        breaks the row.
         """
         theta = self._grip_reading(i)
         self.breakaway_theta[i] = theta
@@ -556,15 +561,20 @@ class Engine:
         if not theta <= self.model.theta_max:
             return
         if self._breakaway_dtheta > 0.0 and self._grip_step(i, theta, t):
-            # it counts only if it is the larger step of the axle: a wheel that loses
-            # grip disturbs its mate's readings too (brake balance, the reference speed)
+            # it counts only if the axle mate's latest reading (within
+            # common_mode_hold_s) is no step: one tire lost grip, not the axle (a wheel
+            # that loses grip disturbs its mate's readings too, and both wheels of an
+            # axle stepping at once is the axle's load or the road)
+            # and if the wheel also reads breakaway_dtheta_min less grip than that
+            # reading of its mate (a low reference of its own is no fault)
             m = i ^ 1
-            mate = -math.inf
-            if (t - self.breakaway_t_s[m] <= self._common_hold_s
-                    and self._grip_ref[m] < math.inf
-                    and self.breakaway_theta[m] <= self.model.theta_max):
-                mate = self.breakaway_theta[m] - self._grip_ref[m]
-            if theta - self._grip_ref[i] > mate:
+            tm = self.breakaway_t_s[m]
+            th_m = self.breakaway_theta[m]
+            alone = True
+            if t - tm <= self._common_hold_s and th_m <= self.model.theta_max:
+                alone = (theta - th_m >= self._breakaway_dtheta
+                         and not self._grip_step(m, th_m, tm))
+            if alone:
                 self._step_run[i] += 1
                 if self._step_run[i] == self._step_n and self.rules[i].raise_jump():
                     self.alarms[(i, Rule.JUMP)] += 1
