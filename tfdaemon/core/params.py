@@ -325,7 +325,8 @@ class RuleParams:
             that theta_hat has not learnt the road yet, not that the tire changed [s].
             0: armed at once (the breakaway test then decides those first slips; it
             finds jumps on wheels that never slipped before within 0.2 s, but in 200
-            fault-free hours it gave 40 false alarms against at most 16 with 0.3).
+            fault-free hours it gave 40 false alarms against at most 16 with 0.3, with
+            the fourth change's engine; not measured since).
         breakaway_dtheta_min: the breakaway test (not in the paper; see
             :mod:`tfdaemon.core.engine`): at its confirmation a lone slip reads the
             theta it broke away at, ``mu_s / max |x1_meas|`` over the last
