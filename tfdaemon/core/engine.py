@@ -541,8 +541,10 @@ class Engine:
             return False
         return theta - ref >= self._breakaway_dtheta + self._drift_per_s * (t - t_ref)
 
-    def _read_grip(self, i: int, t: float) -> None:
-        """Read wheel ``i``'s current slip at ``t``.
+    def _read_grip(self, i: int, t: float) -> bool:
+        """Read wheel ``i``'s current slip at ``t``; returns whether the reading shows
+        less grip than the wheel is known to have: a step against its reference, or
+        no reference to judge it against (the breakaway test's second count).
 
         A reading above the projection bound ``theta_max`` is no grip reading (the
         wheel slipped carrying next to no friction, as in an ABS release, or no torque
@@ -558,15 +560,17 @@ class Engine:
         self.breakaway_theta[i] = theta
         self.breakaway_t_s[i] = t
         self._slip_read[i] = True
+        step = self._grip_step(i, theta, t)
+        loss = step or self._grip_ref[i] == math.inf
         if not theta <= self.model.theta_max:
-            return
-        if self._breakaway_dtheta > 0.0 and self._grip_step(i, theta, t):
+            return loss
+        if self._breakaway_dtheta > 0.0 and step:
             # it counts only if the axle mate's latest reading (within
-            # common_mode_hold_s) is no step: one tire lost grip, not the axle (a wheel
-            # that loses grip disturbs its mate's readings too, and both wheels of an
-            # axle stepping at once is the axle's load or the road)
-            # and if the wheel also reads breakaway_dtheta_min less grip than that
-            # reading of its mate (a low reference of its own is no fault)
+            # common_mode_hold_s) is no step, and this wheel reads breakaway_dtheta_min
+            # less grip than it: one tire lost grip, not the axle (a wheel that loses
+            # grip disturbs its mate's readings too, both wheels of an axle stepping
+            # at once is the axle's load or the road, and a low reference of the
+            # wheel's own is no fault)
             m = i ^ 1
             tm = self.breakaway_t_s[m]
             th_m = self.breakaway_theta[m]
@@ -579,10 +583,11 @@ class Engine:
                 if self._step_run[i] == self._step_n and self.rules[i].raise_jump():
                     self.alarms[(i, Rule.JUMP)] += 1
                     self.step_alarms[i] += 1
-            return
+            return loss
         self._step_run[i] = 0
         self._grip_ref[i] = theta
         self._grip_ref_t[i] = t
+        return loss
 
     def _breakaway_test(self, i: int, t: float) -> None:
         """At the confirmation of wheel ``i``'s lone slip (at ``t``): a loss of grip?
@@ -609,12 +614,9 @@ class Engine:
         No friction measured (no torque signal): judged. Either way the reading is kept
         (``breakaway_theta``, ``breakaway_t_s``).
         """
-        theta_brk = self._grip_reading(i)
+        loss = self._read_grip(i, t)  # the reference now, unless it was a step
         d = self._breakaway_dtheta
-        step = self._grip_step(i, theta_brk, t)
-        lost = d <= 0.0 or (theta_brk - self.slip_theta_hat[i] >= d
-                            and (step or self._grip_ref[i] == math.inf))
-        self._read_grip(i, t)  # the reference now, unless it was a step
+        lost = d <= 0.0 or (loss and self.breakaway_theta[i] - self.slip_theta_hat[i] >= d)
         if not lost:
             self._episode_judged[i] = False
             self.lone_slips["grip_consistent"] += 1
