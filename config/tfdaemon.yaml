@@ -144,12 +144,18 @@ rules:
   #                             # at (mu_s / max |x1_meas|) is this much above theta_hat: a
   #                             # loss of grip, not the wheel at its limit (not in the paper;
   #                             # half the smallest jump of interest, 1.5); 0: judge all
-  breakaway_window_s: 0.5       # ... reading the largest friction of the last 0.25-0.5 s [s]
+  breakaway_window_s: 0.3       # ... reading the largest friction of the last 0.15-0.3 s [s]
   breakaway_drift_per_s: 0.1    # ... and this much more per second [1/s] above the wheel's
   #                             # last reading that was no such step (every slip is
   #                             # read): the road may change while a wheel does not slip
-  breakaway_step_readings: 2    # this many such steps of a wheel in a row, lone or in ABS
+  breakaway_step_readings: 1    # this many such steps of a wheel in a row, lone or in ABS
   #                             # stops, raise JUMP_FAULT (not in the paper); 0: off
+  breakaway_theta_max: 12.0     # a reading above this (peak friction below mu_s/12) is
+  #                             # no grip reading: an ABS release, no torque signal
+  breakaway_band_readings: 1    # this many readings in a row breakaway_dtheta_min above
+  #                             # the band raise SHIFT_FAULT (not in the paper); 0: off
+  breakaway_gain_readings: 1    # this many steps of more grip in a row (against an axle
+  #                             # mate that reads less) raise JUMP_FAULT; 0: off
   excitation_hold_s: 0.5        # rule 2 judges theta_hat this long after excitation [s]
   stale_timeout_s: 0.1          # no speed sample for this long: the wheel is STALE [s]
 

@@ -274,8 +274,8 @@ def test_grip_bound_keys_are_checked() -> None:
 
 def test_breakaway_keys_are_checked() -> None:
     """The breakaway test's keys: a threshold >= 0 (0 switches it off), a window > 0, a
-    drift >= 0, a whole number of step readings >= 0; they reach the engine's rule
-    parameters."""
+    drift >= 0, whole numbers of step, band and gain readings >= 0, a reading ceiling > 0;
+    they reach the engine's rule parameters."""
     base = MINIMAL + "rules:\n"
     probs = problems_of(base + "  breakaway_dtheta_min: -0.5\n")
     assert len(probs) == 1 and probs[0].startswith("rules.breakaway_dtheta_min (line 8): must be")
@@ -288,14 +288,32 @@ def test_breakaway_keys_are_checked() -> None:
         assert len(probs) == 1 and probs[0].startswith(
             "rules.breakaway_step_readings (line 8):"), bad
     assert parse_config(base + "  breakaway_step_readings: 0\n").rules.breakaway_step_readings == 0
+    for bad in ("-1", "0.5", "many"):
+        probs = problems_of(base + f"  breakaway_band_readings: {bad}\n")
+        assert len(probs) == 1 and probs[0].startswith(
+            "rules.breakaway_band_readings (line 8):"), bad
+    assert parse_config(base + "  breakaway_band_readings: 0\n").rules.breakaway_band_readings == 0
+    for bad in ("-2", "1.5", "few"):
+        probs = problems_of(base + f"  breakaway_gain_readings: {bad}\n")
+        assert len(probs) == 1 and probs[0].startswith(
+            "rules.breakaway_gain_readings (line 8):"), bad
+    assert parse_config(base + "  breakaway_gain_readings: 0\n").rules.breakaway_gain_readings == 0
     probs = problems_of(base + "  breakaway_drift_per_s: -0.1\n")
     assert len(probs) == 1 and probs[0].startswith("rules.breakaway_drift_per_s (line 8): must")
+    for bad in ("0", "-3", "high", ".nan"):
+        probs = problems_of(base + f"  breakaway_theta_max: {bad}\n")
+        assert len(probs) == 1 and probs[0].startswith(
+            "rules.breakaway_theta_max (line 8):"), bad
     rules = parse_config(base + "  breakaway_dtheta_min: 0\n  breakaway_window_s: 1.5\n"
-                         "  breakaway_drift_per_s: 0\n").rules
+                         "  breakaway_drift_per_s: 0\n  breakaway_theta_max: 8\n").rules
     params = rules.to_rule_params(1.0)
     assert (params.breakaway_dtheta_min, params.breakaway_window_s,
-            params.breakaway_drift_per_s) == (0.0, 1.5, 0.0)
-    assert parse_config(MINIMAL).rules.to_rule_params(1.0).breakaway_drift_per_s == 0.1
+            params.breakaway_drift_per_s, params.breakaway_theta_max) == (0.0, 1.5, 0.0, 8.0)
+    default = parse_config(MINIMAL).rules.to_rule_params(1.0)
+    assert (default.breakaway_drift_per_s, default.breakaway_window_s,
+            default.breakaway_theta_max, default.breakaway_step_readings,
+            default.breakaway_band_readings, default.breakaway_gain_readings) == (
+        0.1, 0.3, 12.0, 1, 1, 1)
 
 
 def test_missing_dbc_and_sections(tmp_path: Path) -> None:

@@ -280,6 +280,9 @@ class RulesConfig:
     breakaway_window_s: float = _RULE_DEFAULTS["breakaway_window_s"]
     breakaway_drift_per_s: float = _RULE_DEFAULTS["breakaway_drift_per_s"]
     breakaway_step_readings: int = _RULE_DEFAULTS["breakaway_step_readings"]
+    breakaway_theta_max: float = _RULE_DEFAULTS["breakaway_theta_max"]
+    breakaway_band_readings: int = _RULE_DEFAULTS["breakaway_band_readings"]
+    breakaway_gain_readings: int = _RULE_DEFAULTS["breakaway_gain_readings"]
 
     def to_rule_params(self, theory_threshold_rad_s: float | None = None) -> RuleParams:
         """The core :class:`RuleParams`, with ``"theory"`` replaced by the given value.
@@ -1166,7 +1169,12 @@ def _rules(ck: _Checker, raw: Any) -> RulesConfig | None:
     window = ck.number(m, "breakaway_window_s", path, d.breakaway_window_s, gt=0)
     steps = ck.number(m, "breakaway_step_readings", path, d.breakaway_step_readings, ge=0,
                       integer=True)
-    if not _ok(thr, latch, diff, window, steps, *ints, *floats):
+    reading_max = ck.number(m, "breakaway_theta_max", path, d.breakaway_theta_max, gt=0)
+    band_n = ck.number(m, "breakaway_band_readings", path, d.breakaway_band_readings, ge=0,
+                       integer=True)
+    gain_n = ck.number(m, "breakaway_gain_readings", path, d.breakaway_gain_readings, ge=0,
+                       integer=True)
+    if not _ok(thr, latch, diff, window, steps, reading_max, band_n, gain_n, *ints, *floats):
         return None
     return RulesConfig(
         residual_threshold_rad_s=thr,
@@ -1187,6 +1195,9 @@ def _rules(ck: _Checker, raw: Any) -> RulesConfig | None:
         breakaway_window_s=window,
         breakaway_drift_per_s=floats[8],
         breakaway_step_readings=steps,
+        breakaway_theta_max=reading_max,
+        breakaway_band_readings=band_n,
+        breakaway_gain_readings=gain_n,
     )
 
 

@@ -11,6 +11,7 @@ then, in order, exactly once.
 
 from __future__ import annotations
 
+import itertools
 import math
 from pathlib import Path
 
@@ -355,18 +356,22 @@ def abs_stop(gains: Gains, fl: float = 0.2, fr: float = 0.3, fr0: float = 0.3,
 
 def test_steps_of_grip_in_an_abs_stop_raise_a_jump_on_that_wheel(gains: Gains) -> None:
     mu_s = load_config(CONFIG).tire.mu_s
-    assert load_config(CONFIG).rules.breakaway_step_readings == 2
+    assert load_config(CONFIG).rules.breakaway_step_readings == 1
     eng, events, sink = abs_stop(gains)
     assert sink == [] and eng.lone_slips["confirmed"] == 0  # rule 1 is blind here
     raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
     assert [(e.wheel, e.rule) for e in raised] == [(0, Rule.JUMP)]
-    # the second step, read in the cycle from 4.0 s
-    assert 4.1 <= raised[0].t_s <= 4.3
+    # the first step, read in the cycle from 3.5 s
+    assert 3.6 <= raised[0].t_s <= 3.8
     assert eng.step_alarms == [1, 0, 0, 0] and eng.alarms[(0, Rule.JUMP)] == 1
     # the reading: the friction carried, less the wheel's inertia share of the slip
     assert eng.breakaway_theta[0] == pytest.approx(mu_s / 0.2, rel=0.08)
     assert eng.breakaway_theta[1] == pytest.approx(mu_s / 0.3, rel=0.08)
-    # three readings in a row: one cycle later; 0: off
+    # two and three readings in a row: one and two cycles later (FL's reading waits
+    # for FR's, read in the same sample, so FL's state shows it at its next one); 0: off
+    _, events, _ = abs_stop(gains, breakaway_step_readings=2)
+    raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
+    assert len(raised) == 1 and 4.1 <= raised[0].t_s <= 4.35
     _, events, _ = abs_stop(gains, breakaway_step_readings=3)
     raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
     assert len(raised) == 1 and 4.6 <= raised[0].t_s <= 4.8
@@ -378,7 +383,9 @@ def test_steps_of_grip_in_an_abs_stop_raise_a_jump_on_that_wheel(gains: Gains) -
 def test_a_step_counts_only_if_the_axle_mate_reads_no_step(gains: Gains) -> None:
     """FL reads 1.2 less grip while FR reads 0.35 less (carrying 0.27, no step): FL's
     steps count. With FR at 2.5 less too (carrying 0.15) both wheels of the axle step
-    at once: the axle, not a tire, and neither counts."""
+    at once: the axle, not a tire, and neither counts. (Both are read in the same
+    sample, FL first: FL's reading waits for FR's, or FR's reading of the stop before
+    would let FL's count.)"""
     eng, events, _ = abs_stop(gains, fl=0.2, fr=0.27)
     raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
     assert [e.wheel for e in raised] == [0] and eng.step_alarms == [1, 0, 0, 0]
@@ -399,3 +406,121 @@ def test_a_step_counts_only_if_the_wheel_reads_less_grip_than_its_mate(
     assert not [e for e in events if e.new == WheelState.JUMP_FAULT]
     assert eng.step_alarms == [0, 0, 0, 0]
 
+
+
+def test_steps_above_the_projection_bound_count_up_to_the_reading_ceiling(
+    gains: Gains,
+) -> None:
+    """A tire losing grip on snow reads above observer.theta_max (6): FL carrying 0.12
+    reads 6.5-7.5 (mu_s / 0.12 less the wheel's inertia share), a step of 3.5 or more
+    against its 3.0, and raises the jump as at 0.2. With rules.breakaway_theta_max at
+    the projection bound those readings are dropped and nothing is raised; FL carrying
+    0.05 (reads 18, an ABS release's friction) is no grip reading under the default
+    ceiling of 12 either."""
+    cfg = load_config(CONFIG)
+    assert cfg.observer.theta_max == 6.0 and cfg.rules.breakaway_theta_max == 12.0
+    mu_s = cfg.tire.mu_s
+    eng, events, _ = abs_stop(gains, fl=0.12)
+    assert 6.5 <= eng.breakaway_theta[0] <= mu_s / 0.12
+    raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
+    assert [(e.wheel, e.rule) for e in raised] == [(0, Rule.JUMP)]
+    assert 3.6 <= raised[0].t_s <= 3.8 and eng.step_alarms == [1, 0, 0, 0]
+    eng, events, _ = abs_stop(gains, fl=0.12, breakaway_theta_max=6.0)
+    assert not [e for e in events if e.new == WheelState.JUMP_FAULT]
+    assert eng.step_alarms == [0, 0, 0, 0]
+    eng, events, _ = abs_stop(gains, fl=0.05)
+    assert eng.breakaway_theta[0] > 12.0
+    assert not [e for e in events if e.new == WheelState.JUMP_FAULT]
+    assert eng.step_alarms == [0, 0, 0, 0]
+
+
+# -- the breakaway band (rules.breakaway_band_readings) ----------------------------
+#
+# A shift in an ABS stop: FL and FR slip together for 0.15 s every 0.25 s from 2.0 s,
+# each cycle read. FL's grip falls a little every cycle (theta mu_s / demand from 3.0
+# to 7.2 in steps of 0.3: each less than a step against the reading before), FR's stays
+# at 3.0. Rule 2 judges nothing in a vehicle event, and no reading is a step.
+
+BAND_CYCLES = [2.0 + 0.25 * k for k in range(16)]
+BAND_THETAS = [3.0 + 0.3 * k for k in range(15)]
+
+
+def band_stop(gains: Gains, fr_follows: bool = False, fr_slips: bool = True,
+              **rules: float):
+    mu_s = load_config(CONFIG).tire.mu_s
+    eng = engine_theta0(gains, 2.5, **rules)
+    fl = [(0.0, 0.3)] + [(t0 - 0.05, mu_s / th)
+                         for t0, th in zip(BAND_CYCLES[1:], BAND_THETAS, strict=False)]
+    demand = {0: fl, 1: fl if fr_follows else [(0.0, 0.3)]}
+    events = []
+    reads: list[tuple[float, float, float]] = []
+    seen = -math.inf
+    for inp in braking([(0.0, 0.3)], [(t0, t0 + 0.15) for t0 in BAND_CYCLES], 6.0,
+                       v0_m_s=40.0, fr_slips=fr_slips, wheel_demand=demand):
+        events += eng.on_inputs(inp)
+        if eng.breakaway_t_s[0] != seen:
+            seen = eng.breakaway_t_s[0]
+            reads.append((seen, eng.breakaway_theta[0], eng.breakaway_theta[1]))
+    return eng, events, reads
+
+
+def test_readings_out_of_the_band_in_an_abs_stop_raise_a_shift(gains: Gains) -> None:
+    cfg = load_config(CONFIG)
+    assert cfg.rules.breakaway_band_readings == 1
+    out = cfg.band.theta_bar + cfg.band.dtheta_max + cfg.rules.breakaway_dtheta_min  # 5.25
+    eng, events, reads = band_stop(gains)
+    ths = [th for _t, th, _m in reads]
+    # the readings rise by less than a step each time, and end out of the band
+    assert all(b - a < 0.75 for a, b in itertools.pairwise(ths)), ths
+    assert max(ths) >= out + 0.5 and all(2.5 <= m <= 3.5 for _t, _th, m in reads)
+    raised = [e for e in events if e.new in (WheelState.JUMP_FAULT, WheelState.SHIFT_FAULT)]
+    assert [(e.wheel, e.new, e.rule) for e in raised] == [(0, WheelState.SHIFT_FAULT, Rule.SHIFT)]
+    assert eng.band_alarms == [1, 0, 0, 0] and eng.step_alarms == [0, 0, 0, 0]
+    assert eng.alarms[(0, Rule.SHIFT)] == 1 and eng.alarms[(0, Rule.JUMP)] == 0
+    # at the first reading at or above theta_bar + dtheta_max + dtheta_min (FL's
+    # reading waits for FR's, taken in the same sample: FL's state shows the alarm at
+    # its next sample)
+    t_out = [t for t, th, _m in reads if th >= out]
+    assert raised[0].t_s == pytest.approx(t_out[0] + DT_S, abs=1e-6)
+    # 0: off; two readings in a row: at the second
+    eng, events, _ = band_stop(gains, breakaway_band_readings=0)
+    assert not [e for e in events if e.new == WheelState.SHIFT_FAULT]
+    assert eng.band_alarms == [0, 0, 0, 0]
+    _, events, _ = band_stop(gains, breakaway_band_readings=2)
+    raised = [e for e in events if e.new == WheelState.SHIFT_FAULT]
+    assert len(raised) == 1 and raised[0].t_s == pytest.approx(t_out[1] + DT_S, abs=1e-6)
+
+
+def test_the_band_counts_only_against_a_mate_reading_inside_it(gains: Gains) -> None:
+    """Both front wheels read the same falling grip (the axle, not a tire), or FR does
+    not slip at all (no reading to compare: a wheel rolling free while the others slip
+    reads high too): no band alarm."""
+    eng, _events, reads = band_stop(gains, fr_follows=True)
+    assert max(m for _t, _th, m in reads) >= 5.25
+    assert eng.band_alarms == [0, 0, 0, 0]
+    eng, _events, _ = band_stop(gains, fr_slips=False)
+    assert eng.breakaway_theta[1] == math.inf and eng.band_alarms == [0, 0, 0, 0]
+
+
+def test_a_step_of_more_grip_raises_a_jump_against_a_mate_that_reads_less(
+    gains: Gains,
+) -> None:
+    """A jump *down* in theta: FL carries 0.5 from 2.6 s (reads about 1.8, 1.2 more
+    grip than its 3.0) while FR keeps 0.3: JUMP_FAULT on FL at the first such reading
+    (rules.breakaway_gain_readings 1), counted as a breakaway step. That is the 2.8 s
+    one, whose window (0.15-0.3 s back) already holds the larger friction; a loss of
+    grip shows one slip later, as the window's largest friction is still the old one.
+    Off with 0, and nothing when FR gains the same grip (the road, not a tire)."""
+    cfg = load_config(CONFIG)
+    assert cfg.rules.breakaway_gain_readings == 1
+    eng, events, sink = abs_stop(gains, fl=0.5)
+    assert sink == []
+    assert eng.breakaway_theta[0] == pytest.approx(cfg.tire.mu_s / 0.5, rel=0.1)
+    raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
+    assert [(e.wheel, e.rule) for e in raised] == [(0, Rule.JUMP)]
+    assert 2.8 <= raised[0].t_s <= 2.85 and eng.step_alarms == [1, 0, 0, 0]
+    eng, events, _ = abs_stop(gains, fl=0.5, breakaway_gain_readings=0)
+    assert not [e for e in events if e.new == WheelState.JUMP_FAULT]
+    eng, events, _ = abs_stop(gains, fl=0.5, fr=0.5)
+    assert not [e for e in events if e.new == WheelState.JUMP_FAULT]
+    assert eng.step_alarms == [0, 0, 0, 0]

@@ -81,3 +81,18 @@ def test_stale_is_not_a_fault_and_recovers() -> None:
     # A raised fault outranks STALE so the alarm stays visible.
     feed(r, 3, 0.08, 1.0, 2.5, 0.2)
     assert r.check_stale(1.0) == WheelState.JUMP_FAULT
+
+
+def test_alarms_raised_from_outside_the_rules_clear_as_theirs_do() -> None:
+    """raise_jump (the engine's breakaway step) and raise_shift (its breakaway band) set
+    the alarm once (a second call says it was raised already); unlatched, rule 1's or
+    rule 2's clean samples clear it."""
+    r = WheelRules(P, PAPER_BAND)
+    feed(r, 3, 0.0, 0.0, 2.5, 0.1)
+    assert r.raise_shift() and not r.raise_shift()
+    assert r.update(0.03, 0.0, 2.5, True).state == WheelState.SHIFT_FAULT
+    assert r.raise_jump() and not r.raise_jump()
+    assert r.update(0.04, 0.0, 2.5, True).state == WheelState.JUMP_FAULT  # jump shown first
+    ups = feed(r, 5, 0.05, 0.0, 2.5, 0.1)
+    assert ups[-1].state == WheelState.OK
+    assert sorted(rule for u in ups for rule in u.cleared) == [Rule.JUMP, Rule.SHIFT]

@@ -75,6 +75,27 @@ explain, as a bias in ``vr_hat`` and the residual. So:
   only if the wheel reads ``breakaway_dtheta_min`` less grip than its mate's latest
   reading too (a healthy rear wheel whose reference was one low reading, 3.3 on snow,
   read 4.3-4.4 like its mate for 1.4 s);
+* the breakaway band (not in the paper; rule 2 on the readings):
+  ``breakaway_band_readings`` readings of a wheel in a row at least
+  ``breakaway_dtheta_min`` above the band (``theta_bar + dtheta_max``) raise
+  SHIFT_FAULT (``Rule.SHIFT``; ``band_alarms`` counts them apart from rule 2). A shift
+  drifts faster than ``tau`` but by less than a step between two readings, so each
+  reading becomes the reference and the step never counts; and in ABS stops rule 2
+  judges nothing. A reading counts only against a recent reading of the axle mate
+  (within ``common_mode_hold_s``) that was inside that limit and at least
+  ``breakaway_dtheta_min`` below it: a wheel rolling free while the others slip
+  carries no friction and reads high, the wheels of an axle alike;
+* the step the other way (``breakaway_gain_readings``): a reading that shows more grip
+  than the reference by as much, against a recent mate reading that shows
+  ``breakaway_dtheta_min`` less grip and no such gain, raises JUMP_FAULT too (a jump
+  *down* in theta; ``step_alarms``). A gain that does not count becomes the reference;
+* a reading is judged against the mate's: while the mate slips and has not been read
+  yet (at most ``lone_slip_min_s``), the reading waits for it. Both wheels of an axle
+  that break away together are read in the same sample, one first, and that one
+  would be compared with the mate's reading of the cycle before;
+* a reading above ``breakaway_theta_max`` (12, a peak friction below mu_s / 12) is no
+  grip reading: an ABS release, or no torque signal. It is not the projection bound
+  ``theta_max``: a tire that loses grip on snow reads 5.5-6.5;
 * while a wheel slips its observer integrates with ``slip_substep_s`` steps;
 * rule 1 uses the residual against the axle mate's (``differential_residual``),
   so a bias both wheels of an axle share cancels;
@@ -164,8 +185,9 @@ class WheelSnapshot:
     """One wheel's view for metrics and displays (read-only)."""
 
     __slots__ = (
-        "breakaway_theta", "grip_bounds", "grip_consistent", "last_sample_s", "residual_rad_s",
-        "rule", "samples", "slip_m_s", "state", "step_alarms", "theta_hat", "x1_meas",
+        "band_alarms", "breakaway_theta", "grip_bounds", "grip_consistent", "last_sample_s",
+        "residual_rad_s", "rule", "samples", "slip_m_s", "state", "step_alarms", "theta_hat",
+        "x1_meas",
     )
 
     def __init__(
@@ -182,6 +204,7 @@ class WheelSnapshot:
         grip_consistent: int = 0,
         breakaway_theta: float = math.inf,
         step_alarms: int = 0,
+        band_alarms: int = 0,
     ) -> None:
         self.state: Final = state
         self.rule: Final = rule
@@ -195,6 +218,7 @@ class WheelSnapshot:
         self.grip_consistent: Final = grip_consistent  # lone slips the breakaway test passed
         self.breakaway_theta: Final = breakaway_theta  # last slip's reading (inf: none)
         self.step_alarms: Final = step_alarms  # jump alarms raised by the breakaway step
+        self.band_alarms: Final = band_alarms  # shift alarms raised by the breakaway band
 
 
 class Engine:
@@ -261,6 +285,7 @@ class Engine:
         self._x1_peak_prev = [0.0] * len(WHEELS)  # the bucket before
         self._x1_bucket_t = [-math.inf] * len(WHEELS)  # when this bucket began
         self._drift_per_s = float(rules.breakaway_drift_per_s)
+        self._reading_max = float(rules.breakaway_theta_max)  # above it: no grip reading
         # every slip, lone or in a vehicle event, is read once, lone_slip_min_s after
         # it began: when it began (None: not slipping) and whether it has been read
         self._slip_since: list[float | None] = [None] * len(WHEELS)
@@ -279,6 +304,18 @@ class Engine:
         self._step_run = [0] * len(WHEELS)
         #: per wheel, the jump alarms raised by the breakaway step (not rule 1)
         self.step_alarms = [0] * len(WHEELS)
+        # the breakaway band alarm: readings in a row out of the normal band, per wheel
+        self._band_n = int(rules.breakaway_band_readings)
+        self._band_run = [0] * len(WHEELS)
+        self._band_out = band.theta_bar + band.dtheta_max + self._breakaway_dtheta
+        # ... and of more grip (a step the other way), per wheel
+        self._gain_n = int(rules.breakaway_gain_readings)
+        self._gain_run = [0] * len(WHEELS)
+        # a grip reading waiting for the mate's slip to be read, and its step verdict
+        self._read_waits = [False] * len(WHEELS)
+        self._read_step = [False] * len(WHEELS)
+        #: per wheel, the shift alarms raised by the breakaway band (not rule 2)
+        self.band_alarms = [0] * len(WHEELS)
         #: per wheel, the lone slips rule 1 did not judge (the breakaway test)
         self.grip_consistent = [0] * len(WHEELS)
         #: when a list, every residual rule 1 judges is appended as (wheel, t_s, judged
@@ -541,20 +578,28 @@ class Engine:
             return False
         return theta - ref >= self._breakaway_dtheta + self._drift_per_s * (t - t_ref)
 
+    def _grip_gain(self, i: int, theta: float, t: float) -> bool:
+        """Whether ``theta``, read at ``t``, shows more grip than wheel ``i``'s reference
+        by more than drift allows (``_grip_step`` the other way); False without one or
+        with ``breakaway_gain_readings`` 0."""
+        ref = self._grip_ref[i]
+        if self._gain_n == 0 or ref == math.inf or self._grip_ref_t[i] > t:
+            return False
+        return ref - theta >= self._breakaway_dtheta + self._drift_per_s * (t - self._grip_ref_t[i])
+
     def _read_grip(self, i: int, t: float) -> bool:
         """Read wheel ``i``'s current slip at ``t``; returns whether the reading shows
         less grip than the wheel is known to have: a step against its reference, or
         no reference to judge it against (the breakaway test's second count).
 
-        A reading above the projection bound ``theta_max`` is no grip reading (the
-        wheel slipped carrying next to no friction, as in an ABS release, or no torque
-        is measured) and changes nothing else. Otherwise it becomes the reference
-        unless it is a step of grip against it; ``breakaway_step_readings`` steps in a
-        row raise JUMP_FAULT (the breakaway step, ``step_alarms``). If the axle mate
-        has a grip reading within ``common_mode_hold_s``, a step counts only if that
-        reading was no step against the mate's reference and this one is at least
-        ``breakaway_dtheta_min`` above it; one that does not count neither counts nor
-        breaks the row.
+        A reading above ``breakaway_theta_max`` is no grip reading (the wheel slipped
+        carrying next to no friction, as in an ABS release, or no torque is measured)
+        and changes nothing else. (That is not the projection bound ``theta_max``: a
+        tire that loses grip on snow reads 5.5-6.5, and readings run up to 10 % high.)
+        A grip reading is judged against the axle mate's (:meth:`_judge_reading`):
+        when the mate is slipping too and has not been read yet, this one waits for
+        it (at most ``lone_slip_min_s``), so that two wheels of an axle that break
+        away together are judged on both readings, whichever sample came first.
         """
         theta = self._grip_reading(i)
         self.breakaway_theta[i] = theta
@@ -562,32 +607,82 @@ class Engine:
         self._slip_read[i] = True
         step = self._grip_step(i, theta, t)
         loss = step or self._grip_ref[i] == math.inf
-        if not theta <= self.model.theta_max:
-            return loss
-        if self._breakaway_dtheta > 0.0 and step:
-            # it counts only if the axle mate's latest reading (within
-            # common_mode_hold_s) is no step, and this wheel reads breakaway_dtheta_min
-            # less grip than it: one tire lost grip, not the axle (a wheel that loses
-            # grip disturbs its mate's readings too, both wheels of an axle stepping
-            # at once is the axle's load or the road, and a low reference of the
-            # wheel's own is no fault)
-            m = i ^ 1
-            tm = self.breakaway_t_s[m]
-            th_m = self.breakaway_theta[m]
-            alone = True
-            if t - tm <= self._common_hold_s and th_m <= self.model.theta_max:
-                alone = (theta - th_m >= self._breakaway_dtheta
-                         and not self._grip_step(m, th_m, tm))
-            if alone:
+        m = i ^ 1
+        if theta <= self._reading_max:
+            if self._slip_since[m] is not None and not self._slip_read[m]:
+                self._read_waits[i] = True  # judged when the mate's slip is read
+                self._read_step[i] = step
+            else:
+                self._judge_reading(i, theta, t, step)
+        if self._read_waits[m]:
+            self._read_waits[m] = False
+            self._judge_reading(m, self.breakaway_theta[m], self.breakaway_t_s[m],
+                                self._read_step[m])
+        return loss
+
+    def _judge_reading(self, i: int, theta: float, t: float, step: bool) -> None:
+        """The breakaway step and band on wheel ``i``'s grip reading ``theta`` (read at
+        ``t``; ``step``: a step against the reference when it was read).
+
+        * A step of less grip, against a mate whose latest reading (within
+          ``common_mode_hold_s``) was no step against its own reference and reads
+          ``breakaway_dtheta_min`` more grip (or no such mate reading), counts;
+          ``breakaway_step_readings`` in a row raise JUMP_FAULT (``step_alarms``). A
+          step does not become the reference; one that does not count neither counts
+          nor breaks the row.
+        * A step of more grip (``_grip_gain``) counts only against a mate reading
+          within ``common_mode_hold_s`` that was no gain of its own and reads
+          ``breakaway_dtheta_min`` less grip; ``breakaway_gain_readings`` in a row raise
+          JUMP_FAULT too (``step_alarms``). One that counts does not become the
+          reference; one that does not is the wheel's grip now, like its mate's.
+        * A reading ``breakaway_dtheta_min`` above the band (``theta_bar +
+          dtheta_max``) counts against a mate reading within ``common_mode_hold_s``
+          inside that limit and ``breakaway_dtheta_min`` below it;
+          ``breakaway_band_readings`` in a row raise SHIFT_FAULT (``band_alarms``). One
+          that does not count neither counts nor breaks the row; a reading inside the
+          limit does.
+        * Otherwise the reading becomes the reference.
+        """
+        d = self._breakaway_dtheta
+        if d <= 0.0:
+            self._grip_ref[i] = theta
+            self._grip_ref_t[i] = t
+            return
+        m = i ^ 1
+        tm = self.breakaway_t_s[m]
+        th_m = self.breakaway_theta[m]
+        # the mate's latest reading is recent and a grip reading
+        near = t - tm <= self._common_hold_s and th_m <= self._reading_max
+        if theta >= self._band_out:
+            if near and theta - th_m >= d and th_m < self._band_out:
+                self._band_run[i] += 1
+                if self._band_run[i] == self._band_n and self.rules[i].raise_shift():
+                    self.alarms[(i, Rule.SHIFT)] += 1
+                    self.band_alarms[i] += 1
+        else:
+            self._band_run[i] = 0
+        if step:
+            # a wheel that loses grip disturbs its mate's readings too, both wheels of
+            # an axle stepping at once is the axle's load or the road, and a low
+            # reference of the wheel's own is no fault
+            if (not near or theta - th_m >= d) and not (near and self._grip_step(m, th_m, tm)):
+                self._gain_run[i] = 0
                 self._step_run[i] += 1
                 if self._step_run[i] == self._step_n and self.rules[i].raise_jump():
                     self.alarms[(i, Rule.JUMP)] += 1
                     self.step_alarms[i] += 1
-            return loss
+            return
         self._step_run[i] = 0
+        if (self._grip_gain(i, theta, t) and near and th_m - theta >= d
+                and not self._grip_gain(m, th_m, tm)):
+            self._gain_run[i] += 1
+            if self._gain_run[i] == self._gain_n and self.rules[i].raise_jump():
+                self.alarms[(i, Rule.JUMP)] += 1
+                self.step_alarms[i] += 1
+            return
+        self._gain_run[i] = 0
         self._grip_ref[i] = theta
         self._grip_ref_t[i] = t
-        return loss
 
     def _breakaway_test(self, i: int, t: float) -> None:
         """At the confirmation of wheel ``i``'s lone slip (at ``t``): a loss of grip?
@@ -686,6 +781,7 @@ class Engine:
             grip_consistent=self.grip_consistent[i],
             breakaway_theta=self.breakaway_theta[i],
             step_alarms=self.step_alarms[i],
+            band_alarms=self.band_alarms[i],
         )
 
     @property
@@ -699,6 +795,8 @@ class Engine:
                 r.reset()
                 self._drop_pending(i)
                 self._step_run[i] = 0
+                self._band_run[i] = 0
+                self._gain_run[i] = 0
 
     # -- persistence (plain data; the edge writes it atomically) ---------------
 

@@ -347,6 +347,26 @@ class RuleParams:
         breakaway_step_readings: the breakaway step (not in the paper): this many
             readings of a wheel in a row, lone slips or slips in a vehicle event (ABS),
             that are steps against its reference as above raise JUMP_FAULT; 0: off.
+        breakaway_theta_max: the largest reading that is a grip reading [-]: above it
+            (a peak friction below ``mu_s / breakaway_theta_max``, 0.075 for the
+            default 12) the wheel slipped carrying next to no friction (an ABS
+            release, no torque signal) and the reading changes no reference and
+            counts no step. It is not the observer's projection bound
+            ``theta_max`` (6): a tire that loses grip on snow reads 5.5-6.5.
+        breakaway_band_readings: the breakaway band (not in the paper; rule 2 on the
+            readings instead of theta_hat): this many readings of a wheel in a row at
+            least ``breakaway_dtheta_min`` above the band (``theta_bar + dtheta_max``)
+            raise SHIFT_FAULT, with the axle conditions of the step (the mate's
+            latest reading inside that limit and ``breakaway_dtheta_min`` below this
+            one); 0: off. A shift drifts faster than ``tau`` but by less than a step
+            between two readings, so each reading becomes the reference and the step
+            never counts; and in ABS stops rule 2 judges nothing.
+        breakaway_gain_readings: the breakaway step the other way (not in the paper):
+            this many readings of a wheel in a row that show more grip than its
+            reference by ``breakaway_dtheta_min + breakaway_drift_per_s * dt`` raise
+            JUMP_FAULT, if the axle mate has a reading within ``common_mode_hold_s``
+            that was no such gain of its own and shows ``breakaway_dtheta_min`` less
+            grip (a jump down in theta); 0: off.
     """
 
     residual_threshold_rad_s: float
@@ -364,9 +384,12 @@ class RuleParams:
     differential_residual: bool = True
     arm_learning_s: float = 0.3
     breakaway_dtheta_min: float = 0.75
-    breakaway_window_s: float = 0.5
+    breakaway_window_s: float = 0.3
     breakaway_drift_per_s: float = 0.1
-    breakaway_step_readings: int = 2
+    breakaway_step_readings: int = 1
+    breakaway_theta_max: float = 12.0
+    breakaway_band_readings: int = 1
+    breakaway_gain_readings: int = 1
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.residual_threshold_rad_s) and self.residual_threshold_rad_s > 0):
@@ -382,9 +405,11 @@ class RuleParams:
             v = getattr(self, name)
             if not (isinstance(v, int) and v >= 1):
                 raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
-        v = self.breakaway_step_readings
-        if not (isinstance(v, int) and v >= 0):
-            raise ValueError(f"breakaway_step_readings must be an integer >= 0, got {v!r}")
+        for name in ("breakaway_step_readings", "breakaway_band_readings",
+                     "breakaway_gain_readings"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and v >= 0):
+                raise ValueError(f"{name} must be an integer >= 0, got {v!r}")
         for name in (
             "excitation_min_slip_m_s",
             "excitation_hold_s",
@@ -399,5 +424,7 @@ class RuleParams:
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be >= 0, got {v!r}")
-        if not (math.isfinite(self.breakaway_window_s) and self.breakaway_window_s > 0):
-            raise ValueError(f"breakaway_window_s must be > 0, got {self.breakaway_window_s!r}")
+        for name in ("breakaway_window_s", "breakaway_theta_max"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be > 0, got {v!r}")

@@ -223,6 +223,15 @@ class WheelRules:
         self.jump_clean = 0
         return True
 
+    def raise_shift(self) -> bool:
+        """Raise the shift alarm from outside rule 2 (the engine's breakaway band);
+        True if it was not raised already. It clears as rule 2's does."""
+        if self.shift_active:
+            return False
+        self.shift_active = True
+        self.shift_clean = 0
+        return True
+
     def check_stale(self, now_s: float) -> WheelState:
         """Mark the wheel STALE when its last sample is older than ``stale_timeout_s``.
 
