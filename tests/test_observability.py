@@ -640,17 +640,25 @@ def test_demo_scrape_shows_the_breakaway_test(demo_scrape: Scrape) -> None:
     assert readings, "no breakaway reading of FL in any scrape"
     assert 0.95 <= readings[0] <= 1.3, readings[:3]  # the dry road
     assert 2.7 <= readings[-1] <= 3.6, readings[-3:]  # the faulty tire
-    # the breakaway step's alarms are a part of the jump alarms, on every wheel
+    # the breakaway step's alarms are a part of the jump alarms, the breakaway band's
+    # a part of the shift alarms, on every wheel
     steps: dict[str, float] = {}
+    bands: dict[str, float] = {}
     jumps: dict[str, float] = {}
+    shifts: dict[str, float] = {}
     for fam in text_string_to_metric_families(demo_scrape.texts[-1]):
         for smp in fam.samples:
             if smp.name == "tfdaemon_breakaway_step_alarms_total":
                 steps[smp.labels["wheel"]] = smp.value
+            elif smp.name == "tfdaemon_breakaway_band_alarms_total":
+                bands[smp.labels["wheel"]] = smp.value
             elif smp.name == "tfdaemon_alarms_total" and smp.labels["rule"] == "jump":
                 jumps[smp.labels["wheel"]] = smp.value
-    assert set(steps) == set(jumps) == {"FL", "FR", "RL", "RR"}
+            elif smp.name == "tfdaemon_alarms_total" and smp.labels["rule"] == "shift":
+                shifts[smp.labels["wheel"]] = smp.value
+    assert set(steps) == set(jumps) == set(bands) == set(shifts) == {"FL", "FR", "RL", "RR"}
     assert all(steps[w] <= jumps[w] for w in steps), (steps, jumps)
+    assert all(bands[w] <= shifts[w] for w in bands), (bands, shifts)
     assert jumps["FL"] >= 1 and all(jumps[w] == 0 for w in ("FR", "RL", "RR")), jumps
 
 

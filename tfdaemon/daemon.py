@@ -189,6 +189,7 @@ class Daemon:
         self._grip_published = [0] * len(WHEELS)
         self._consistent_published = [0] * len(WHEELS)
         self._steps_published = [0] * len(WHEELS)
+        self._bands_published = [0] * len(WHEELS)
         self._dirty = [False] * len(WHEELS)
         self._synced = [0, 0, 0]  # frames, used, unmapped already in the counters
         self._socket_drops_seen = 0  # the open socket's kernel drop count, counted
@@ -481,6 +482,7 @@ class Daemon:
         _count_up(self.metrics.consistent_counter(i), self._consistent_published, i,
                   s.grip_consistent)
         _count_up(self.metrics.step_counter(i), self._steps_published, i, s.step_alarms)
+        _count_up(self.metrics.band_counter(i), self._bands_published, i, s.band_alarms)
         if math.isfinite(s.breakaway_theta):
             self.metrics.set_breakaway(i, s.breakaway_theta)
 

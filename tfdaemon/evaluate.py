@@ -608,6 +608,8 @@ def run_drives(ctx: EvalContext, drives: Sequence[DriveSpec]) -> list[dict[str, 
             "alarms_raised": n_alarms,
             # of the jump alarms, those raised by the breakaway step, per wheel
             "step_alarms": {w: n for w, n in res.summary["breakaway_step_alarms"].items() if n},
+            # of the shift alarms, those raised by the breakaway band, per wheel
+            "band_alarms": {w: n for w, n in res.summary["breakaway_band_alarms"].items() if n},
             "states_s": state_shares(res.events, d.case.duration_s),
             "sim_wall_s": sim_wall / len(drives), "replay_wall_s": replay_wall,
         }

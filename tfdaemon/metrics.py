@@ -117,6 +117,14 @@ class Metrics:
             ["wheel"],
             registry=r,
         )
+        self.band_alarms = Counter(
+            "tfdaemon_breakaway_band_alarms_total",
+            "Shift alarms raised by the breakaway band (rules.breakaway_band_readings), not"
+            " by rule 2's theta_hat; they are counted in tfdaemon_alarms_total{rule=\"shift\"}"
+            " too.",
+            ["wheel"],
+            registry=r,
+        )
         self.alarms = Counter(
             "tfdaemon_alarms_total",
             "Alarms raised, by wheel and rule.",
@@ -217,6 +225,7 @@ class Metrics:
             self.breakaway_theta.labels(w).set(math.nan)
             self.grip_consistent.labels(w)
             self.step_alarms.labels(w)
+            self.band_alarms.labels(w)
             self.samples.labels(w)
             for rule in (Rule.JUMP, Rule.SHIFT):
                 self.alarms.labels(w, rule.name.lower())
@@ -245,6 +254,7 @@ class Metrics:
         self._grip_children = [self.grip_bounds.labels(w) for w in WHEELS]
         self._consistent_children = [self.grip_consistent.labels(w) for w in WHEELS]
         self._step_children = [self.step_alarms.labels(w) for w in WHEELS]
+        self._band_children = [self.band_alarms.labels(w) for w in WHEELS]
         self._breakaway_children = [self.breakaway_theta.labels(w) for w in WHEELS]
 
     def sample_counter(self, wheel: int) -> Any:
@@ -258,6 +268,9 @@ class Metrics:
 
     def step_counter(self, wheel: int) -> Any:
         return self._step_children[wheel]
+
+    def band_counter(self, wheel: int) -> Any:
+        return self._band_children[wheel]
 
     def set_breakaway(self, wheel: int, theta: float) -> None:
         self._breakaway_children[wheel].set(theta)

@@ -178,6 +178,9 @@ class Replayer:
             # of the jump alarms, those the breakaway step raised (not rule 1's residual)
             "breakaway_step_alarms": {w: self.engine.step_alarms[i]
                                       for i, w in enumerate(WHEELS)},
+            # of the shift alarms, those the breakaway band raised (not rule 2's theta_hat)
+            "breakaway_band_alarms": {w: self.engine.band_alarms[i]
+                                      for i, w in enumerate(WHEELS)},
             "final_states": {w: s.name for w, s in zip(WHEELS, self.engine.states, strict=False)},
             "final_theta_hat": {
                 w: _finite(self.engine.snapshot(i).theta_hat) for i, w in enumerate(WHEELS)
