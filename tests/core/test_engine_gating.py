@@ -170,11 +170,12 @@ DECEL_M_S2 = 2.0
 
 def braking(demand: list[tuple[float, float]], slips: list[tuple[float, float]],
             t_end_s: float, v0_m_s: float = 25.0, fr_slips: bool = False,
-            wheel_demand: dict[int, list[tuple[float, float]]] | None = None):
+            wheel_demand: dict[int, list[tuple[float, float]]] | None = None,
+            fr_only: tuple[float, ...] | None = None):
     """Frames at 100 Hz; ``demand`` holds (from_s, |mu|) steps (``wheel_demand`` may
     give a wheel its own); FL slips inside each (t0, t1) of ``slips``, ramping from 0
     to SLIP_M_S over 0.1 s from t0 (the other wheels roll; FR slips with FL when
-    ``fr_slips``)."""
+    ``fr_slips``, in the slips starting at ``fr_only`` only if given)."""
     veh = load_config(CONFIG).vehicle
     r, j, fn = veh.wheel_radius_m, veh.wheel_inertia_kg_m2, veh.normal_force_n
     omega_dot = -DECEL_M_S2 / r
@@ -187,7 +188,9 @@ def braking(demand: list[tuple[float, float]], slips: list[tuple[float, float]],
         v = v0_m_s - DECEL_M_S2 * t
         slip = sum(SLIP_M_S * min(max((t - t0) / 0.1, 0.0), 1.0)
                    for t0, t1 in slips if t < t1)
-        om = [(v - slip) / R_M, (v - (slip if fr_slips else 0.0)) / R_M] + [v / R_M] * 2
+        fr = sum(SLIP_M_S * min(max((t - t0) / 0.1, 0.0), 1.0) for t0, t1 in slips
+                 if t < t1 and (fr_only is None or t0 in fr_only)) if fr_slips else 0.0
+        om = [(v - slip) / R_M, (v - fr) / R_M] + [v / R_M] * 2
         yield WheelInputs(t, tuple(om), torques)
 
 
@@ -524,3 +527,29 @@ def test_a_step_of_more_grip_raises_a_jump_against_a_mate_that_reads_less(
     eng, events, _ = abs_stop(gains, fl=0.5, fr=0.5)
     assert not [e for e in events if e.new == WheelState.JUMP_FAULT]
     assert eng.step_alarms == [0, 0, 0, 0]
+
+
+def test_a_gain_counts_only_against_a_mate_read_after_the_reference(gains: Gains) -> None:
+    """Both front wheels carry 0.2 in a stop (read about 4.4 each, FL's reference),
+    then FL alone carries 0.3 in a slip at 3.5 s (reads about 3, a gain of 1.4). FR's
+    latest reading is from the same cycle as FL's reference, 0.85 s old: it shows the
+    road of the reference, not of now, so nothing is raised. With FR read in that slip
+    too (still 4.4), FL's gain counts."""
+    demand = {0: [(0.0, 0.2), (3.4, 0.3)], 1: [(0.0, 0.2)]}
+
+    def stop(fr_only: tuple[float, ...]) -> tuple[Engine, list]:
+        eng = engine_theta0(gains, 2.5)
+        events = []
+        for inp in braking([(0.0, 0.2)], [(2.0, 2.2), (2.5, 2.7), (3.5, 3.7)], 4.5,
+                           v0_m_s=40.0, fr_slips=True, wheel_demand=demand,
+                           fr_only=fr_only):
+            events += eng.on_inputs(inp)
+        return eng, [e for e in events if e.new == WheelState.JUMP_FAULT]
+
+    eng, raised = stop((2.0, 2.5))
+    assert eng.breakaway_t_s[1] < 3.0 and eng.breakaway_t_s[0] > 3.5
+    assert eng.breakaway_theta[1] - eng.breakaway_theta[0] >= 0.75 + 0.1 * 0.85
+    assert raised == [] and eng.step_alarms == [0, 0, 0, 0]
+    eng, raised = stop((2.0, 2.5, 3.5))
+    assert [(e.wheel, e.rule) for e in raised] == [(0, Rule.JUMP)]
+    assert eng.step_alarms == [1, 0, 0, 0]

@@ -86,8 +86,9 @@ explain, as a bias in ``vr_hat`` and the residual. So:
   ``breakaway_dtheta_min`` below it: a wheel rolling free while the others slip
   carries no friction and reads high, the wheels of an axle alike;
 * the step the other way (``breakaway_gain_readings``): a reading that shows more grip
-  than the reference by as much, against a recent mate reading that shows
-  ``breakaway_dtheta_min`` less grip and no such gain, raises JUMP_FAULT too (a jump
+  than the reference by as much, against a recent mate reading, taken after that
+  reference, that shows ``breakaway_dtheta_min`` less grip and no such gain, raises
+  JUMP_FAULT too (a jump
   *down* in theta; ``step_alarms``). A gain that does not count becomes the reference;
 * a reading is judged against the mate's: while the mate slips and has not been read
   yet (at most ``lone_slip_min_s``), the reading waits for it. Both wheels of an axle
@@ -631,8 +632,11 @@ class Engine:
           step does not become the reference; one that does not count neither counts
           nor breaks the row.
         * A step of more grip (``_grip_gain``) counts only against a mate reading
-          within ``common_mode_hold_s`` that was no gain of its own and reads
-          ``breakaway_dtheta_min`` less grip; ``breakaway_gain_readings`` in a row raise
+          within ``common_mode_hold_s``, taken after this wheel's reference, that was
+          no gain of its own and reads ``breakaway_dtheta_min`` less grip (the first
+          readings of a stop can read 25 % high on both wheels alike: a mate reading
+          from then shows no road the reference did not); ``breakaway_gain_readings``
+          in a row raise
           JUMP_FAULT too (``step_alarms``). One that counts does not become the
           reference; one that does not is the wheel's grip now, like its mate's.
         * A reading ``breakaway_dtheta_min`` above the band (``theta_bar +
@@ -673,8 +677,8 @@ class Engine:
                     self.step_alarms[i] += 1
             return
         self._step_run[i] = 0
-        if (self._grip_gain(i, theta, t) and near and th_m - theta >= d
-                and not self._grip_gain(m, th_m, tm)):
+        if (self._grip_gain(i, theta, t) and near and tm > self._grip_ref_t[i]
+                and th_m - theta >= d and not self._grip_gain(m, th_m, tm)):
             self._gain_run[i] += 1
             if self._gain_run[i] == self._gain_n and self.rules[i].raise_jump():
                 self.alarms[(i, Rule.JUMP)] += 1

@@ -364,9 +364,9 @@ class RuleParams:
         breakaway_gain_readings: the breakaway step the other way (not in the paper):
             this many readings of a wheel in a row that show more grip than its
             reference by ``breakaway_dtheta_min + breakaway_drift_per_s * dt`` raise
-            JUMP_FAULT, if the axle mate has a reading within ``common_mode_hold_s``
-            that was no such gain of its own and shows ``breakaway_dtheta_min`` less
-            grip (a jump down in theta); 0: off.
+            JUMP_FAULT, if the axle mate has a reading within ``common_mode_hold_s``,
+            taken after the wheel's reference, that was no such gain of its own and
+            shows ``breakaway_dtheta_min`` less grip (a jump down in theta); 0: off.
     """
 
     residual_threshold_rad_s: float
