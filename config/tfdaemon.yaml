@@ -148,11 +148,13 @@ rules:
   breakaway_drift_per_s: 0.1    # ... and this much more per second [1/s] above the wheel's
   #                             # last reading that was no such step (every slip is
   #                             # read): the road may change while a wheel does not slip
-  breakaway_step_readings: 1    # this many such steps of a wheel in a row, lone or in ABS
+  breakaway_step_readings: 2    # this many such steps of a wheel in a row, lone or in ABS
   #                             # stops, raise JUMP_FAULT (not in the paper); 0: off
+  breakaway_step_at_once_dtheta: 1.25  # ... one step this large (over the reference and
+  #                             # the axle mate's reading) at once; 0: never
   breakaway_theta_max: 12.0     # a reading above this (peak friction below mu_s/12) is
   #                             # no grip reading: an ABS release, no torque signal
-  breakaway_band_readings: 1    # this many readings in a row breakaway_dtheta_min above
+  breakaway_band_readings: 2    # this many readings in a row breakaway_dtheta_min above
   #                             # the band raise SHIFT_FAULT (not in the paper); 0: off
   breakaway_gain_readings: 1    # this many steps of more grip in a row (against an axle
   #                             # mate that reads less) raise JUMP_FAULT; 0: off

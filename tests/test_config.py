@@ -298,6 +298,9 @@ def test_breakaway_keys_are_checked() -> None:
         assert len(probs) == 1 and probs[0].startswith(
             "rules.breakaway_gain_readings (line 8):"), bad
     assert parse_config(base + "  breakaway_gain_readings: 0\n").rules.breakaway_gain_readings == 0
+    probs = problems_of(base + "  breakaway_step_at_once_dtheta: -1\n")
+    assert len(probs) == 1 and probs[0].startswith(
+        "rules.breakaway_step_at_once_dtheta (line 8): must")
     probs = problems_of(base + "  breakaway_drift_per_s: -0.1\n")
     assert len(probs) == 1 and probs[0].startswith("rules.breakaway_drift_per_s (line 8): must")
     for bad in ("0", "-3", "high", ".nan"):
@@ -312,8 +315,8 @@ def test_breakaway_keys_are_checked() -> None:
     default = parse_config(MINIMAL).rules.to_rule_params(1.0)
     assert (default.breakaway_drift_per_s, default.breakaway_window_s,
             default.breakaway_theta_max, default.breakaway_step_readings,
-            default.breakaway_band_readings, default.breakaway_gain_readings) == (
-        0.1, 0.3, 12.0, 1, 1, 1)
+            default.breakaway_band_readings, default.breakaway_gain_readings,
+            default.breakaway_step_at_once_dtheta) == (0.1, 0.3, 12.0, 2, 2, 1, 1.25)
 
 
 def test_missing_dbc_and_sections(tmp_path: Path) -> None:

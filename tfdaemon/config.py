@@ -280,6 +280,7 @@ class RulesConfig:
     breakaway_window_s: float = _RULE_DEFAULTS["breakaway_window_s"]
     breakaway_drift_per_s: float = _RULE_DEFAULTS["breakaway_drift_per_s"]
     breakaway_step_readings: int = _RULE_DEFAULTS["breakaway_step_readings"]
+    breakaway_step_at_once_dtheta: float = _RULE_DEFAULTS["breakaway_step_at_once_dtheta"]
     breakaway_theta_max: float = _RULE_DEFAULTS["breakaway_theta_max"]
     breakaway_band_readings: int = _RULE_DEFAULTS["breakaway_band_readings"]
     breakaway_gain_readings: int = _RULE_DEFAULTS["breakaway_gain_readings"]
@@ -1161,7 +1162,8 @@ def _rules(ck: _Checker, raw: Any) -> RulesConfig | None:
         ck.number(m, n, path, getattr(d, n), ge=0)
         for n in ("excitation_min_slip_m_s", "excitation_hold_s", "stale_timeout_s",
                   "min_speed_m_s", "arm_learning_s", "common_mode_hold_s", "lone_slip_min_s",
-                  "breakaway_dtheta_min", "breakaway_drift_per_s")
+                  "breakaway_dtheta_min", "breakaway_drift_per_s",
+                  "breakaway_step_at_once_dtheta")
     ]
     if _ok(floats[2]) and floats[2] == 0:
         ck.error((*path, "stale_timeout_s"), "must be > 0")
@@ -1194,6 +1196,7 @@ def _rules(ck: _Checker, raw: Any) -> RulesConfig | None:
         breakaway_dtheta_min=floats[7],
         breakaway_window_s=window,
         breakaway_drift_per_s=floats[8],
+        breakaway_step_at_once_dtheta=floats[9],
         breakaway_step_readings=steps,
         breakaway_theta_max=reading_max,
         breakaway_band_readings=band_n,

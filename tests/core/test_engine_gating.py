@@ -359,22 +359,24 @@ def abs_stop(gains: Gains, fl: float = 0.2, fr: float = 0.3, fr0: float = 0.3,
 
 def test_steps_of_grip_in_an_abs_stop_raise_a_jump_on_that_wheel(gains: Gains) -> None:
     mu_s = load_config(CONFIG).tire.mu_s
-    assert load_config(CONFIG).rules.breakaway_step_readings == 1
+    rules = load_config(CONFIG).rules
+    assert rules.breakaway_step_readings == 2 and rules.breakaway_step_at_once_dtheta == 1.25
     eng, events, sink = abs_stop(gains)
     assert sink == [] and eng.lone_slips["confirmed"] == 0  # rule 1 is blind here
     raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
     assert [(e.wheel, e.rule) for e in raised] == [(0, Rule.JUMP)]
-    # the first step, read in the cycle from 3.5 s
-    assert 3.6 <= raised[0].t_s <= 3.8
+    # the second step, read in the cycle from 4.0 s (FL's reading waits for FR's, read
+    # in the same sample, so FL's state shows it at its next one); the first, 1.1
+    # above the reference, is no step to raise at once
+    assert 4.1 <= raised[0].t_s <= 4.35
     assert eng.step_alarms == [1, 0, 0, 0] and eng.alarms[(0, Rule.JUMP)] == 1
     # the reading: the friction carried, less the wheel's inertia share of the slip
     assert eng.breakaway_theta[0] == pytest.approx(mu_s / 0.2, rel=0.08)
     assert eng.breakaway_theta[1] == pytest.approx(mu_s / 0.3, rel=0.08)
-    # two and three readings in a row: one and two cycles later (FL's reading waits
-    # for FR's, read in the same sample, so FL's state shows it at its next one); 0: off
-    _, events, _ = abs_stop(gains, breakaway_step_readings=2)
+    # one and three readings in a row: one cycle earlier and later; 0: off
+    _, events, _ = abs_stop(gains, breakaway_step_readings=1)
     raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
-    assert len(raised) == 1 and 4.1 <= raised[0].t_s <= 4.35
+    assert len(raised) == 1 and 3.6 <= raised[0].t_s <= 3.8
     _, events, _ = abs_stop(gains, breakaway_step_readings=3)
     raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
     assert len(raised) == 1 and 4.6 <= raised[0].t_s <= 4.8
@@ -427,7 +429,11 @@ def test_steps_above_the_projection_bound_count_up_to_the_reading_ceiling(
     assert 6.5 <= eng.breakaway_theta[0] <= mu_s / 0.12
     raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
     assert [(e.wheel, e.rule) for e in raised] == [(0, Rule.JUMP)]
+    # a step of 3.5 and more: raised at once, at the first reading of the second stop
     assert 3.6 <= raised[0].t_s <= 3.8 and eng.step_alarms == [1, 0, 0, 0]
+    _, events, _ = abs_stop(gains, fl=0.12, breakaway_step_at_once_dtheta=0.0)
+    raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
+    assert len(raised) == 1 and 4.1 <= raised[0].t_s <= 4.35  # 0: the second reading
     eng, events, _ = abs_stop(gains, fl=0.12, breakaway_theta_max=6.0)
     assert not [e for e in events if e.new == WheelState.JUMP_FAULT]
     assert eng.step_alarms == [0, 0, 0, 0]
@@ -469,7 +475,7 @@ def band_stop(gains: Gains, fr_follows: bool = False, fr_slips: bool = True,
 
 def test_readings_out_of_the_band_in_an_abs_stop_raise_a_shift(gains: Gains) -> None:
     cfg = load_config(CONFIG)
-    assert cfg.rules.breakaway_band_readings == 1
+    assert cfg.rules.breakaway_band_readings == 2
     out = cfg.band.theta_bar + cfg.band.dtheta_max + cfg.rules.breakaway_dtheta_min  # 5.25
     eng, events, reads = band_stop(gains)
     ths = [th for _t, th, _m in reads]
@@ -480,18 +486,18 @@ def test_readings_out_of_the_band_in_an_abs_stop_raise_a_shift(gains: Gains) -> 
     assert [(e.wheel, e.new, e.rule) for e in raised] == [(0, WheelState.SHIFT_FAULT, Rule.SHIFT)]
     assert eng.band_alarms == [1, 0, 0, 0] and eng.step_alarms == [0, 0, 0, 0]
     assert eng.alarms[(0, Rule.SHIFT)] == 1 and eng.alarms[(0, Rule.JUMP)] == 0
-    # at the first reading at or above theta_bar + dtheta_max + dtheta_min (FL's
-    # reading waits for FR's, taken in the same sample: FL's state shows the alarm at
-    # its next sample)
+    # at the second reading in a row at or above theta_bar + dtheta_max + dtheta_min
+    # (FL's reading waits for FR's, taken in the same sample: FL's state shows the
+    # alarm at its next sample)
     t_out = [t for t, th, _m in reads if th >= out]
-    assert raised[0].t_s == pytest.approx(t_out[0] + DT_S, abs=1e-6)
-    # 0: off; two readings in a row: at the second
+    assert raised[0].t_s == pytest.approx(t_out[1] + DT_S, abs=1e-6)
+    # 0: off; one reading: at the first
     eng, events, _ = band_stop(gains, breakaway_band_readings=0)
     assert not [e for e in events if e.new == WheelState.SHIFT_FAULT]
     assert eng.band_alarms == [0, 0, 0, 0]
-    _, events, _ = band_stop(gains, breakaway_band_readings=2)
+    _, events, _ = band_stop(gains, breakaway_band_readings=1)
     raised = [e for e in events if e.new == WheelState.SHIFT_FAULT]
-    assert len(raised) == 1 and raised[0].t_s == pytest.approx(t_out[1] + DT_S, abs=1e-6)
+    assert len(raised) == 1 and raised[0].t_s == pytest.approx(t_out[0] + DT_S, abs=1e-6)
 
 
 def test_the_band_counts_only_against_a_mate_reading_inside_it(gains: Gains) -> None:

@@ -303,6 +303,7 @@ class Engine:
         # the breakaway step alarm: readings in a row that were steps, per wheel
         self._step_n = int(rules.breakaway_step_readings)
         self._step_run = [0] * len(WHEELS)
+        self._step_at_once = float(rules.breakaway_step_at_once_dtheta)
         #: per wheel, the jump alarms raised by the breakaway step (not rule 1)
         self.step_alarms = [0] * len(WHEELS)
         # the breakaway band alarm: readings in a row out of the normal band, per wheel
@@ -628,9 +629,10 @@ class Engine:
         * A step of less grip, against a mate whose latest reading (within
           ``common_mode_hold_s``) was no step against its own reference and reads
           ``breakaway_dtheta_min`` more grip (or no such mate reading), counts;
-          ``breakaway_step_readings`` in a row raise JUMP_FAULT (``step_alarms``). A
-          step does not become the reference; one that does not count neither counts
-          nor breaks the row.
+          ``breakaway_step_readings`` in a row raise JUMP_FAULT (``step_alarms``), one
+          at once if it is ``breakaway_step_at_once_dtheta`` above the reference
+          (beyond drift) and the mate's reading. A step does not become the reference;
+          one that does not count neither counts nor breaks the row.
         * A step of more grip (``_grip_gain``) counts only against a mate reading
           within ``common_mode_hold_s``, taken after this wheel's reference, that was
           no gain of its own and reads ``breakaway_dtheta_min`` less grip (the first
@@ -672,7 +674,14 @@ class Engine:
             if (not near or theta - th_m >= d) and not (near and self._grip_step(m, th_m, tm)):
                 self._gain_run[i] = 0
                 self._step_run[i] += 1
-                if self._step_run[i] == self._step_n and self.rules[i].raise_jump():
+                n = self._step_n
+                big = self._step_at_once
+                # a step this large (against the reference beyond drift, and the mate's
+                # recent reading if any) raises at once
+                now = (n > 0 and big > 0.0 and (not near or theta - th_m >= big)
+                       and theta - self._grip_ref[i]
+                       >= big + self._drift_per_s * (t - self._grip_ref_t[i]))
+                if (self._step_run[i] == n or now) and self.rules[i].raise_jump():
                     self.alarms[(i, Rule.JUMP)] += 1
                     self.step_alarms[i] += 1
             return

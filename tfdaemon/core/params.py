@@ -347,6 +347,12 @@ class RuleParams:
         breakaway_step_readings: the breakaway step (not in the paper): this many
             readings of a wheel in a row, lone slips or slips in a vehicle event (ABS),
             that are steps against its reference as above raise JUMP_FAULT; 0: off.
+        breakaway_step_at_once_dtheta: a step at least this far above the reference
+            (beyond the drift allowance) and above the axle mate's recent reading, if
+            there is one, raises the breakaway step's JUMP_FAULT at once, without
+            waiting for ``breakaway_step_readings`` [-]; 0: never. Single steps of
+            healthy wheels reach 1.1-1.2 at the end of ABS stops (measured), a jump
+            of 1.5 reads 1.25 or more at its second slip.
         breakaway_theta_max: the largest reading that is a grip reading [-]: above it
             (a peak friction below ``mu_s / breakaway_theta_max``, 0.075 for the
             default 12) the wheel slipped carrying next to no friction (an ABS
@@ -386,9 +392,10 @@ class RuleParams:
     breakaway_dtheta_min: float = 0.75
     breakaway_window_s: float = 0.3
     breakaway_drift_per_s: float = 0.1
-    breakaway_step_readings: int = 1
+    breakaway_step_readings: int = 2
+    breakaway_step_at_once_dtheta: float = 1.25
     breakaway_theta_max: float = 12.0
-    breakaway_band_readings: int = 1
+    breakaway_band_readings: int = 2
     breakaway_gain_readings: int = 1
 
     def __post_init__(self) -> None:
@@ -420,6 +427,7 @@ class RuleParams:
             "lone_slip_min_s",
             "breakaway_dtheta_min",
             "breakaway_drift_per_s",
+            "breakaway_step_at_once_dtheta",
         ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
