@@ -514,34 +514,40 @@ def test_the_band_counts_only_against_a_mate_reading_inside_it(gains: Gains) -> 
 def test_a_step_of_more_grip_raises_a_jump_against_a_mate_that_reads_less(
     gains: Gains,
 ) -> None:
-    """A jump *down* in theta: FL carries 0.5 from 2.6 s (reads about 1.8, 1.2 more
-    grip than its 3.0) while FR keeps 0.3: JUMP_FAULT on FL at the first such reading
+    """A jump *down* in theta: FL carries 0.7 from 2.6 s (reads 1.3-1.45, 1.4 and more
+    grip than its 2.9) while FR keeps 0.3: JUMP_FAULT on FL at the first such reading
     (rules.breakaway_gain_readings 1), counted as a breakaway step. That is the 2.8 s
     one, whose window (0.15-0.3 s back) already holds the larger friction; a loss of
     grip shows one slip later, as the window's largest friction is still the old one.
-    Off with 0, and nothing when FR gains the same grip (the road, not a tire)."""
+    Off with 0, nothing when FR gains the same grip (the road, not a tire), and
+    nothing for a gain of 1.2 (FL at 0.5): a gain must be as large as a step raised
+    at once (rules.breakaway_step_at_once_dtheta, 1.25; a healthy wheel on snow read
+    1.1 more grip twice, one friction peak in two windows)."""
     cfg = load_config(CONFIG)
     assert cfg.rules.breakaway_gain_readings == 1
-    eng, events, sink = abs_stop(gains, fl=0.5)
+    eng, events, sink = abs_stop(gains, fl=0.7)
     assert sink == []
-    assert eng.breakaway_theta[0] == pytest.approx(cfg.tire.mu_s / 0.5, rel=0.1)
+    assert eng.breakaway_theta[0] == pytest.approx(cfg.tire.mu_s / 0.7, rel=0.1)
     raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
     assert [(e.wheel, e.rule) for e in raised] == [(0, Rule.JUMP)]
     assert 2.8 <= raised[0].t_s <= 2.85 and eng.step_alarms == [1, 0, 0, 0]
-    eng, events, _ = abs_stop(gains, fl=0.5, breakaway_gain_readings=0)
+    eng, events, _ = abs_stop(gains, fl=0.7, breakaway_gain_readings=0)
     assert not [e for e in events if e.new == WheelState.JUMP_FAULT]
-    eng, events, _ = abs_stop(gains, fl=0.5, fr=0.5)
+    eng, events, _ = abs_stop(gains, fl=0.7, fr=0.7)
     assert not [e for e in events if e.new == WheelState.JUMP_FAULT]
     assert eng.step_alarms == [0, 0, 0, 0]
+    eng, events, _ = abs_stop(gains, fl=0.5)
+    assert eng.breakaway_theta[1] - eng.breakaway_theta[0] < 1.25
+    assert not [e for e in events if e.new == WheelState.JUMP_FAULT]
 
 
 def test_a_gain_counts_only_against_a_mate_read_after_the_reference(gains: Gains) -> None:
     """Both front wheels carry 0.2 in a stop (read about 4.4 each, FL's reference),
-    then FL alone carries 0.3 in a slip at 3.5 s (reads about 3, a gain of 1.4). FR's
+    then FL alone carries 0.4 in a slip at 3.5 s (reads about 2.2, a gain of 2). FR's
     latest reading is from the same cycle as FL's reference, 0.85 s old: it shows the
     road of the reference, not of now, so nothing is raised. With FR read in that slip
     too (still 4.4), FL's gain counts."""
-    demand = {0: [(0.0, 0.2), (3.4, 0.3)], 1: [(0.0, 0.2)]}
+    demand = {0: [(0.0, 0.2), (3.4, 0.4)], 1: [(0.0, 0.2)]}
 
     def stop(fr_only: tuple[float, ...]) -> tuple[Engine, list]:
         eng = engine_theta0(gains, 2.5)
@@ -554,7 +560,7 @@ def test_a_gain_counts_only_against_a_mate_read_after_the_reference(gains: Gains
 
     eng, raised = stop((2.0, 2.5))
     assert eng.breakaway_t_s[1] < 3.0 and eng.breakaway_t_s[0] > 3.5
-    assert eng.breakaway_theta[1] - eng.breakaway_theta[0] >= 0.75 + 0.1 * 0.85
+    assert eng.breakaway_theta[1] - eng.breakaway_theta[0] >= 1.25 + 0.1 * 0.85
     assert raised == [] and eng.step_alarms == [0, 0, 0, 0]
     eng, raised = stop((2.0, 2.5, 3.5))
     assert [(e.wheel, e.rule) for e in raised] == [(0, Rule.JUMP)]

@@ -86,9 +86,9 @@ explain, as a bias in ``vr_hat`` and the residual. So:
   ``breakaway_dtheta_min`` below it: a wheel rolling free while the others slip
   carries no friction and reads high, the wheels of an axle alike;
 * the step the other way (``breakaway_gain_readings``): a reading that shows more grip
-  than the reference by as much, against a recent mate reading, taken after that
-  reference, that shows ``breakaway_dtheta_min`` less grip and no such gain, raises
-  JUMP_FAULT too (a jump
+  than the reference by ``breakaway_step_at_once_dtheta`` (1.25) plus drift, against
+  a recent mate reading, taken after that reference, that shows as much less grip and
+  no gain of its own, raises JUMP_FAULT too (a jump
   *down* in theta; ``step_alarms``). A gain that does not count becomes the reference;
 * a reading is judged against the mate's: while the mate slips and has not been read
   yet (at most ``lone_slip_min_s``), the reading waits for it. Both wheels of an axle
@@ -580,14 +580,14 @@ class Engine:
             return False
         return theta - ref >= self._breakaway_dtheta + self._drift_per_s * (t - t_ref)
 
-    def _grip_gain(self, i: int, theta: float, t: float) -> bool:
+    def _grip_gain(self, i: int, theta: float, t: float, size: float) -> bool:
         """Whether ``theta``, read at ``t``, shows more grip than wheel ``i``'s reference
-        by more than drift allows (``_grip_step`` the other way); False without one or
-        with ``breakaway_gain_readings`` 0."""
+        by ``size`` plus the drift allowance (``_grip_step`` the other way); False
+        without a reference or with ``breakaway_gain_readings`` 0."""
         ref = self._grip_ref[i]
         if self._gain_n == 0 or ref == math.inf or self._grip_ref_t[i] > t:
             return False
-        return ref - theta >= self._breakaway_dtheta + self._drift_per_s * (t - self._grip_ref_t[i])
+        return ref - theta >= size + self._drift_per_s * (t - self._grip_ref_t[i])
 
     def _read_grip(self, i: int, t: float) -> bool:
         """Read wheel ``i``'s current slip at ``t``; returns whether the reading shows
@@ -633,9 +633,12 @@ class Engine:
           at once if it is ``breakaway_step_at_once_dtheta`` above the reference
           (beyond drift) and the mate's reading. A step does not become the reference;
           one that does not count neither counts nor breaks the row.
-        * A step of more grip (``_grip_gain``) counts only against a mate reading
-          within ``common_mode_hold_s``, taken after this wheel's reference, that was
-          no gain of its own and reads ``breakaway_dtheta_min`` less grip (the first
+        * A step of more grip (``_grip_gain``), as large as a step raised at once
+          (``breakaway_step_at_once_dtheta``, at least ``breakaway_dtheta_min``),
+          counts only against a mate reading within ``common_mode_hold_s``, taken
+          after this wheel's reference, that was no gain of its own and reads as much
+          less grip (a healthy wheel read 1.1 more grip than its reference twice in a
+          snowy stop, one friction peak in two windows; the first
           readings of a stop can read 25 % high on both wheels alike: a mate reading
           from then shows no road the reference did not); ``breakaway_gain_readings``
           in a row raise
@@ -686,8 +689,9 @@ class Engine:
                     self.step_alarms[i] += 1
             return
         self._step_run[i] = 0
-        if (self._grip_gain(i, theta, t) and near and tm > self._grip_ref_t[i]
-                and th_m - theta >= d and not self._grip_gain(m, th_m, tm)):
+        g = max(d, self._step_at_once)  # a gain is as large as a step raised at once
+        if (self._grip_gain(i, theta, t, g) and near and tm > self._grip_ref_t[i]
+                and th_m - theta >= g and not self._grip_gain(m, th_m, tm, d)):
             self._gain_run[i] += 1
             if self._gain_run[i] == self._gain_n and self.rules[i].raise_jump():
                 self.alarms[(i, Rule.JUMP)] += 1

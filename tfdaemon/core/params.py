@@ -369,10 +369,11 @@ class RuleParams:
             never counts; and in ABS stops rule 2 judges nothing.
         breakaway_gain_readings: the breakaway step the other way (not in the paper):
             this many readings of a wheel in a row that show more grip than its
-            reference by ``breakaway_dtheta_min + breakaway_drift_per_s * dt`` raise
-            JUMP_FAULT, if the axle mate has a reading within ``common_mode_hold_s``,
-            taken after the wheel's reference, that was no such gain of its own and
-            shows ``breakaway_dtheta_min`` less grip (a jump down in theta); 0: off.
+            reference by ``g + breakaway_drift_per_s * dt`` raise JUMP_FAULT, if the
+            axle mate has a reading within ``common_mode_hold_s``, taken after the
+            wheel's reference, that was no gain of its own and shows ``g`` less grip
+            (a jump down in theta); ``g`` is ``breakaway_step_at_once_dtheta``, at
+            least ``breakaway_dtheta_min``; 0: off.
     """
 
     residual_threshold_rad_s: float
