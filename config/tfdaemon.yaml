@@ -150,7 +150,7 @@ rules:
   #                             # read): the road may change while a wheel does not slip
   breakaway_step_readings: 2    # this many such steps of a wheel in a row, lone or in ABS
   #                             # stops, raise JUMP_FAULT (not in the paper); 0: off
-  breakaway_step_at_once_dtheta: 1.25  # ... one step this large (over the reference and
+  breakaway_step_at_once_dtheta: 1.5  # ... one step this large (over the reference and
   #                             # the axle mate's reading) at once; 0: never
   breakaway_theta_max: 12.0     # a reading above this (peak friction below mu_s/12) is
   #                             # no grip reading: an ABS release, no torque signal

@@ -316,7 +316,7 @@ def test_breakaway_keys_are_checked() -> None:
     assert (default.breakaway_drift_per_s, default.breakaway_window_s,
             default.breakaway_theta_max, default.breakaway_step_readings,
             default.breakaway_band_readings, default.breakaway_gain_readings,
-            default.breakaway_step_at_once_dtheta) == (0.1, 0.3, 12.0, 2, 2, 1, 1.25)
+            default.breakaway_step_at_once_dtheta) == (0.1, 0.3, 12.0, 2, 2, 1, 1.5)
 
 
 def test_missing_dbc_and_sections(tmp_path: Path) -> None:

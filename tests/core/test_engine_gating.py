@@ -360,7 +360,7 @@ def abs_stop(gains: Gains, fl: float = 0.2, fr: float = 0.3, fr0: float = 0.3,
 def test_steps_of_grip_in_an_abs_stop_raise_a_jump_on_that_wheel(gains: Gains) -> None:
     mu_s = load_config(CONFIG).tire.mu_s
     rules = load_config(CONFIG).rules
-    assert rules.breakaway_step_readings == 2 and rules.breakaway_step_at_once_dtheta == 1.25
+    assert rules.breakaway_step_readings == 2 and rules.breakaway_step_at_once_dtheta == 1.5
     eng, events, sink = abs_stop(gains)
     assert sink == [] and eng.lone_slips["confirmed"] == 0  # rule 1 is blind here
     raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
@@ -514,30 +514,30 @@ def test_the_band_counts_only_against_a_mate_reading_inside_it(gains: Gains) -> 
 def test_a_step_of_more_grip_raises_a_jump_against_a_mate_that_reads_less(
     gains: Gains,
 ) -> None:
-    """A jump *down* in theta: FL carries 0.7 from 2.6 s (reads 1.3-1.45, 1.4 and more
+    """A jump *down* in theta: FL carries 0.9 from 2.6 s (reads 1.0-1.2, 1.7 and more
     grip than its 2.9) while FR keeps 0.3: JUMP_FAULT on FL at the first such reading
     (rules.breakaway_gain_readings 1), counted as a breakaway step. That is the 2.8 s
     one, whose window (0.15-0.3 s back) already holds the larger friction; a loss of
     grip shows one slip later, as the window's largest friction is still the old one.
     Off with 0, nothing when FR gains the same grip (the road, not a tire), and
-    nothing for a gain of 1.2 (FL at 0.5): a gain must be as large as a step raised
-    at once (rules.breakaway_step_at_once_dtheta, 1.25; a healthy wheel on snow read
+    nothing for a gain of 1.1 (FL at 0.5): a gain must be as large as a step raised
+    at once (rules.breakaway_step_at_once_dtheta, 1.5; a healthy wheel on snow read
     1.1 more grip twice, one friction peak in two windows)."""
     cfg = load_config(CONFIG)
     assert cfg.rules.breakaway_gain_readings == 1
-    eng, events, sink = abs_stop(gains, fl=0.7)
+    eng, events, sink = abs_stop(gains, fl=0.9)
     assert sink == []
-    assert eng.breakaway_theta[0] == pytest.approx(cfg.tire.mu_s / 0.7, rel=0.1)
+    assert eng.breakaway_theta[0] == pytest.approx(cfg.tire.mu_s / 0.9, rel=0.15)
     raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
     assert [(e.wheel, e.rule) for e in raised] == [(0, Rule.JUMP)]
     assert 2.8 <= raised[0].t_s <= 2.85 and eng.step_alarms == [1, 0, 0, 0]
-    eng, events, _ = abs_stop(gains, fl=0.7, breakaway_gain_readings=0)
+    eng, events, _ = abs_stop(gains, fl=0.9, breakaway_gain_readings=0)
     assert not [e for e in events if e.new == WheelState.JUMP_FAULT]
-    eng, events, _ = abs_stop(gains, fl=0.7, fr=0.7)
+    eng, events, _ = abs_stop(gains, fl=0.9, fr=0.9)
     assert not [e for e in events if e.new == WheelState.JUMP_FAULT]
     assert eng.step_alarms == [0, 0, 0, 0]
     eng, events, _ = abs_stop(gains, fl=0.5)
-    assert eng.breakaway_theta[1] - eng.breakaway_theta[0] < 1.25
+    assert eng.breakaway_theta[1] - eng.breakaway_theta[0] < 1.5
     assert not [e for e in events if e.new == WheelState.JUMP_FAULT]
 
 
@@ -560,7 +560,7 @@ def test_a_gain_counts_only_against_a_mate_read_after_the_reference(gains: Gains
 
     eng, raised = stop((2.0, 2.5))
     assert eng.breakaway_t_s[1] < 3.0 and eng.breakaway_t_s[0] > 3.5
-    assert eng.breakaway_theta[1] - eng.breakaway_theta[0] >= 1.25 + 0.1 * 0.85
+    assert eng.breakaway_theta[1] - eng.breakaway_theta[0] >= 1.5 + 0.1 * 0.85
     assert raised == [] and eng.step_alarms == [0, 0, 0, 0]
     eng, raised = stop((2.0, 2.5, 3.5))
     assert [(e.wheel, e.rule) for e in raised] == [(0, Rule.JUMP)]

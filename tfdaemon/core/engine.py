@@ -86,7 +86,7 @@ explain, as a bias in ``vr_hat`` and the residual. So:
   ``breakaway_dtheta_min`` below it: a wheel rolling free while the others slip
   carries no friction and reads high, the wheels of an axle alike;
 * the step the other way (``breakaway_gain_readings``): a reading that shows more grip
-  than the reference by ``breakaway_step_at_once_dtheta`` (1.25) plus drift, against
+  than the reference by ``breakaway_step_at_once_dtheta`` (1.5) plus drift, against
   a recent mate reading, taken after that reference, that shows as much less grip and
   no gain of its own, raises JUMP_FAULT too (a jump
   *down* in theta; ``step_alarms``). A gain that does not count becomes the reference;

@@ -350,9 +350,10 @@ class RuleParams:
         breakaway_step_at_once_dtheta: a step at least this far above the reference
             (beyond the drift allowance) and above the axle mate's recent reading, if
             there is one, raises the breakaway step's JUMP_FAULT at once, without
-            waiting for ``breakaway_step_readings`` [-]; 0: never. Single steps of
-            healthy wheels reach 1.1-1.2 at the end of ABS stops (measured), a jump
-            of 1.5 reads 1.25 or more at its second slip.
+            waiting for ``breakaway_step_readings`` [-]; 0: never. The default is the
+            smallest jump the targets name (1.5); single steps of healthy wheels
+            reached 1.1-1.4 at the end of ABS stops (measured in 113 fault-free
+            hours). It is also the size of a gain (``breakaway_gain_readings``).
         breakaway_theta_max: the largest reading that is a grip reading [-]: above it
             (a peak friction below ``mu_s / breakaway_theta_max``, 0.075 for the
             default 12) the wheel slipped carrying next to no friction (an ABS
@@ -394,7 +395,7 @@ class RuleParams:
     breakaway_window_s: float = 0.3
     breakaway_drift_per_s: float = 0.1
     breakaway_step_readings: int = 2
-    breakaway_step_at_once_dtheta: float = 1.25
+    breakaway_step_at_once_dtheta: float = 1.5
     breakaway_theta_max: float = 12.0
     breakaway_band_readings: int = 2
     breakaway_gain_readings: int = 1
