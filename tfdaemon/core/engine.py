@@ -313,9 +313,8 @@ class Engine:
         # ... and of more grip (a step the other way), per wheel
         self._gain_n = int(rules.breakaway_gain_readings)
         self._gain_run = [0] * len(WHEELS)
-        # a grip reading waiting for the mate's slip to be read, and its step verdict
+        # a grip reading waiting for the mate's slip to be read
         self._read_waits = [False] * len(WHEELS)
-        self._read_step = [False] * len(WHEELS)
         #: per wheel, the shift alarms raised by the breakaway band (not rule 2)
         self.band_alarms = [0] * len(WHEELS)
         #: per wheel, the lone slips rule 1 did not judge (the breakaway test)
@@ -566,28 +565,31 @@ class Engine:
             pk = self._x1_peak_prev[i]
         return self.model.mu_s / pk if pk > 0.0 else math.inf
 
-    def _grip_step(self, i: int, theta: float, t: float) -> bool:
-        """Whether ``theta``, read at ``t``, shows less grip than wheel ``i``'s reference
-        by more than drift allows: ``theta - theta_ref >= breakaway_dtheta_min +
-        breakaway_drift_per_s (t - t_ref)``. False without a reference (one from after
-        ``t``, the time base having gone backwards, is dropped)."""
+    def _ref_change(self, i: int, theta: float, t: float, sign: float) -> float:
+        """How far ``theta``, read at ``t``, lies beyond wheel ``i``'s reference less
+        the drift allowance: ``sign (theta - theta_ref) - breakaway_drift_per_s (t -
+        t_ref)``; sign 1 is less grip, -1 more. -inf without a reference (one from
+        after ``t``, the time base having gone backwards, is dropped)."""
         ref = self._grip_ref[i]
         t_ref = self._grip_ref_t[i]
         if t_ref > t:
             self._grip_ref[i] = ref = math.inf
             self._grip_ref_t[i] = -math.inf
         if ref == math.inf:
-            return False
-        return theta - ref >= self._breakaway_dtheta + self._drift_per_s * (t - t_ref)
+            return -math.inf
+        return sign * (theta - ref) - self._drift_per_s * (t - t_ref)
+
+    def _grip_step(self, i: int, theta: float, t: float) -> bool:
+        """Whether ``theta``, read at ``t``, shows less grip than wheel ``i``'s reference
+        by more than drift allows: ``theta - theta_ref >= breakaway_dtheta_min +
+        breakaway_drift_per_s (t - t_ref)``. False without a reference."""
+        return self._ref_change(i, theta, t, 1.0) >= self._breakaway_dtheta
 
     def _grip_gain(self, i: int, theta: float, t: float, size: float) -> bool:
         """Whether ``theta``, read at ``t``, shows more grip than wheel ``i``'s reference
         by ``size`` plus the drift allowance (``_grip_step`` the other way); False
         without a reference or with ``breakaway_gain_readings`` 0."""
-        ref = self._grip_ref[i]
-        if self._gain_n == 0 or ref == math.inf or self._grip_ref_t[i] > t:
-            return False
-        return ref - theta >= size + self._drift_per_s * (t - self._grip_ref_t[i])
+        return self._gain_n > 0 and self._ref_change(i, theta, t, -1.0) >= size
 
     def _read_grip(self, i: int, t: float) -> bool:
         """Read wheel ``i``'s current slip at ``t``; returns whether the reading shows
@@ -613,18 +615,17 @@ class Engine:
         if theta <= self._reading_max:
             if self._slip_since[m] is not None and not self._slip_read[m]:
                 self._read_waits[i] = True  # judged when the mate's slip is read
-                self._read_step[i] = step
             else:
-                self._judge_reading(i, theta, t, step)
+                self._judge_reading(i, theta, t)
         if self._read_waits[m]:
             self._read_waits[m] = False
-            self._judge_reading(m, self.breakaway_theta[m], self.breakaway_t_s[m],
-                                self._read_step[m])
+            self._judge_reading(m, self.breakaway_theta[m], self.breakaway_t_s[m])
         return loss
 
-    def _judge_reading(self, i: int, theta: float, t: float, step: bool) -> None:
-        """The breakaway step and band on wheel ``i``'s grip reading ``theta`` (read at
-        ``t``; ``step``: a step against the reference when it was read).
+    def _judge_reading(self, i: int, theta: float, t: float) -> None:
+        """The breakaway step, gain and band on wheel ``i``'s grip reading ``theta``,
+        read at ``t`` (its reference is the one it was read against: only this
+        method moves it).
 
         * A step of less grip, against a mate whose latest reading (within
           ``common_mode_hold_s``) was no step against its own reference and reads
@@ -638,10 +639,9 @@ class Engine:
           counts only against a mate reading within ``common_mode_hold_s``, taken
           after this wheel's reference, that was no gain of its own and reads as much
           less grip (a healthy wheel read 1.1 more grip than its reference twice in a
-          snowy stop, one friction peak in two windows; the first
-          readings of a stop can read 25 % high on both wheels alike: a mate reading
-          from then shows no road the reference did not); ``breakaway_gain_readings``
-          in a row raise
+          snowy stop, one friction peak in two windows; the first readings of a stop
+          can read 25 % high on both wheels alike: a mate reading from then shows no
+          road the reference did not); ``breakaway_gain_readings`` in a row raise
           JUMP_FAULT too (``step_alarms``). One that counts does not become the
           reference; one that does not is the wheel's grip now, like its mate's.
         * A reading ``breakaway_dtheta_min`` above the band (``theta_bar +
@@ -662,6 +662,7 @@ class Engine:
         th_m = self.breakaway_theta[m]
         # the mate's latest reading is recent and a grip reading
         near = t - tm <= self._common_hold_s and th_m <= self._reading_max
+        over = self._ref_change(i, theta, t, 1.0)  # less grip than the reference, beyond drift
         if theta >= self._band_out:
             if near and theta - th_m >= d and th_m < self._band_out:
                 self._band_run[i] += 1
@@ -670,7 +671,7 @@ class Engine:
                     self.band_alarms[i] += 1
         else:
             self._band_run[i] = 0
-        if step:
+        if over >= d:  # a step
             # a wheel that loses grip disturbs its mate's readings too, both wheels of
             # an axle stepping at once is the axle's load or the road, and a low
             # reference of the wheel's own is no fault
@@ -681,9 +682,7 @@ class Engine:
                 big = self._step_at_once
                 # a step this large (against the reference beyond drift, and the mate's
                 # recent reading if any) raises at once
-                now = (n > 0 and big > 0.0 and (not near or theta - th_m >= big)
-                       and theta - self._grip_ref[i]
-                       >= big + self._drift_per_s * (t - self._grip_ref_t[i]))
+                now = n > 0 and big > 0.0 and over >= big and (not near or theta - th_m >= big)
                 if (self._step_run[i] == n or now) and self.rules[i].raise_jump():
                     self.alarms[(i, Rule.JUMP)] += 1
                     self.step_alarms[i] += 1
