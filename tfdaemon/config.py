@@ -281,6 +281,8 @@ class RulesConfig:
     breakaway_drift_per_s: float = _RULE_DEFAULTS["breakaway_drift_per_s"]
     breakaway_step_readings: int = _RULE_DEFAULTS["breakaway_step_readings"]
     breakaway_step_at_once_dtheta: float = _RULE_DEFAULTS["breakaway_step_at_once_dtheta"]
+    breakaway_step_at_once_ratio: float = _RULE_DEFAULTS["breakaway_step_at_once_ratio"]
+    breakaway_step_at_once_lone: bool = _RULE_DEFAULTS["breakaway_step_at_once_lone"]
     breakaway_theta_max: float = _RULE_DEFAULTS["breakaway_theta_max"]
     breakaway_band_readings: int = _RULE_DEFAULTS["breakaway_band_readings"]
     breakaway_gain_readings: int = _RULE_DEFAULTS["breakaway_gain_readings"]
@@ -1158,12 +1160,14 @@ def _rules(ck: _Checker, raw: Any) -> RulesConfig | None:
     ]
     latch = ck.boolean(m, "latch", path, d.latch)
     diff = ck.boolean(m, "differential_residual", path, d.differential_residual)
+    lone_at_once = ck.boolean(m, "breakaway_step_at_once_lone", path,
+                              d.breakaway_step_at_once_lone)
     floats = [
         ck.number(m, n, path, getattr(d, n), ge=0)
         for n in ("excitation_min_slip_m_s", "excitation_hold_s", "stale_timeout_s",
                   "min_speed_m_s", "arm_learning_s", "common_mode_hold_s", "lone_slip_min_s",
                   "breakaway_dtheta_min", "breakaway_drift_per_s",
-                  "breakaway_step_at_once_dtheta")
+                  "breakaway_step_at_once_dtheta", "breakaway_step_at_once_ratio")
     ]
     if _ok(floats[2]) and floats[2] == 0:
         ck.error((*path, "stale_timeout_s"), "must be > 0")
@@ -1176,7 +1180,8 @@ def _rules(ck: _Checker, raw: Any) -> RulesConfig | None:
                        integer=True)
     gain_n = ck.number(m, "breakaway_gain_readings", path, d.breakaway_gain_readings, ge=0,
                        integer=True)
-    if not _ok(thr, latch, diff, window, steps, reading_max, band_n, gain_n, *ints, *floats):
+    if not _ok(thr, latch, diff, lone_at_once, window, steps, reading_max, band_n, gain_n,
+               *ints, *floats):
         return None
     return RulesConfig(
         residual_threshold_rad_s=thr,
@@ -1197,6 +1202,8 @@ def _rules(ck: _Checker, raw: Any) -> RulesConfig | None:
         breakaway_window_s=window,
         breakaway_drift_per_s=floats[8],
         breakaway_step_at_once_dtheta=floats[9],
+        breakaway_step_at_once_ratio=floats[10],
+        breakaway_step_at_once_lone=lone_at_once,
         breakaway_step_readings=steps,
         breakaway_theta_max=reading_max,
         breakaway_band_readings=band_n,

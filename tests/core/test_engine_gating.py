@@ -345,12 +345,12 @@ CYCLES = [2.0, 2.5, 3.5, 4.0, 4.5]
 
 
 def abs_stop(gains: Gains, fl: float = 0.2, fr: float = 0.3, fr0: float = 0.3,
-             **rules: float):
+             fl0: float = 0.3, **rules: float):
     eng = engine_theta0(gains, 2.5, **rules)
     sink: list[tuple[int, float, float]] = []
     eng.judged_sink = sink
     events = []
-    demand = {0: [(0.0, 0.3), (2.6, fl)], 1: [(0.0, fr0), (2.6, fr)]}
+    demand = {0: [(0.0, fl0), (2.6, fl)], 1: [(0.0, fr0), (2.6, fr)]}
     for inp in braking([(0.0, 0.3)], [(t0, t0 + 0.2) for t0 in CYCLES], 5.0, v0_m_s=40.0,
                        fr_slips=True, wheel_demand=demand):
         events += eng.on_inputs(inp)
@@ -383,6 +383,61 @@ def test_steps_of_grip_in_an_abs_stop_raise_a_jump_on_that_wheel(gains: Gains) -
     eng, events, _ = abs_stop(gains, breakaway_step_readings=0)
     assert not [e for e in events if e.new == WheelState.JUMP_FAULT]
     assert eng.step_alarms == [0, 0, 0, 0]
+
+
+def test_a_step_large_against_a_low_reference_raises_at_once(gains: Gains) -> None:
+    """FL and FR carry 0.6 in the first stop (read about 1.5); FL carries 0.33 from
+    2.6 s (reads about 2.6): a step of about 1.1, less than the 1.5 that raises at once
+    anywhere, but 70 % of FL's reference and of FR's reading (rules.
+    breakaway_step_at_once_ratio 0.5: a reading's error is relative to it). Raised at
+    the first reading of the second stop; with the ratio 0, at the second. The default
+    stop (a step of 1.2 against 2.9, 40 %) waits for the second reading."""
+    assert load_config(CONFIG).rules.breakaway_step_at_once_ratio == 0.5
+    low = {"fl0": 0.6, "fr0": 0.6, "fr": 0.6, "fl": 0.33}
+    eng, events, _ = abs_stop(gains, **low)
+    assert eng._grip_ref[0] == pytest.approx(1.5, abs=0.1)
+    assert 1.0 <= eng.breakaway_theta[0] - eng._grip_ref[0] < 1.5
+    raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
+    assert [e.wheel for e in raised] == [0] and 3.6 <= raised[0].t_s <= 3.8
+    assert eng.step_alarms == [1, 0, 0, 0]
+    _, events, _ = abs_stop(gains, breakaway_step_at_once_ratio=0.0, **low)
+    raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
+    assert [e.wheel for e in raised] == [0] and 4.1 <= raised[0].t_s <= 4.35
+
+
+def lone_steps(gains: Gains, carried: float, **rules: float) -> tuple[Engine, list]:
+    """FL slips alone at 2.0 s carrying 0.3 (reads mu_s / 0.3 = 3.0, the reference)
+    and at 3.0 s carrying ``carried``; returns the engine and the jump events."""
+    eng = engine_theta0(gains, 2.8, **rules)
+    events = []
+    for inp in braking([(0.0, 0.3), (2.6, carried)], [(2.0, 2.3), (3.0, 3.3)], 3.5,
+                       v0_m_s=40.0):
+        events += eng.on_inputs(inp)
+    return eng, [e for e in events if e.new == WheelState.JUMP_FAULT]
+
+
+def test_one_step_read_in_a_lone_slip_raises_at_once(gains: Gains) -> None:
+    """Carrying 0.23 FL reads 3.87: 0.87 less grip than 1 s before, a step beyond
+    0.75 + 0.1/s of drift, but only 29 % of the reference, nothing to raise at once
+    in an ABS stop. Read in a lone slip (the way a tire fault shows) it raises the
+    jump at once, at the reading (lone_slip_min_s after the slip began);
+    rules.breakaway_step_at_once_lone false leaves it to a second reading. Carrying
+    0.24 (reads 3.71, within drift) is no step and raises nothing."""
+    cfg = load_config(CONFIG)
+    assert cfg.rules.breakaway_step_at_once_lone is True
+    eng, raised = lone_steps(gains, 0.23)
+    assert eng.lone_slips["confirmed"] == 2
+    assert 0.85 <= eng.breakaway_theta[0] - 3.0 < 0.3 * 3.0
+    assert [(e.wheel, e.rule) for e in raised] == [(0, Rule.JUMP)]
+    # at the reading: the slip crosses the threshold half-way up its 0.1 s ramp
+    assert raised[0].t_s == pytest.approx(eng.breakaway_t_s[0], abs=0.011)
+    assert eng.breakaway_t_s[0] == pytest.approx(3.05 + cfg.rules.lone_slip_min_s, abs=0.011)
+    assert eng.step_alarms == [1, 0, 0, 0]
+    eng, raised = lone_steps(gains, 0.23, breakaway_step_at_once_lone=False)
+    assert raised == [] and eng.step_alarms == [0, 0, 0, 0]
+    eng, raised = lone_steps(gains, 0.24)
+    assert raised == [] and eng.step_alarms == [0, 0, 0, 0]
+    assert eng._grip_ref[0] == eng.breakaway_theta[0]  # no step: the reference now
 
 
 def test_a_step_counts_only_if_the_axle_mate_reads_no_step(gains: Gains) -> None:
@@ -431,7 +486,8 @@ def test_steps_above_the_projection_bound_count_up_to_the_reading_ceiling(
     assert [(e.wheel, e.rule) for e in raised] == [(0, Rule.JUMP)]
     # a step of 3.5 and more: raised at once, at the first reading of the second stop
     assert 3.6 <= raised[0].t_s <= 3.8 and eng.step_alarms == [1, 0, 0, 0]
-    _, events, _ = abs_stop(gains, fl=0.12, breakaway_step_at_once_dtheta=0.0)
+    _, events, _ = abs_stop(gains, fl=0.12, breakaway_step_at_once_dtheta=0.0,
+                            breakaway_step_at_once_ratio=0.0)
     raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
     assert len(raised) == 1 and 4.1 <= raised[0].t_s <= 4.35  # 0: the second reading
     eng, events, _ = abs_stop(gains, fl=0.12, breakaway_theta_max=6.0)

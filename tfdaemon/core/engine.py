@@ -68,6 +68,12 @@ explain, as a bias in ``vr_hat`` and the residual. So:
   the fault class; ``step_alarms`` counts them apart from rule 1). It needs no lone
   slip: in an ABS stop every wheel breaks away in every cycle, so this judges the
   wheels exactly where rule 1 cannot, each against its own grip of the cycles before.
+  One step raises at once if it was read in a confirmed lone slip (the way a tire
+  fault shows; ``breakaway_step_at_once_lone``), or if it is large against the
+  reference and the mate's reading: ``breakaway_step_at_once_dtheta`` (1.5) or
+  ``breakaway_step_at_once_ratio`` (0.5) of the value it is measured from, whichever
+  is less (a reading's error is relative: healthy single steps at the end of ABS
+  stops were 23-29 % of their reference, a high theta's).
   A step counts only if the axle mate's latest reading was no step: a wheel that
   loses grip disturbs its mate's readings too (measured: a healthy rear wheel read 1.5
   high in three ABS cycles next to a faulty mate that read 2-2.4 high), and both rear
@@ -304,6 +310,8 @@ class Engine:
         self._step_n = int(rules.breakaway_step_readings)
         self._step_run = [0] * len(WHEELS)
         self._step_at_once = float(rules.breakaway_step_at_once_dtheta)
+        self._step_at_once_ratio = float(rules.breakaway_step_at_once_ratio)
+        self._step_at_once_lone = bool(rules.breakaway_step_at_once_lone)
         #: per wheel, the jump alarms raised by the breakaway step (not rule 1)
         self.step_alarms = [0] * len(WHEELS)
         # the breakaway band alarm: readings in a row out of the normal band, per wheel
@@ -591,7 +599,17 @@ class Engine:
         without a reference or with ``breakaway_gain_readings`` 0."""
         return self._gain_n > 0 and self._ref_change(i, theta, t, -1.0) >= size
 
-    def _read_grip(self, i: int, t: float) -> bool:
+    def _at_once(self, excess: float, base: float) -> bool:
+        """Whether a reading ``excess`` above ``base`` (the reference, or the mate's
+        reading) is a step to raise at once: ``breakaway_step_at_once_dtheta`` or
+        ``breakaway_step_at_once_ratio * base``, whichever is less (0 turns either
+        off). A reading's error is relative (``mu_s / max |x1_meas|``), so a step of
+        half of a low theta says more than one of a third of a high theta."""
+        big = self._step_at_once
+        ratio = self._step_at_once_ratio
+        return (big > 0.0 and excess >= big) or (ratio > 0.0 and excess >= ratio * base)
+
+    def _read_grip(self, i: int, t: float, lone: bool = False) -> bool:
         """Read wheel ``i``'s current slip at ``t``; returns whether the reading shows
         less grip than the wheel is known to have: a step against its reference, or
         no reference to judge it against (the breakaway test's second count).
@@ -604,6 +622,8 @@ class Engine:
         when the mate is slipping too and has not been read yet, this one waits for
         it (at most ``lone_slip_min_s``), so that two wheels of an axle that break
         away together are judged on both readings, whichever sample came first.
+        ``lone``: the reading is of a confirmed lone slip (then the mate does not
+        slip, and the reading never waits).
         """
         theta = self._grip_reading(i)
         self.breakaway_theta[i] = theta
@@ -616,13 +636,13 @@ class Engine:
             if self._slip_since[m] is not None and not self._slip_read[m]:
                 self._read_waits[i] = True  # judged when the mate's slip is read
             else:
-                self._judge_reading(i, theta, t)
+                self._judge_reading(i, theta, t, lone)
         if self._read_waits[m]:
             self._read_waits[m] = False
             self._judge_reading(m, self.breakaway_theta[m], self.breakaway_t_s[m])
         return loss
 
-    def _judge_reading(self, i: int, theta: float, t: float) -> None:
+    def _judge_reading(self, i: int, theta: float, t: float, lone: bool = False) -> None:
         """The breakaway step, gain and band on wheel ``i``'s grip reading ``theta``,
         read at ``t`` (its reference is the one it was read against: only this
         method moves it).
@@ -631,9 +651,10 @@ class Engine:
           ``common_mode_hold_s``) was no step against its own reference and reads
           ``breakaway_dtheta_min`` more grip (or no such mate reading), counts;
           ``breakaway_step_readings`` in a row raise JUMP_FAULT (``step_alarms``), one
-          at once if it is ``breakaway_step_at_once_dtheta`` above the reference
-          (beyond drift) and the mate's reading. A step does not become the reference;
-          one that does not count neither counts nor breaks the row.
+          at once if it is large (:meth:`_at_once`) against the reference (beyond
+          drift) and the mate's reading, or if it was read in a confirmed lone slip
+          (``lone``, with ``breakaway_step_at_once_lone``). A step does not become the
+          reference; one that does not count neither counts nor breaks the row.
         * A step of more grip (``_grip_gain``), as large as a step raised at once
           (``breakaway_step_at_once_dtheta``, at least ``breakaway_dtheta_min``),
           counts only against a mate reading within ``common_mode_hold_s``, taken
@@ -679,16 +700,18 @@ class Engine:
                 self._gain_run[i] = 0
                 self._step_run[i] += 1
                 n = self._step_n
-                big = self._step_at_once
                 # a step this large (against the reference beyond drift, and the mate's
-                # recent reading if any) raises at once
-                now = n > 0 and big > 0.0 and over >= big and (not near or theta - th_m >= big)
+                # recent reading if any), or one of a wheel slipping alone, raises at once
+                now = n > 0 and (
+                    (lone and self._step_at_once_lone)
+                    or (self._at_once(over, self._grip_ref[i])
+                        and (not near or self._at_once(theta - th_m, th_m))))
                 if (self._step_run[i] == n or now) and self.rules[i].raise_jump():
                     self.alarms[(i, Rule.JUMP)] += 1
                     self.step_alarms[i] += 1
             return
         self._step_run[i] = 0
-        g = max(d, self._step_at_once)  # a gain is as large as a step raised at once
+        g = max(d, self._step_at_once)  # a gain is as large as the smallest target jump
         if (self._grip_gain(i, theta, t, g) and near and tm > self._grip_ref_t[i]
                 and th_m - theta >= g and not self._grip_gain(m, th_m, tm, d)):
             self._gain_run[i] += 1
@@ -725,7 +748,7 @@ class Engine:
         No friction measured (no torque signal): judged. Either way the reading is kept
         (``breakaway_theta``, ``breakaway_t_s``).
         """
-        loss = self._read_grip(i, t)  # the reference now, unless it was a step
+        loss = self._read_grip(i, t, True)  # the reference now, unless it was a step
         d = self._breakaway_dtheta
         lost = d <= 0.0 or (loss and self.breakaway_theta[i] - self.slip_theta_hat[i] >= d)
         if not lost:

@@ -354,6 +354,21 @@ class RuleParams:
             smallest jump the targets name (1.5); single steps of healthy wheels
             reached 1.1-1.4 at the end of ABS stops (measured in 113 fault-free
             hours). It is also the size of a gain (``breakaway_gain_readings``).
+        breakaway_step_at_once_ratio: a step at least this fraction of the reference
+            above it (beyond the drift allowance), and this fraction of the axle
+            mate's recent reading above that, if there is one, raises at once too
+            [-]; 0: never. A reading is ``mu_s / max |x1_meas|``: an error of the
+            measured friction is a relative error of the reading, so a healthy wheel's
+            readings scatter in proportion to its theta. The single steps of healthy
+            wheels at the end of ABS stops were 23-29 % of their reference and 15-34 %
+            of the mate's reading (113 fault-free hours); the first steps of jumps
+            that waited for a second reading in ABS stops were 60-62 %. The default
+            0.5 is between.
+        breakaway_step_at_once_lone: a step read in a confirmed lone slip (the wheel
+            slipping alone, no vehicle event) raises at once. A tire fault shows
+            exactly as one wheel slipping alone, and no healthy wheel read a step in
+            a lone slip in 113 fault-free hours; the steps that need a second
+            reading are those of ABS stops, where every wheel slips.
         breakaway_theta_max: the largest reading that is a grip reading [-]: above it
             (a peak friction below ``mu_s / breakaway_theta_max``, 0.075 for the
             default 12) the wheel slipped carrying next to no friction (an ABS
@@ -396,6 +411,8 @@ class RuleParams:
     breakaway_drift_per_s: float = 0.1
     breakaway_step_readings: int = 2
     breakaway_step_at_once_dtheta: float = 1.5
+    breakaway_step_at_once_ratio: float = 0.5
+    breakaway_step_at_once_lone: bool = True
     breakaway_theta_max: float = 12.0
     breakaway_band_readings: int = 2
     breakaway_gain_readings: int = 1
@@ -430,6 +447,7 @@ class RuleParams:
             "breakaway_dtheta_min",
             "breakaway_drift_per_s",
             "breakaway_step_at_once_dtheta",
+            "breakaway_step_at_once_ratio",
         ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
