@@ -16,9 +16,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from tfdaemon._pure import interpreted_module
 from tfdaemon.core import model as M
 from tfdaemon.core import params as P
-from tfdaemon._pure import interpreted_module
 from tfdaemon.core.observer import ObserverModel, WheelObserver
 
 # A stabilising L for the passenger car (A + LC Hurwitz; P B = gamma2 C^T holds
@@ -305,7 +305,7 @@ def test_rolling_under_demand_bounds_theta_hat_by_mu_s_over_demand() -> None:
     """0.6 of friction on a rolling wheel proves theta <= mu_s / 0.6 = 1.5 (mu_s 0.9):
     once x1 has settled theta_hat sits at the bound; it only ever falls."""
     mu_s = SS.tire.mu_s
-    t, thetas, x1, _ = run_rolling(0.6, rolling=True)
+    _t, thetas, x1, _ = run_rolling(0.6, rolling=True)
     bound = np.full_like(x1, np.inf)
     np.divide(mu_s, np.abs(x1), out=bound, where=x1 != 0.0)
     np.testing.assert_allclose(thetas, np.minimum(2.5, bound), rtol=1e-12)

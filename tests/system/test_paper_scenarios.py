@@ -70,7 +70,7 @@ def test_fault_free_drives_raise_nothing(drive, engine_for, name: str) -> None:
 
 
 def test_demo_scenario_alarms_fl_within_the_first_half_minute(drive, engine_for) -> None:
-    sc, d = drive("demo")
+    _sc, d = drive("demo")
     eng = engine_for()
     alarms = alarms_of(eng, d)
     assert alarms and alarms[0][1] == "FL" and 20.0 <= alarms[0][0] <= 21.0, alarms
