@@ -622,8 +622,9 @@ class Engine:
         when the mate is slipping too and has not been read yet, this one waits for
         it (at most ``lone_slip_min_s``), so that two wheels of an axle that break
         away together are judged on both readings, whichever sample came first.
-        ``lone``: the reading is of a confirmed lone slip (then the mate does not
-        slip, and the reading never waits).
+        ``lone``: the reading is of a confirmed lone slip (no other wheel slipped
+        within ``common_mode_hold_s``); one that still waits for a mate that began
+        to slip in the same frame is judged as not lone.
         """
         theta = self._grip_reading(i)
         self.breakaway_theta[i] = theta
