@@ -309,9 +309,9 @@ def test_breakaway_keys_are_checked() -> None:
         probs = problems_of(base + f"  breakaway_step_at_once_lone: {bad}\n")
         assert len(probs) == 1 and probs[0].startswith(
             "rules.breakaway_step_at_once_lone (line 8):"), bad
-    rules = parse_config(base + "  breakaway_step_at_once_ratio: 0\n"
+    rules = parse_config(base + "  breakaway_step_at_once_ratio: 0.5\n"
                          "  breakaway_step_at_once_lone: false\n").rules.to_rule_params(1.0)
-    assert (rules.breakaway_step_at_once_ratio, rules.breakaway_step_at_once_lone) == (0.0, False)
+    assert (rules.breakaway_step_at_once_ratio, rules.breakaway_step_at_once_lone) == (0.5, False)
     probs = problems_of(base + "  breakaway_drift_per_s: -0.1\n")
     assert len(probs) == 1 and probs[0].startswith("rules.breakaway_drift_per_s (line 8): must")
     for bad in ("0", "-3", "high", ".nan"):
@@ -328,7 +328,7 @@ def test_breakaway_keys_are_checked() -> None:
             default.breakaway_theta_max, default.breakaway_step_readings,
             default.breakaway_band_readings, default.breakaway_gain_readings,
             default.breakaway_step_at_once_dtheta, default.breakaway_step_at_once_ratio,
-            default.breakaway_step_at_once_lone) == (0.1, 0.3, 12.0, 2, 2, 1, 1.5, 0.5, True)
+            default.breakaway_step_at_once_lone) == (0.1, 0.3, 12.0, 2, 2, 1, 1.5, 0.0, True)
 
 
 def test_missing_dbc_and_sections(tmp_path: Path) -> None:

@@ -388,19 +388,23 @@ def test_steps_of_grip_in_an_abs_stop_raise_a_jump_on_that_wheel(gains: Gains) -
 def test_a_step_large_against_a_low_reference_raises_at_once(gains: Gains) -> None:
     """FL and FR carry 0.6 in the first stop (read about 1.5); FL carries 0.33 from
     2.6 s (reads about 2.6): a step of about 1.1, less than the 1.5 that raises at once
-    anywhere, but 70 % of FL's reference and of FR's reading (rules.
-    breakaway_step_at_once_ratio 0.5: a reading's error is relative to it). Raised at
-    the first reading of the second stop; with the ratio 0, at the second. The default
-    stop (a step of 1.2 against 2.9, 40 %) waits for the second reading."""
-    assert load_config(CONFIG).rules.breakaway_step_at_once_ratio == 0.5
+    anywhere, but 70 % of FL's reference and of FR's reading. With
+    rules.breakaway_step_at_once_ratio 0.5 (a reading's error is relative to it) it is
+    raised at the first reading of the second stop; with the default 0 (off), at the
+    second. The first stop's step of 1.2 against 2.9 (40 %) waits for the second
+    reading under 0.5 too."""
+    assert load_config(CONFIG).rules.breakaway_step_at_once_ratio == 0.0
     low = {"fl0": 0.6, "fr0": 0.6, "fr": 0.6, "fl": 0.33}
-    eng, events, _ = abs_stop(gains, **low)
+    eng, events, _ = abs_stop(gains, breakaway_step_at_once_ratio=0.5, **low)
     assert eng._grip_ref[0] == pytest.approx(1.5, abs=0.1)
     assert 1.0 <= eng.breakaway_theta[0] - eng._grip_ref[0] < 1.5
     raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
     assert [e.wheel for e in raised] == [0] and 3.6 <= raised[0].t_s <= 3.8
     assert eng.step_alarms == [1, 0, 0, 0]
-    _, events, _ = abs_stop(gains, breakaway_step_at_once_ratio=0.0, **low)
+    _, events, _ = abs_stop(gains, **low)
+    raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
+    assert [e.wheel for e in raised] == [0] and 4.1 <= raised[0].t_s <= 4.35
+    _, events, _ = abs_stop(gains, breakaway_step_at_once_ratio=0.5)
     raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
     assert [e.wheel for e in raised] == [0] and 4.1 <= raised[0].t_s <= 4.35
 

@@ -71,9 +71,9 @@ explain, as a bias in ``vr_hat`` and the residual. So:
   One step raises at once if it was read in a confirmed lone slip (the way a tire
   fault shows; ``breakaway_step_at_once_lone``), or if it is large against the
   reference and the mate's reading: ``breakaway_step_at_once_dtheta`` (1.5) or
-  ``breakaway_step_at_once_ratio`` (0.5) of the value it is measured from, whichever
-  is less (a reading's error is relative: healthy single steps at the end of ABS
-  stops were 23-29 % of their reference, a high theta's).
+  ``breakaway_step_at_once_ratio`` of the value it is measured from, whichever is
+  less (a reading's error is relative; off by default: a healthy wheel's single step
+  at the end of an ABS stop reached 53 % of its reference in 200 fault-free hours).
   A step counts only if the axle mate's latest reading was no step: a wheel that
   loses grip disturbs its mate's readings too (measured: a healthy rear wheel read 1.5
   high in three ABS cycles next to a faulty mate that read 2-2.4 high), and both rear

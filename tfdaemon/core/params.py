@@ -362,8 +362,10 @@ class RuleParams:
             readings scatter in proportion to its theta. The single steps of healthy
             wheels at the end of ABS stops were 23-29 % of their reference and 15-34 %
             of the mate's reading (113 fault-free hours); the first steps of jumps
-            that waited for a second reading in ABS stops were 60-62 %. The default
-            0.5 is between.
+            that waited for a second reading in ABS stops were 60-62 %. But 0.5 gave
+            a false alarm in the 200 fault-free hours: a healthy rear wheel read 4.06
+            at the end of a stop, 53 % above its reference of 2.61 and 56 % above
+            its mate. So the default is 0 (off).
         breakaway_step_at_once_lone: a step read in a confirmed lone slip (the wheel
             slipping alone, no vehicle event) raises at once. A tire fault shows
             exactly as one wheel slipping alone, and no healthy wheel read a step in
@@ -411,7 +413,7 @@ class RuleParams:
     breakaway_drift_per_s: float = 0.1
     breakaway_step_readings: int = 2
     breakaway_step_at_once_dtheta: float = 1.5
-    breakaway_step_at_once_ratio: float = 0.5
+    breakaway_step_at_once_ratio: float = 0.0
     breakaway_step_at_once_lone: bool = True
     breakaway_theta_max: float = 12.0
     breakaway_band_readings: int = 2
