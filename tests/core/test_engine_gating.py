@@ -267,15 +267,19 @@ def test_a_vehicle_event_ends_rule_2s_hold(gains: Gains) -> None:
 
 
 def fl_slips(gains: Gains, starts: list[float], demand: list[tuple[float, float]],
-             theta0: float = 2.8, **rules: float) -> tuple[Engine, list[list[float]]]:
+             theta0: float = 2.8, events: list | None = None,
+             **rules: float) -> tuple[Engine, list[list[float]]]:
     """FL slips for 0.3 s from each of ``starts`` under the ``demand`` steps; returns
-    the engine and, per slip, the times rule 1 judged."""
+    the engine and, per slip, the times rule 1 judged (the engine's events are added
+    to ``events`` if given)."""
     eng = engine_theta0(gains, theta0, **rules)
     sink: list[tuple[int, float, float]] = []
     eng.judged_sink = sink
     for inp in braking(demand, [(t0, t0 + 0.3) for t0 in starts], starts[-1] + 0.5,
                        v0_m_s=40.0):
-        eng.on_inputs(inp)
+        evs = eng.on_inputs(inp)
+        if events is not None:
+            events += evs
     times = judged_times(sink, 0)
     bounds = [*starts, math.inf]
     return eng, [[t for t in times if bounds[k] <= t < bounds[k + 1]]
@@ -412,11 +416,9 @@ def test_a_step_large_against_a_low_reference_raises_at_once(gains: Gains) -> No
 def lone_steps(gains: Gains, carried: float, **rules: float) -> tuple[Engine, list]:
     """FL slips alone at 2.0 s carrying 0.3 (reads mu_s / 0.3 = 3.0, the reference)
     and at 3.0 s carrying ``carried``; returns the engine and the jump events."""
-    eng = engine_theta0(gains, 2.8, **rules)
-    events = []
-    for inp in braking([(0.0, 0.3), (2.6, carried)], [(2.0, 2.3), (3.0, 3.3)], 3.5,
-                       v0_m_s=40.0):
-        events += eng.on_inputs(inp)
+    events: list = []
+    eng, _ = fl_slips(gains, [2.0, 3.0], [(0.0, 0.3), (2.6, carried)], events=events,
+                      **rules)
     return eng, [e for e in events if e.new == WheelState.JUMP_FAULT]
 
 
