@@ -369,8 +369,9 @@ class RuleParams:
         breakaway_step_at_once_lone: a step read in a confirmed lone slip (the wheel
             slipping alone, no vehicle event) raises at once. A tire fault shows
             exactly as one wheel slipping alone, and no healthy wheel read a step in
-            a lone slip in 113 fault-free hours; the steps that need a second
-            reading are those of ABS stops, where every wheel slips.
+            a lone slip in 113 recorded fault-free hours, nor raised one in the 200
+            of the evaluation; the steps that need a second reading are those of ABS
+            stops, where every wheel slips.
         breakaway_theta_max: the largest reading that is a grip reading [-]: above it
             (a peak friction below ``mu_s / breakaway_theta_max``, 0.075 for the
             default 12) the wheel slipped carrying next to no friction (an ABS
