@@ -152,10 +152,11 @@ rules:
   #                             # stops, raise JUMP_FAULT (not in the paper); 0: off
   breakaway_step_at_once_dtheta: 1.5  # ... one step this large (over the reference and
   #                             # the axle mate's reading) at once; 0: never
-  breakaway_step_at_once_ratio: 0.0  # ... or one step this fraction of the reference
-  #                             # (and of the mate's reading) at once; 0: never (0.5
-  #                             # gave 1 false alarm in 200 h: README, seventh change)
+  breakaway_step_at_once_ratio: 0.5  # ... or one step this fraction of the reference
+  #                             # (and of the mate's reading) at once; 0: never
   breakaway_step_at_once_lone: true  # ... or one step read while the wheel slips alone
+  #                             # (any step at once: only of a slip the way the torque
+  #                             # pushes the wheel; README, eighth change)
   breakaway_theta_max: 12.0     # a reading above this (peak friction below mu_s/12) is
   #                             # no grip reading: an ABS release, no torque signal
   breakaway_band_readings: 2    # this many readings in a row breakaway_dtheta_min above

@@ -328,7 +328,7 @@ def test_breakaway_keys_are_checked() -> None:
             default.breakaway_theta_max, default.breakaway_step_readings,
             default.breakaway_band_readings, default.breakaway_gain_readings,
             default.breakaway_step_at_once_dtheta, default.breakaway_step_at_once_ratio,
-            default.breakaway_step_at_once_lone) == (0.1, 0.3, 12.0, 2, 2, 1, 1.5, 0.0, True)
+            default.breakaway_step_at_once_lone) == (0.1, 0.3, 12.0, 2, 2, 1, 1.5, 0.5, True)
 
 
 def test_missing_dbc_and_sections(tmp_path: Path) -> None:

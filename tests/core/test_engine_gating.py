@@ -171,11 +171,12 @@ DECEL_M_S2 = 2.0
 def braking(demand: list[tuple[float, float]], slips: list[tuple[float, float]],
             t_end_s: float, v0_m_s: float = 25.0, fr_slips: bool = False,
             wheel_demand: dict[int, list[tuple[float, float]]] | None = None,
-            fr_only: tuple[float, ...] | None = None):
+            fr_only: tuple[float, ...] | None = None, slip_m_s: float = SLIP_M_S):
     """Frames at 100 Hz; ``demand`` holds (from_s, |mu|) steps (``wheel_demand`` may
     give a wheel its own); FL slips inside each (t0, t1) of ``slips``, ramping from 0
-    to SLIP_M_S over 0.1 s from t0 (the other wheels roll; FR slips with FL when
-    ``fr_slips``, in the slips starting at ``fr_only`` only if given)."""
+    to ``slip_m_s`` over 0.1 s from t0 (the other wheels roll; FR slips with FL when
+    ``fr_slips``, in the slips starting at ``fr_only`` only if given). A negative
+    ``slip_m_s`` turns the wheels faster than the vehicle, against their torque."""
     veh = load_config(CONFIG).vehicle
     r, j, fn = veh.wheel_radius_m, veh.wheel_inertia_kg_m2, veh.normal_force_n
     omega_dot = -DECEL_M_S2 / r
@@ -186,9 +187,9 @@ def braking(demand: list[tuple[float, float]], slips: list[tuple[float, float]],
         mus = [[m for t0, m in st if t >= t0][-1] for st in steps]
         torques = tuple(r * mu * fn - j * omega_dot for mu in mus)  # J w' = -r (-mu) Fn - T
         v = v0_m_s - DECEL_M_S2 * t
-        slip = sum(SLIP_M_S * min(max((t - t0) / 0.1, 0.0), 1.0)
+        slip = sum(slip_m_s * min(max((t - t0) / 0.1, 0.0), 1.0)
                    for t0, t1 in slips if t < t1)
-        fr = sum(SLIP_M_S * min(max((t - t0) / 0.1, 0.0), 1.0) for t0, t1 in slips
+        fr = sum(slip_m_s * min(max((t - t0) / 0.1, 0.0), 1.0) for t0, t1 in slips
                  if t < t1 and (fr_only is None or t0 in fr_only)) if fr_slips else 0.0
         om = [(v - slip) / R_M, (v - fr) / R_M] + [v / R_M] * 2
         yield WheelInputs(t, tuple(om), torques)
@@ -349,14 +350,14 @@ CYCLES = [2.0, 2.5, 3.5, 4.0, 4.5]
 
 
 def abs_stop(gains: Gains, fl: float = 0.2, fr: float = 0.3, fr0: float = 0.3,
-             fl0: float = 0.3, **rules: float):
+             fl0: float = 0.3, slip_m_s: float = SLIP_M_S, **rules: float):
     eng = engine_theta0(gains, 2.5, **rules)
     sink: list[tuple[int, float, float]] = []
     eng.judged_sink = sink
     events = []
     demand = {0: [(0.0, fl0), (2.6, fl)], 1: [(0.0, fr0), (2.6, fr)]}
     for inp in braking([(0.0, 0.3)], [(t0, t0 + 0.2) for t0 in CYCLES], 5.0, v0_m_s=40.0,
-                       fr_slips=True, wheel_demand=demand):
+                       fr_slips=True, wheel_demand=demand, slip_m_s=slip_m_s):
         events += eng.on_inputs(inp)
     return eng, events, sink
 
@@ -392,25 +393,50 @@ def test_steps_of_grip_in_an_abs_stop_raise_a_jump_on_that_wheel(gains: Gains) -
 def test_a_step_large_against_a_low_reference_raises_at_once(gains: Gains) -> None:
     """FL and FR carry 0.6 in the first stop (read about 1.5); FL carries 0.33 from
     2.6 s (reads about 2.6): a step of about 1.1, less than the 1.5 that raises at once
-    anywhere, but 70 % of FL's reference and of FR's reading. With
+    anywhere, but 70 % of FL's reference and of FR's reading. With the default
     rules.breakaway_step_at_once_ratio 0.5 (a reading's error is relative to it) it is
-    raised at the first reading of the second stop; with the default 0 (off), at the
-    second. The first stop's step of 1.2 against 2.9 (40 %) waits for the second
-    reading under 0.5 too."""
-    assert load_config(CONFIG).rules.breakaway_step_at_once_ratio == 0.0
+    raised at the first reading of the second stop; with 0 (off), at the second. The
+    first stop's step of 1.2 against 2.9 (40 %) waits for the second reading under
+    0.5 too."""
+    assert load_config(CONFIG).rules.breakaway_step_at_once_ratio == 0.5
     low = {"fl0": 0.6, "fr0": 0.6, "fr": 0.6, "fl": 0.33}
-    eng, events, _ = abs_stop(gains, breakaway_step_at_once_ratio=0.5, **low)
+    eng, events, _ = abs_stop(gains, **low)
     assert eng._grip_ref[0] == pytest.approx(1.5, abs=0.1)
     assert 1.0 <= eng.breakaway_theta[0] - eng._grip_ref[0] < 1.5
     raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
     assert [e.wheel for e in raised] == [0] and 3.6 <= raised[0].t_s <= 3.8
     assert eng.step_alarms == [1, 0, 0, 0]
-    _, events, _ = abs_stop(gains, **low)
+    _, events, _ = abs_stop(gains, breakaway_step_at_once_ratio=0.0, **low)
     raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
     assert [e.wheel for e in raised] == [0] and 4.1 <= raised[0].t_s <= 4.35
-    _, events, _ = abs_stop(gains, breakaway_step_at_once_ratio=0.5)
+    _, events, _ = abs_stop(gains)
     raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
     assert [e.wheel for e in raised] == [0] and 4.1 <= raised[0].t_s <= 4.35
+
+
+def test_a_step_read_in_a_slip_against_the_torque_waits_for_a_second_reading(
+    gains: Gains,
+) -> None:
+    """The stop above, but in every cycle the front wheels turn 1 m/s faster than the
+    vehicle under their braking torque, the way a wheel rolling at the vehicle's speed
+    looks against a median pulled down by other wheels slipping (the one false alarm
+    of 200 fault-free hours, before this test: a rear wheel read 4.06 against 2.61).
+    That is no breakaway: FL's step is as large (70 % of its reference and of FR's
+    reading), but it raises only at the second reading in a row. The rear wheels, now
+    slower than the median along their torque, are read and step nowhere."""
+    low = {"fl0": 0.6, "fr0": 0.6, "fr": 0.6, "fl": 0.33}
+    eng, events, _ = abs_stop(gains, slip_m_s=-SLIP_M_S, **low)
+    assert eng._read_along == [False, False, True, True]
+    assert eng.breakaway_theta[0] - eng._grip_ref[0] >= 0.5 * eng._grip_ref[0]
+    assert eng.breakaway_theta[0] - eng.breakaway_theta[1] >= 0.5 * eng.breakaway_theta[1]
+    raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
+    assert [(e.wheel, e.rule) for e in raised] == [(0, Rule.JUMP)]
+    assert 4.1 <= raised[0].t_s <= 4.35 and eng.step_alarms == [1, 0, 0, 0]
+    # the same slips along the torque: at once (above)
+    eng, events, _ = abs_stop(gains, **low)
+    assert eng._read_along == [True, True, False, False]
+    raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
+    assert [e.wheel for e in raised] == [0] and 3.6 <= raised[0].t_s <= 3.8
 
 
 def lone_steps(gains: Gains, carried: float, **rules: float) -> tuple[Engine, list]:

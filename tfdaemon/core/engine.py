@@ -71,9 +71,17 @@ explain, as a bias in ``vr_hat`` and the residual. So:
   One step raises at once if it was read in a confirmed lone slip (the way a tire
   fault shows; ``breakaway_step_at_once_lone``), or if it is large against the
   reference and the mate's reading: ``breakaway_step_at_once_dtheta`` (1.5) or
-  ``breakaway_step_at_once_ratio`` of the value it is measured from, whichever is
-  less (a reading's error is relative; off by default: a healthy wheel's single step
-  at the end of an ABS stop reached 53 % of its reference in 200 fault-free hours).
+  ``breakaway_step_at_once_ratio`` (0.5) of the value it is measured from, whichever
+  is less (a reading's error is relative: healthy single steps at the end of ABS
+  stops were 23-29 % of their reference, a high theta's). Either way only if the
+  slip it read went the way the wheel's torque pushes it (a braked wheel slower than
+  the reference speed, a driven one faster) at some sample before the reading. A slip
+  against the torque is no breakaway but the reference speed's error: in an ABS cycle
+  of both front wheels the median of the four speeds drops, and a braked rear wheel
+  rolling at the vehicle's speed "slips" faster than it (measured: such a reading,
+  4.06 against a reference of 2.61, 53 %, was the one false alarm of 200 fault-free
+  hours with the ratio 0.5 and without this test). Such a step still counts: a second
+  in a row raises.
   A step counts only if the axle mate's latest reading was no step: a wheel that
   loses grip disturbs its mate's readings too (measured: a healthy rear wheel read 1.5
   high in three ABS cycles next to a faulty mate that read 2-2.4 high), and both rear
@@ -297,6 +305,12 @@ class Engine:
         # it began: when it began (None: not slipping) and whether it has been read
         self._slip_since: list[float | None] = [None] * len(WHEELS)
         self._slip_read = [False] * len(WHEELS)
+        # whether the current slip went the way the wheel's torque pushes it (a braked
+        # wheel slower than the reference speed, a driven one faster) at some sample
+        # before it was read, and that of the wheel's last reading: a step raises at
+        # once only on such a reading (_judge_reading)
+        self._slip_along = [False] * len(WHEELS)
+        self._read_along = [False] * len(WHEELS)
         #: per wheel, the theta its last slip (lone or in a vehicle event) showed at
         #: breakaway, ``mu_s / max |x1_meas|`` over the window (inf: no reading, or no
         #: friction measured), and when it was read (-inf: never)
@@ -482,9 +496,15 @@ class Engine:
             if adapt:
                 since = t
                 self._slip_read[i] = False
+                self._slip_along[i] = False
         elif self._slip_read[i] and not adapt:
             since = None  # read, and over
         self._slip_since[i] = since
+        if adapt and not self._slip_read[i]:
+            # vr = v - r omega and the torque (> 0 brakes) have the same sign
+            s_m_s = meas if n_live >= 3 else (obs.x3_m_s if obs is not None else 0.0)
+            if s_m_s * self.torque_nm[i] > 0.0:
+                self._slip_along[i] = True
         start = self._alone_since[i]
         if start is not None and t < start:  # the time base went backwards: start anew
             self._drop_pending(i)
@@ -630,6 +650,7 @@ class Engine:
         self.breakaway_theta[i] = theta
         self.breakaway_t_s[i] = t
         self._slip_read[i] = True
+        self._read_along[i] = self._slip_along[i]
         step = self._grip_step(i, theta, t)
         loss = step or self._grip_ref[i] == math.inf
         m = i ^ 1
@@ -654,8 +675,11 @@ class Engine:
           ``breakaway_step_readings`` in a row raise JUMP_FAULT (``step_alarms``), one
           at once if it is large (:meth:`_at_once`) against the reference (beyond
           drift) and the mate's reading, or if it was read in a confirmed lone slip
-          (``lone``, with ``breakaway_step_at_once_lone``). A step does not become the
-          reference; one that does not count neither counts nor breaks the row.
+          (``lone``, with ``breakaway_step_at_once_lone``), in either case only if
+          the slip read went the way the wheel's torque pushes it (a slip against
+          the torque is the reference speed's error, no breakaway). A step does not
+          become the reference; one that does not count neither counts nor breaks
+          the row.
         * A step of more grip (``_grip_gain``), as large as a step raised at once
           (``breakaway_step_at_once_dtheta``, at least ``breakaway_dtheta_min``),
           counts only against a mate reading within ``common_mode_hold_s``, taken
@@ -702,8 +726,9 @@ class Engine:
                 self._step_run[i] += 1
                 n = self._step_n
                 # a step this large (against the reference beyond drift, and the mate's
-                # recent reading if any), or one of a wheel slipping alone, raises at once
-                now = n > 0 and (
+                # recent reading if any), or one of a wheel slipping alone, raises at
+                # once, if the slip read went the way the torque pushes the wheel
+                now = n > 0 and self._read_along[i] and (
                     (lone and self._step_at_once_lone)
                     or (self._at_once(over, self._grip_ref[i])
                         and (not near or self._at_once(theta - th_m, th_m))))
