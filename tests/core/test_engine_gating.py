@@ -401,6 +401,7 @@ def test_a_step_large_against_a_low_reference_raises_at_once(gains: Gains) -> No
     assert load_config(CONFIG).rules.breakaway_step_at_once_ratio == 0.5
     low = {"fl0": 0.6, "fr0": 0.6, "fr": 0.6, "fl": 0.33}
     eng, events, _ = abs_stop(gains, **low)
+    assert eng._read_along == [True, True, False, False]  # slips along the torque
     assert eng._grip_ref[0] == pytest.approx(1.5, abs=0.1)
     assert 1.0 <= eng.breakaway_theta[0] - eng._grip_ref[0] < 1.5
     raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
@@ -432,11 +433,7 @@ def test_a_step_read_in_a_slip_against_the_torque_waits_for_a_second_reading(
     raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
     assert [(e.wheel, e.rule) for e in raised] == [(0, Rule.JUMP)]
     assert 4.1 <= raised[0].t_s <= 4.35 and eng.step_alarms == [1, 0, 0, 0]
-    # the same slips along the torque: at once (above)
-    eng, events, _ = abs_stop(gains, **low)
-    assert eng._read_along == [True, True, False, False]
-    raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
-    assert [e.wheel for e in raised] == [0] and 3.6 <= raised[0].t_s <= 3.8
+    # (the same slips along the torque raise at once: the test above)
 
 
 def lone_steps(gains: Gains, carried: float, **rules: float) -> tuple[Engine, list]:
