@@ -8,6 +8,7 @@ from __future__ import annotations
 import errno
 import json
 import time
+from itertools import pairwise
 from pathlib import Path
 
 import can
@@ -194,3 +195,44 @@ def test_kernel_socket_drops_are_counted_once_per_socket(cfg) -> None:
     d.tick(0.0)
     d.shutdown()
     assert counted() == 12 and d.stats.socket_dropped == 12
+
+
+def test_cyclic_alarm_frames_are_never_closer_on_the_bus_than_the_cycle(cfg) -> None:
+    """The cycle is timed from when the frames went out, not from the tick that sent them.
+
+    A process preempted between its tick and its send (seen on the qemu vcan tier: a
+    cyclic TFD_STATUS 69 ms after the one before, at cycle 100 ms) would otherwise send
+    the next one early by the delay. Fake clock and bus (no preemption on demand here):
+    every third send is held up 30 ms, as if the scheduler ran something else first."""
+    t = {"now": 1000.0}
+    sent: dict[int, list[float]] = {}
+    calls = {"n": 0}
+    first_id: dict[str, int | None] = {"id": None}  # the first frame of each send
+
+    class SlowBus(FlakyBus):
+        def __init__(self) -> None:
+            super().__init__(fail_after=10**9)
+
+        def send(self, msg: can.Message, timeout: float | None = None) -> None:
+            if msg.arbitration_id == first_id["id"] or first_id["id"] is None:
+                first_id["id"] = msg.arbitration_id
+                calls["n"] += 1
+                if calls["n"] % 3 == 1:
+                    t["now"] += 0.030  # preempted before the frame reached the kernel
+            sent.setdefault(msg.arbitration_id, []).append(t["now"])
+
+    d, _ = build_daemon(cfg, None, serve_metrics=False, bus_factory=SlowBus)
+    d.clock = lambda: t["now"]
+    d.bus = SlowBus()
+    d._alarm_pending = False
+    for _ in range(300):  # 3 s of 10 ms ticks
+        d._send_alarms(t["now"])
+        t["now"] += 0.010
+    cycle = d.alarm_cycle_s
+    assert len(sent) >= 2, sent.keys()  # the status frame and the wheel frames
+    for arb, times in sent.items():
+        gaps = [b - a for a, b in pairwise(times)]
+        assert len(gaps) >= 15, (hex(arb), len(gaps))
+        assert min(gaps) >= cycle - 1e-9, (hex(arb), min(gaps))
+        # and the cycle is not stretched by more than the delay and one tick
+        assert max(gaps) <= cycle + 0.030 + 0.010 + 1e-9, (hex(arb), max(gaps))

@@ -19,7 +19,9 @@ Data flow::
 * Bus loss (ENETDOWN, ENODEV, any OSError or CanError from recv/send): the bus
   is closed, reported down (metric, STATUS=), and reopened with backoff from
   0.1 s up to ``max_backoff_s``. The daemon never exits because the bus went away.
-* Alarm frames go out on every state change and every ``alarm_cycle_s``.
+* Alarm frames go out on every state change and every ``alarm_cycle_s``; the cycle is
+  timed from the moment the last frame was handed to the kernel, so two cyclic frames
+  are never closer on the bus than ``alarm_cycle_s``.
   ENOBUFS and a full transmit queue are caught, counted and retried on the next
   tick, at most every ``alarm_retry_s``.
 * Learned state is written atomically on every raised or cleared alarm, every
@@ -552,7 +554,11 @@ class Daemon:
             log.debug("alarm frame not sent: %s", err)
             return
         self._alarm_pending = False
-        self._last_alarm_tx = now
+        # Stamped after the last frame went out, not with the tick's ``now``: if the
+        # process is preempted between the tick and the send, a stamp taken before it
+        # would make the next interval on the bus shorter than ``alarm_cycle_s`` by the
+        # delay. Stamped here, the bus never sees two cyclic frames closer than it.
+        self._last_alarm_tx = self.clock()
 
     # -- state and status ----------------------------------------------------------------
 
