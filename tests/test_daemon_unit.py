@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import errno
 import json
+import math
 import time
 from itertools import pairwise
 from pathlib import Path
@@ -236,3 +237,28 @@ def test_cyclic_alarm_frames_are_never_closer_on_the_bus_than_the_cycle(cfg) -> 
         assert min(gaps) >= cycle - 1e-9, (hex(arb), min(gaps))
         # and the cycle is not stretched by more than the delay and one tick
         assert max(gaps) <= cycle + 0.030 + 0.010 + 1e-9, (hex(arb), max(gaps))
+
+
+def test_the_grip_readings_are_kept_across_a_restart(cfg, tmp_path) -> None:
+    """The daemon writes the grip readings in wall-clock time and the next process
+    maps them onto its own time base (real clocks; the engine side, a reboot's new
+    time base and a clock set back, is tests/core/test_engine_state.py)."""
+    d, _ = build_daemon(cfg, tmp_path, serve_metrics=False, bus_factory=lambda: None)
+    d.start()
+    t_read = d.clock() - 0.5  # FL read 3.0 half a second ago, and one step in a row
+    d.engine._grip_ref[0], d.engine._grip_ref_t[0] = 3.0, t_read
+    d.engine.breakaway_theta[0], d.engine.breakaway_t_s[0] = 4.5, t_read
+    d.engine._step_run[0] = 1
+    d.shutdown()  # writes the state
+    grip = json.loads((tmp_path / "state.json").read_text())["wheels"]["FL"]["grip"]
+    assert grip["ref_theta"] == 3.0 and grip["step_run"] == 1
+    assert abs(grip["ref_t_wall_s"] - (time.time() - 0.5)) < 1.0
+
+    d2, _ = build_daemon(cfg, tmp_path, serve_metrics=False, bus_factory=lambda: None)
+    d2.start()
+    e = d2.engine
+    assert e._grip_ref[0] == 3.0 and e._step_run[0] == 1 and e.breakaway_theta[0] == 4.5
+    assert abs(e._grip_ref_t[0] - t_read) < 0.05  # same time base: the same instant
+    assert e._grip_ref[1] == math.inf  # FR was never read
+    assert d2.metrics.breakaway_theta.labels("FL")._value.get() == 4.5
+    d2.shutdown()

@@ -206,12 +206,15 @@ class Daemon:
 
     def start(self) -> None:
         """Restore learned state, then try to open the bus (never raises for the bus)."""
+        self._update_clock_offset()  # the grip readings are kept in wall-clock time
         if self.state_dir is not None:
             data, problem = read_state(self.state_dir)
             if problem:
                 log.warning("%s", problem)
             if data is not None:
-                for p in self.engine.restore_state(data):
+                for p in self.engine.restore_state(
+                    data, wall_offset_s=self._offset, now_s=self.clock()
+                ):
                     log.warning("restoring state: %s", p)
                 log.info("restored state from %s", self.state_dir)
                 # restored alarm totals carry on in the counter, without re-announcing them
@@ -568,7 +571,7 @@ class Daemon:
         if self.state_dir is None:
             return
         try:
-            write_state(self.state_dir, self.engine.export_state())
+            write_state(self.state_dir, self.engine.export_state(wall_offset_s=self._offset))
         except (OSError, ValueError) as err:
             log.error("cannot write state to %s: %s", self.state_dir, err)
 

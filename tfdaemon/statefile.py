@@ -1,6 +1,6 @@
 """Learned state on disk: atomic writes, tolerant reads.
 
-The state (theta_hat per wheel, raised and latched alarms, alarm counts) is
+The state (theta_hat per wheel, raised and latched alarms, alarm counts, grip readings) is
 written as JSON to ``<state_dir>/state.json`` by write-to-temp, fsync, rename
 and fsync of the directory, so a crash or power loss at any moment leaves
 either the old or the new file, never a torn one. A corrupt file is moved

@@ -923,6 +923,14 @@ def test_sigkill_then_restart_keeps_the_latched_alarm(e2e: E2E, candump, cansend
     m = b.metrics()
     assert _states(m)["FL"] == "JUMP_FAULT"
     assert "restored state" in b.log()
+    # the grip readings came through the kill too: before B has received a frame it
+    # shows FL's last slip reading (the jump's, about 2.4; the other wheels never slipped)
+    grip = {w: rs.state_after_kill["wheels"][w]["grip"] for w in WHEELS}
+    assert grip["FL"]["last_theta"] is not None, grip
+    assert metric(m, "tfdaemon_breakaway_theta", wheel="FL") == pytest.approx(
+        grip["FL"]["last_theta"]
+    )
+    assert all(grip[w]["last_theta"] is None for w in WHEELS[1:]), grip
     # B opened the bus without FD: the kernel does not deliver CAN FD frames to it
     if _mtu(e2e.iface) != 72:
         if e2e.mtu_restore is None:

@@ -865,9 +865,11 @@ class Engine:
 
     # -- persistence (plain data; the edge writes it atomically) ---------------
 
-    def export_state(self) -> dict[str, Any]:
-        """Learned state worth keeping across restarts: theta_hat and raised alarms."""
-        wheels = {}
+    def export_state(self, wall_offset_s: float | None = None) -> dict[str, Any]:
+        """Learned state worth keeping across restarts: theta_hat and raised alarms,
+        and, given ``wall_offset_s`` (wall clock minus this engine's time base [s]),
+        the grip readings (:meth:`_grip_state`)."""
+        wheels: dict[str, dict[str, Any]] = {}
         for i, name in enumerate(WHEELS):
             snap = self.snapshot(i)
             r = self.rules[i]
@@ -878,13 +880,47 @@ class Engine:
                 "alarms_jump": self.alarms[(i, Rule.JUMP)],
                 "alarms_shift": self.alarms[(i, Rule.SHIFT)],
             }
+            if wall_offset_s is not None and math.isfinite(wall_offset_s):
+                wheels[name]["grip"] = self._grip_state(i, wall_offset_s)
         return {"version": 1, "theta_bar": self.band.theta_bar, "wheels": wheels}
 
-    def restore_state(self, data: dict[str, Any]) -> list[str]:
+    def _grip_state(self, i: int, wall_offset_s: float) -> dict[str, Any]:
+        """Wheel ``i``'s grip readings for the state file: the reference of its next
+        slip (``ref_theta`` read at ``ref_t_wall_s``), its last reading (``last_theta``
+        at ``last_t_wall_s``) and the readings in a row of the step, gain and band
+        tests. Times are wall-clock [s] (this time base plus ``wall_offset_s``): the
+        time base of the next process is another. None: no such reading."""
+
+        def reading(theta: float, t: float) -> tuple[float | None, float | None]:
+            if math.isfinite(theta) and math.isfinite(t):
+                return theta, t + wall_offset_s
+            return None, None
+
+        ref, ref_t = reading(self._grip_ref[i], self._grip_ref_t[i])
+        last, last_t = reading(self.breakaway_theta[i], self.breakaway_t_s[i])
+        return {
+            "ref_theta": ref,
+            "ref_t_wall_s": ref_t,
+            "last_theta": last,
+            "last_t_wall_s": last_t,
+            "step_run": self._step_run[i],
+            "gain_run": self._gain_run[i],
+            "band_run": self._band_run[i],
+        }
+
+    def restore_state(
+        self,
+        data: dict[str, Any],
+        wall_offset_s: float | None = None,
+        now_s: float | None = None,
+    ) -> list[str]:
         """Restore :meth:`export_state` output; returns problems found (ignored parts).
 
         Only latched alarms are restored as raised: a non-latched alarm must be
-        confirmed again by new samples.
+        confirmed again by new samples. Given ``wall_offset_s`` (wall clock minus this
+        engine's time base [s]) and ``now_s`` (the time base now), the grip readings
+        are restored too (:meth:`_restore_grip`), so the next slip of each wheel is
+        judged as the process that wrote them would have judged it.
         """
         problems: list[str] = []
         if not isinstance(data, dict) or data.get("version") != 1:
@@ -915,4 +951,67 @@ class Engine:
                 self._state[i] = (
                     r.state(0.0) if (r.jump_active or r.shift_active) else self._state[i]
                 )
+            g = w.get("grip")
+            if g is not None and wall_offset_s is not None and now_s is not None:
+                problems.extend(self._restore_grip(i, g, wall_offset_s, now_s))
         return problems
+
+    def _restore_grip(
+        self, i: int, g: Any, wall_offset_s: float, now_s: float
+    ) -> list[str]:
+        """Restore :meth:`_grip_state` output ``g`` for wheel ``i``; returns problems.
+
+        A reading is restored only with a finite theta > 0 (the reference: a grip
+        reading, at most ``breakaway_theta_max``) and a finite time no later than
+        ``now_s`` on this time base: a wall clock set back since it was written (no
+        RTC at boot) would put it in the future, where no drift allowance can be
+        measured, so it is dropped and the wheel starts without one (as a fresh
+        daemon does). A clock set forward makes it old, and its drift allowance
+        wide, as if the vehicle had been parked that long with the daemon running.
+        The rows are counts >= 0.
+        """
+        name = WHEELS[i]
+        if not isinstance(g, dict):
+            return [f"state.wheels.{name}.grip: not a mapping; ignored"]
+        problems: list[str] = []
+
+        def reading(key: str, theta_max: float) -> tuple[float, float] | None:
+            th_any: Any = g.get(f"{key}_theta")
+            tw_any: Any = g.get(f"{key}_t_wall_s")
+            if th_any is None and tw_any is None:
+                return None
+            if not (_is_number(th_any) and _is_number(tw_any)):
+                problems.append(f"state.wheels.{name}.grip.{key}: not a grip reading; ignored")
+                return None
+            th, tw = float(th_any), float(tw_any)
+            if not (math.isfinite(th) and math.isfinite(tw) and 0.0 < th <= theta_max):
+                problems.append(f"state.wheels.{name}.grip.{key}: not a grip reading; ignored")
+                return None
+            t = tw - wall_offset_s
+            if t > now_s:
+                problems.append(
+                    f"state.wheels.{name}.grip.{key}: read {t - now_s:.0f} s in the future "
+                    "(the wall clock went back); ignored"
+                )
+                return None
+            return th, t
+
+        ref = reading("ref", self._reading_max)
+        if ref is not None:
+            self._grip_ref[i], self._grip_ref_t[i] = ref
+        last = reading("last", math.inf)  # a reading above the ceiling is shown too
+        if last is not None:
+            self.breakaway_theta[i], self.breakaway_t_s[i] = last
+        for key, row in (("step_run", self._step_run), ("gain_run", self._gain_run),
+                         ("band_run", self._band_run)):
+            n = g.get(key, 0)
+            if isinstance(n, int) and not isinstance(n, bool) and n >= 0:
+                row[i] = n
+            else:
+                problems.append(f"state.wheels.{name}.grip.{key}: not a count >= 0; ignored")
+        return problems
+
+
+def _is_number(x: Any) -> bool:
+    """An int or float from JSON (not a bool, which Python counts as an int)."""
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
