@@ -177,7 +177,7 @@ alarm:
     FR: TFD_WHEEL_FR
     RL: TFD_WHEEL_RL
     RR: TFD_WHEEL_RR
-  cycle_s: 0.1                  # cyclic send period [s]
+  cycle_s: 0.1                  # cyclic send period [s], timed from the last send: never shorter
   send_on_change: true          # also send at once when a state or rule changes
 
 # Prometheus metrics endpoint.
