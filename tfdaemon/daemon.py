@@ -25,7 +25,8 @@ Data flow::
   ENOBUFS and a full transmit queue are caught, counted and retried on the next
   tick, at most every ``alarm_retry_s``.
 * Learned state is written atomically on every raised or cleared alarm, every
-  ``state_interval_s`` and at shutdown.
+  ``state_interval_s`` and at shutdown, by the one process that holds the state
+  directory's lock (:class:`tfdaemon.statefile.StateLock`).
 """
 
 from __future__ import annotations
@@ -44,10 +45,11 @@ from typing import Any, Protocol
 from tfdaemon.canio.bus import socket_drops
 from tfdaemon.core.engine import Engine, FaultEvent
 from tfdaemon.core.types import WHEELS, WheelInputs, WheelState
+from tfdaemon.errors import StateInUseError
 from tfdaemon.metrics import Metrics
 from tfdaemon.pipeline import Pipeline
 from tfdaemon.sdnotify import Notifier
-from tfdaemon.statefile import read_state, write_state
+from tfdaemon.statefile import StateLock, read_state, write_state
 
 log = logging.getLogger("tfdaemon")
 
@@ -158,6 +160,8 @@ class Daemon:
         self.notifier = notifier or Notifier({})
         self.alarm = alarm
         self.state_dir = state_dir
+        self._state_lock: StateLock | None = None
+        self._state_refused = False  # another process owns state_dir: never write it
         self.clock = clock
         self.wall_clock = wall_clock
         self.queue: queue.Queue[Any] = queue.Queue(maxsize=queue_size)
@@ -205,9 +209,21 @@ class Daemon:
     # -- life cycle ----------------------------------------------------------------
 
     def start(self) -> None:
-        """Restore learned state, then try to open the bus (never raises for the bus)."""
+        """Lock the state directory and restore learned state, then try to open the bus
+        (never raises for the bus). Raises StateInUseError if another process holds
+        the state directory: two owners would overwrite each other's state."""
         self._update_clock_offset()  # the grip readings are kept in wall-clock time
         if self.state_dir is not None:
+            lock = StateLock(self.state_dir)
+            try:
+                lock.acquire()
+                self._state_lock = lock
+            except StateInUseError:
+                self._state_refused = True
+                raise
+            except OSError as err:  # read-only or missing directory: run, say so
+                log.error("cannot lock state directory %s: %s; running without the lock",
+                          self.state_dir, err.strerror or err)
             data, problem = read_state(self.state_dir)
             if problem:
                 log.warning("%s", problem)
@@ -325,6 +341,8 @@ class Daemon:
         self._drain()
         self._publish_dirty()
         self._write_state()
+        if self._state_lock is not None:
+            self._state_lock.release()
         self._close_bus()
         self._set_bus_up(False)
         self.notifier.close()
@@ -568,7 +586,7 @@ class Daemon:
     def _write_state(self) -> None:
         self._last_state_write = self.clock()
         self._state_dirty = False
-        if self.state_dir is None:
+        if self.state_dir is None or self._state_refused:
             return
         try:
             write_state(self.state_dir, self.engine.export_state(wall_offset_s=self._offset))

@@ -40,3 +40,9 @@ class BusError(TfdError):
     """The CAN bus could not be opened or used."""
 
     exit_code = 5
+
+
+class StateInUseError(TfdError):
+    """Another tfdaemon process holds the state directory (its lock)."""
+
+    exit_code = 6

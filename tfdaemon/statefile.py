@@ -9,13 +9,18 @@ aside (``state.json.corrupt``) and reported, not fatal.
 
 from __future__ import annotations
 
+import errno
+import fcntl
 import json
 import os
 import tempfile
 from pathlib import Path
 from typing import Any
 
+from tfdaemon.errors import StateInUseError
+
 STATE_FILE = "state.json"
+LOCK_FILE = ".lock"
 
 
 def write_state(state_dir: Path, data: dict[str, Any]) -> Path:
@@ -73,3 +78,58 @@ def read_state(state_dir: Path) -> tuple[dict[str, Any] | None, str | None]:
             pass
         return None, f"{path}: corrupt ({err}); moved to {aside.name}, starting fresh"
     return data, None
+
+
+class StateLock:
+    """An exclusive lock on a state directory (``flock`` on ``<state_dir>/.lock``).
+
+    One process at a time owns the learned state: the daemon while it runs, or
+    ``tfdaemon reset-alarms`` while it edits the file. Two daemons on one directory
+    would overwrite each other's state, and a reset written under a running daemon
+    would be overwritten by its next write. The kernel drops the lock when the
+    process ends, however it ends (a SIGKILL included), so a stale lock cannot
+    block a restart. The holder's PID is written into the file for the message.
+    """
+
+    def __init__(self, state_dir: Path) -> None:
+        self.path = state_dir / LOCK_FILE
+        self._fd: int | None = None
+
+    def acquire(self) -> None:
+        """Take the lock. Raises StateInUseError if another process holds it, OSError
+        if the directory or the file cannot be made."""
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o600)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as err:
+            holder = _read_pid(fd)
+            os.close(fd)
+            if err.errno in (errno.EWOULDBLOCK, errno.EAGAIN):
+                who = f"tfdaemon process {holder}" if holder else "another tfdaemon process"
+                raise StateInUseError(
+                    f"state directory {self.path.parent} is in use by {who}"
+                ) from err
+            raise
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        self._fd = fd
+
+    def release(self) -> None:
+        """Drop the lock (idempotent). The file stays: removing it would race a
+        process that has opened it and waits to lock it."""
+        if self._fd is not None:
+            fd, self._fd = self._fd, None
+            os.close(fd)
+
+    @property
+    def held(self) -> bool:
+        return self._fd is not None
+
+
+def _read_pid(fd: int) -> int | None:
+    try:
+        text = os.pread(fd, 32, 0).decode("ascii", "replace").strip()
+        return int(text) if text.isdigit() else None
+    except OSError:
+        return None

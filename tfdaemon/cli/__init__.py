@@ -26,6 +26,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "check_config",
     "evaluate",
     "calibrate",
+    "reset_alarms",
 )
 
 

@@ -933,8 +933,10 @@ class Engine:
             if not isinstance(w, dict):
                 problems.append(f"state.wheels.{name}: missing")
                 continue
-            th = w.get("theta_hat")
-            if isinstance(th, (int, float)) and math.isfinite(th):
+            th = w.get("theta_hat")  # absent: none learnt (a new tire), start from theta0
+            if th is None:
+                pass
+            elif isinstance(th, (int, float)) and math.isfinite(th):
                 self._theta_restored[i] = min(
                     max(float(th), self.model.theta_min), self.model.theta_max
                 )
@@ -1015,3 +1017,39 @@ class Engine:
 def _is_number(x: Any) -> bool:
     """An int or float from JSON (not a bool, which Python counts as an int)."""
     return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def reset_state(data: dict[str, Any], wheels: list[str], new_tire: bool = False) -> list[str]:
+    """Clear the latched alarms of ``wheels`` in :meth:`Engine.export_state` output, in
+    place (``tfdaemon reset-alarms``); returns what was done, a line per wheel.
+
+    The alarm totals are history and stay (Prometheus counters never go down). The
+    readings in a row of the breakaway step, gain and band restart, as
+    :meth:`Engine.reset_alarms` does. ``new_tire``: the wheel has another tire, so
+    what was learnt of the old one goes too (theta_hat and the grip readings): the
+    restored engine starts that wheel from ``theta_init``, like a new daemon.
+    """
+    done: list[str] = []
+    all_wheels = data.get("wheels")
+    if not isinstance(all_wheels, dict):
+        return done
+    for name in wheels:
+        w = all_wheels.get(name)
+        if not isinstance(w, dict):
+            done.append(f"{name}: no state")
+            continue
+        cleared = [rule for rule in ("jump", "shift") if w.get(f"{rule}_active") is True]
+        w["jump_active"] = False
+        w["shift_active"] = False
+        g = w.get("grip")
+        if isinstance(g, dict):
+            g.update(step_run=0, gain_run=0, band_run=0)
+        line = f"{name}: cleared {' and '.join(cleared)} alarm" if cleared else (
+            f"{name}: no latched alarm")
+        if new_tire:
+            w.pop("theta_hat", None)
+            w.pop("grip", None)
+            line += "; theta_hat and grip readings dropped (new tire)"
+        done.append(line)
+    return done
+

@@ -1,0 +1,87 @@
+"""``tfdaemon reset-alarms [--wheel W ...] [--new-tire]``: clear latched alarms.
+
+With ``rules.latch`` (the default) a raised alarm stays across restarts until it is
+reset here, after the tire has been inspected or replaced. The command edits the
+state file (``state.json`` in the state directory) while it holds the directory's
+lock, so it refuses (exit 6) while the daemon runs: stop the service, reset, start
+it again (a reset written under a running daemon would be overwritten by its next
+write of the state). The alarm totals stay (they are history; Prometheus counters
+never go down). ``--new-tire`` also drops what was learnt of the old tire (theta_hat
+and the grip readings), so the daemon learns the new one from ``observer.theta_init``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from tfdaemon.cli._common import default_config_path
+from tfdaemon.core.types import WHEELS
+from tfdaemon.errors import TfdError
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser(
+        "reset-alarms",
+        help="clear latched alarms in the state directory (the daemon stopped)",
+        description=(
+            "Clear latched alarms of some wheels (default: all) in the state file. The "
+            "daemon must be stopped: systemctl stop tfdaemon; tfdaemon reset-alarms "
+            "--wheel FL; systemctl start tfdaemon."
+        ),
+    )
+    p.add_argument("-c", "--config", type=Path, default=None,
+                   help="configuration file (for state_dir; default as for run)")
+    p.add_argument("--state-dir", type=Path, default=None,
+                   help="state directory (default: config state_dir, $STATE_DIRECTORY, "
+                   "/var/lib/tfdaemon)")
+    p.add_argument("--wheel", action="append", choices=WHEELS, default=None,
+                   help="a wheel to reset; repeatable (default: all four)")
+    p.add_argument("--new-tire", action="store_true",
+                   help="the wheel has a new tire: also forget theta_hat and its grip readings")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from tfdaemon.core.engine import reset_state
+    from tfdaemon.statefile import STATE_FILE, StateLock, write_state
+
+    state_dir = args.state_dir
+    if state_dir is None:
+        from tfdaemon.config import load_config
+
+        state_dir = load_config(args.config or default_config_path()).resolve_state_dir()
+    path = state_dir / STATE_FILE
+    if not state_dir.is_dir():
+        raise TfdError(f"{state_dir}: no such state directory")
+    lock = StateLock(state_dir)
+    try:
+        lock.acquire()  # StateInUseError while the daemon runs
+    except OSError as err:
+        raise TfdError(f"{lock.path}: cannot lock: {err.strerror or err}") from err
+    try:
+        try:
+            text = path.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            print(f"{path}: no state file; nothing to reset")
+            return 0
+        except OSError as err:
+            raise TfdError(f"{path}: cannot read: {err.strerror or err}") from err
+        try:
+            data = json.loads(text)
+            if not isinstance(data, dict) or data.get("version") != 1:
+                raise ValueError("not a tfdaemon state file (version 1)")
+        except ValueError as err:
+            raise TfdError(f"{path}: {err}; left as it is") from err
+        wheels = args.wheel or list(WHEELS)
+        done = reset_state(data, list(dict.fromkeys(wheels)), new_tire=args.new_tire)
+        try:
+            write_state(state_dir, data)
+        except OSError as err:
+            raise TfdError(f"{path}: cannot write: {err.strerror or err}") from err
+        for line in done:
+            print(line)
+        return 0
+    finally:
+        lock.release()
