@@ -137,3 +137,18 @@ def test_nothing_to_reset_and_a_bad_file(tmp_path, capsys) -> None:
     assert (tmp_path / "state.json").read_text() == '{"version": 1, "wheels": {"FL"'
     assert main(["reset-alarms", "--state-dir", str(tmp_path / "nope")]) == 1
     assert "no such state directory" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="needs root to own files as another user")
+def test_files_root_writes_are_owned_like_the_state_directory(cfg, tmp_path) -> None:
+    """On a box systemd's DynamicUser owns /var/lib/tfdaemon; reset-alarms runs as
+    root. The rewritten state.json (0600) and the lock must stay the daemon's."""
+    latched(cfg, tmp_path)
+    os.chown(tmp_path, 61234, 61234)  # the daemon's user owns the directory
+    for f in tmp_path.iterdir():
+        os.chown(f, 61234, 61234)
+    (tmp_path / ".lock").unlink()  # and the lock is made anew by root
+    assert main(["reset-alarms", "--state-dir", str(tmp_path)]) == 0
+    for name in ("state.json", ".lock"):
+        st = (tmp_path / name).stat()
+        assert (st.st_uid, st.st_gid) == (61234, 61234), name

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from pathlib import Path
 
 from tfdaemon.cli._common import default_config_path
@@ -58,6 +59,7 @@ def run(args: argparse.Namespace) -> int:
     lock = StateLock(state_dir)
     try:
         lock.acquire()  # StateInUseError while the daemon runs
+        _owned_like_the_directory(lock.path, state_dir)
     except OSError as err:
         raise TfdError(f"{lock.path}: cannot lock: {err.strerror or err}") from err
     try:
@@ -78,6 +80,7 @@ def run(args: argparse.Namespace) -> int:
         done = reset_state(data, list(dict.fromkeys(wheels)), new_tire=args.new_tire)
         try:
             write_state(state_dir, data)
+            _owned_like_the_directory(path, state_dir)
         except OSError as err:
             raise TfdError(f"{path}: cannot write: {err.strerror or err}") from err
         for line in done:
@@ -85,3 +88,20 @@ def run(args: argparse.Namespace) -> int:
         return 0
     finally:
         lock.release()
+
+
+def _owned_like_the_directory(path: Path, state_dir: Path) -> None:
+    """Give a file root wrote the owner of the state directory.
+
+    Run as root on a box, the command writes files the daemon's own user (systemd's
+    ``DynamicUser=``, which owns ``StateDirectory=``) could not read: a 0600 file of
+    root's. systemd re-owns the directory's contents only when the directory itself
+    has another owner, so the daemon would start without its state (and its lock).
+    """
+    if os.geteuid() != 0:
+        return
+    d = state_dir.stat()
+    st = path.stat()
+    if (st.st_uid, st.st_gid) != (d.st_uid, d.st_gid):
+        os.chown(path, d.st_uid, d.st_gid)
+
