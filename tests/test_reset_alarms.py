@@ -93,7 +93,7 @@ def test_no_reset_and_no_second_daemon_while_one_runs(cfg, tmp_path, capsys) -> 
     try:
         assert main(["reset-alarms", "--state-dir", str(tmp_path)]) == 6
         err = capsys.readouterr().err
-        assert f"is in use by tfdaemon process {os.getpid()}" in err, err
+        assert f"is in use by tfdaemon process {os.getpid()}: stop it first" in err, err
         assert json.loads((tmp_path / "state.json").read_text()) == before
         # a second daemon on the same directory refuses to start, and never writes it
         d2, _ = build_daemon(cfg, tmp_path, serve_metrics=False, bus_factory=lambda: None)

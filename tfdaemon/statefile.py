@@ -111,9 +111,12 @@ class StateLock:
                     f"state directory {self.path.parent} is in use by {who}"
                 ) from err
             raise
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
         self._fd = fd
+        try:  # only for the message of a process that finds it taken
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        except OSError:
+            pass
 
     def release(self) -> None:
         """Drop the lock (idempotent). The file stays: removing it would race a

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from tfdaemon.cli._common import default_config_path
 from tfdaemon.core.types import WHEELS
-from tfdaemon.errors import TfdError
+from tfdaemon.errors import StateInUseError, TfdError
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -58,11 +58,18 @@ def run(args: argparse.Namespace) -> int:
         raise TfdError(f"{state_dir}: no such state directory")
     lock = StateLock(state_dir)
     try:
-        lock.acquire()  # StateInUseError while the daemon runs
-        _owned_like_the_directory(lock.path, state_dir)
+        lock.acquire()
+    except StateInUseError as err:
+        raise StateInUseError(
+            f"{err}: stop it first (systemctl stop tfdaemon), reset, then start it again"
+        ) from err
     except OSError as err:
         raise TfdError(f"{lock.path}: cannot lock: {err.strerror or err}") from err
     try:
+        try:
+            _owned_like_the_directory(lock.path, state_dir)
+        except OSError as err:
+            raise TfdError(f"{lock.path}: cannot chown: {err.strerror or err}") from err
         try:
             text = path.read_text(encoding="utf-8")
         except FileNotFoundError:
