@@ -57,8 +57,14 @@ def write_json_atomic(target: Path, data: Any) -> Path:
     return target
 
 
-def read_state(state_dir: Path) -> tuple[dict[str, Any] | None, str | None]:
-    """Read the state; returns (data, problem). A missing file is (None, None)."""
+def read_state(
+    state_dir: Path, move_corrupt: bool = True
+) -> tuple[dict[str, Any] | None, str | None]:
+    """Read the state; returns (data, problem). A missing file is (None, None).
+
+    ``move_corrupt``: a corrupt file is moved aside so the daemon starts fresh; False
+    (``tfdaemon reset-alarms``) leaves it where it is for the operator to look at.
+    """
     path = state_dir / STATE_FILE
     try:
         text = path.read_text(encoding="utf-8")
@@ -71,6 +77,8 @@ def read_state(state_dir: Path) -> tuple[dict[str, Any] | None, str | None]:
         if not isinstance(data, dict):
             raise ValueError("not a JSON object")
     except ValueError as err:
+        if not move_corrupt:
+            return None, f"{path}: corrupt ({err}); left as it is"
         aside = path.with_name(STATE_FILE + ".corrupt")
         try:
             os.replace(path, aside)

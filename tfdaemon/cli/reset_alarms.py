@@ -13,7 +13,6 @@ and the grip readings), so the daemon learns the new one from ``observer.theta_i
 from __future__ import annotations
 
 import argparse
-import json
 import os
 from pathlib import Path
 
@@ -46,7 +45,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from tfdaemon.core.engine import reset_state
-    from tfdaemon.statefile import STATE_FILE, StateLock, write_state
+    from tfdaemon.statefile import STATE_FILE, StateLock, read_state, write_state
 
     state_dir = args.state_dir
     if state_dir is None:
@@ -70,19 +69,14 @@ def run(args: argparse.Namespace) -> int:
             _owned_like_the_directory(lock.path, state_dir)
         except OSError as err:
             raise TfdError(f"{lock.path}: cannot chown: {err.strerror or err}") from err
-        try:
-            text = path.read_text(encoding="utf-8")
-        except FileNotFoundError:
+        data, problem = read_state(state_dir, move_corrupt=False)
+        if problem is not None:
+            raise TfdError(problem)
+        if data is None:
             print(f"{path}: no state file; nothing to reset")
             return 0
-        except OSError as err:
-            raise TfdError(f"{path}: cannot read: {err.strerror or err}") from err
-        try:
-            data = json.loads(text)
-            if not isinstance(data, dict) or data.get("version") != 1:
-                raise ValueError("not a tfdaemon state file (version 1)")
-        except ValueError as err:
-            raise TfdError(f"{path}: {err}; left as it is") from err
+        if data.get("version") != 1:
+            raise TfdError(f"{path}: not a tfdaemon state file (version 1); left as it is")
         wheels = args.wheel or list(WHEELS)
         done = reset_state(data, list(dict.fromkeys(wheels)), new_tire=args.new_tire)
         try:
