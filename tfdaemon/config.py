@@ -38,7 +38,7 @@ from tfdaemon.core.params import (
     TireParams,
     VehicleParams,
 )
-from tfdaemon.core.types import WHEELS
+from tfdaemon.core.types import WHEELS, is_number
 from tfdaemon.errors import ConfigError
 
 #: Speed units tfdaemon converts to rad/s (see :mod:`tfdaemon.canio.codec`).
@@ -445,10 +445,6 @@ def _suggest(name: object, choices: Iterable[str]) -> str:
     return f"; did you mean {', '.join(close)}?" if close else ""
 
 
-def _is_number(v: object) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool)
-
-
 class _Checker:
     """Collects problems and warnings, each prefixed with its key path and line."""
 
@@ -519,7 +515,7 @@ class _Checker:
             if not isinstance(v, int) or isinstance(v, bool):
                 self.error(p, f"must be an integer, got {_typename(v)} {v!r}")
                 return _MISSING
-        elif not _is_number(v):
+        elif not is_number(v):
             self.error(p, f"must be a number, got {_typename(v)} {v!r}")
             return _MISSING
         if not math.isfinite(v):
@@ -609,7 +605,7 @@ def _find_message(ck: _Checker, db: Any, ref: Any, path: KeyPath) -> Any:
     """The cantools Message named (or with the frame ID) ``ref``, or None (reported)."""
     if db is None:
         return None
-    if _is_number(ref) and isinstance(ref, int):
+    if is_number(ref) and isinstance(ref, int):
         for m in db.messages:
             if m.frame_id == ref:
                 return m
@@ -1103,7 +1099,7 @@ def _gains(ck: _Checker, raw: Any, path: KeyPath) -> Any:
     good = True
     L = ck.get(m, "L", path, _MISSING)
     if _ok(L) and not (
-        isinstance(L, list) and len(L) == 3 and all(_is_number(x) and math.isfinite(x) for x in L)
+        isinstance(L, list) and len(L) == 3 and all(is_number(x) and math.isfinite(x) for x in L)
     ):
         ck.error((*path, "L"), f"must be a list of 3 finite numbers, got {L!r}")
         good = False
@@ -1115,7 +1111,7 @@ def _gains(ck: _Checker, raw: Any, path: KeyPath) -> Any:
             and all(
                 isinstance(r, list)
                 and len(r) == 3
-                and all(_is_number(x) and math.isfinite(x) for x in r)
+                and all(is_number(x) and math.isfinite(x) for x in r)
                 for r in P
             )
         )

@@ -130,7 +130,7 @@ from typing import Any, Final
 from .observer import ObserverModel, WheelObserver
 from .params import RuleParams, ThetaBand
 from .rules import WheelRules
-from .types import WHEELS, Rule, WheelInputs, WheelState
+from .types import WHEELS, Rule, WheelInputs, WheelState, is_number
 
 OMEGA_MAX_RAD_S: Final = 1000.0
 """Largest wheel speed accepted [rad/s] (1000 rad/s is 1080 km/h on a 0.3 m wheel)."""
@@ -933,14 +933,12 @@ class Engine:
             if not isinstance(w, dict):
                 problems.append(f"state.wheels.{name}: missing")
                 continue
-            th = w.get("theta_hat")  # absent: none learnt (a new tire), start from theta0
-            if th is None:
-                pass
-            elif isinstance(th, (int, float)) and math.isfinite(th):
+            th = w.get("theta_hat")
+            if isinstance(th, (int, float)) and math.isfinite(th):
                 self._theta_restored[i] = min(
                     max(float(th), self.model.theta_min), self.model.theta_max
                 )
-            else:
+            elif th is not None:  # absent: none learnt (a new tire), start from theta0
                 problems.append(f"state.wheels.{name}.theta_hat: not a finite number")
             for rule, key in ((Rule.JUMP, "alarms_jump"), (Rule.SHIFT, "alarms_shift")):
                 n = w.get(key, 0)
@@ -982,10 +980,8 @@ class Engine:
             tw_any: Any = g.get(f"{key}_t_wall_s")
             if th_any is None and tw_any is None:
                 return None
-            if not (_is_number(th_any) and _is_number(tw_any)):
-                problems.append(f"state.wheels.{name}.grip.{key}: not a grip reading; ignored")
-                return None
-            th, tw = float(th_any), float(tw_any)
+            th = float(th_any) if is_number(th_any) else math.nan
+            tw = float(tw_any) if is_number(tw_any) else math.nan
             if not (math.isfinite(th) and math.isfinite(tw) and 0.0 < th <= theta_max):
                 problems.append(f"state.wheels.{name}.grip.{key}: not a grip reading; ignored")
                 return None
@@ -1007,16 +1003,11 @@ class Engine:
         for key, row in (("step_run", self._step_run), ("gain_run", self._gain_run),
                          ("band_run", self._band_run)):
             n = g.get(key, 0)
-            if isinstance(n, int) and not isinstance(n, bool) and n >= 0:
+            if is_number(n) and isinstance(n, int) and n >= 0:
                 row[i] = n
             else:
                 problems.append(f"state.wheels.{name}.grip.{key}: not a count >= 0; ignored")
         return problems
-
-
-def _is_number(x: Any) -> bool:
-    """An int or float from JSON (not a bool, which Python counts as an int)."""
-    return isinstance(x, (int, float)) and not isinstance(x, bool)
 
 
 def reset_state(data: dict[str, Any], wheels: list[str], new_tire: bool = False) -> list[str]:

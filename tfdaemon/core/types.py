@@ -74,3 +74,10 @@ class Rule(enum.IntEnum):
     NONE = 0
     JUMP = 1
     SHIFT = 2
+
+
+def is_number(v: object) -> bool:
+    """An int or a float, as YAML or JSON gives them; not a bool (Python counts a bool
+    as an int, and ``true`` is no number in a config or a state file)."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
