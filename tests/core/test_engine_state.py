@@ -50,8 +50,9 @@ def feed(eng: Engine, inputs: list[WheelInputs], shift_s: float = 0.0) -> list:
 def restarted(gains: Gains, restore_grip: bool) -> tuple[Engine, list[str], dict]:
     """Run to RESTART_S, write the state (through JSON), start a new engine on the new
     time base, restore, and drive on; returns it, the restore problems, the state."""
-    before = [f for f in frames() if f.t_s < RESTART_S]
-    after = [f for f in frames() if f.t_s >= RESTART_S]
+    drive = frames()
+    before = [f for f in drive if f.t_s < RESTART_S]
+    after = [f for f in drive if f.t_s >= RESTART_S]
     first = engine_theta0(gains, 2.8)
     feed(first, before)
     state = json.loads(json.dumps(first.export_state(wall_offset_s=WALL_OFFSET_S),
