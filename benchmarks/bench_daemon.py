@@ -36,8 +36,8 @@ from tfdaemon._pure import build_status
 from tfdaemon.app import build_engine, resolve_gains
 from tfdaemon.cli.run import build_daemon
 from tfdaemon.config import load_config
-from tfdaemon.scenario import load_scenario
-from tfdaemon.sim import drive_frames
+from tfdaemon.sim.drive import drive_frames
+from tfdaemon.sim.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parents[1]
 FULL_BUS = 9009.0

@@ -36,8 +36,8 @@ from tfdaemon.canio.codec import Codec, speed_factor_rad_s
 from tfdaemon.config import load_config
 from tfdaemon.core.types import WHEELS, WheelInputs
 from tfdaemon.replay import replay_log
-from tfdaemon.scenario import load_scenario
-from tfdaemon.sim import write_drive
+from tfdaemon.sim.drive import write_drive
+from tfdaemon.sim.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parents[1]
 RAV4 = REPO.parent / "shared" / "realdata" / "toyota-rav4"

@@ -39,11 +39,11 @@ def _write_free_drive(cfg: Config, out: Path, *, index: int, style: str, duratio
 
     import numpy as np
 
-    from tfdaemon.core import profiles as pr
     from tfdaemon.core.params import ModelParams
-    from tfdaemon.core.plant import simulate
-    from tfdaemon.evaluate import MatrixSpec, draw_drive
-    from tfdaemon.sim import write_drive
+    from tfdaemon.sim import profiles as pr
+    from tfdaemon.sim.drive import write_drive
+    from tfdaemon.sim.evaluate import MatrixSpec, draw_drive
+    from tfdaemon.sim.plant import simulate
 
     params = ModelParams(tire=cfg.tire, vehicle=cfg.vehicle, name="config")
     spec = MatrixSpec(seed=11, free_drive_s=duration)

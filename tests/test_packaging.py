@@ -5,7 +5,7 @@ on a copy of the work tree, so the test neither writes build/ or *.egg-info into
 checkout nor races another build there. Checked:
 
 * the wheel has every module of the package, the scenario library as package data
-  (``tfdaemon/scenarios/*.yaml`` + README.md), and the data files under
+  (``tfdaemon/sim/scenarios/*.yaml`` + README.md), and the data files under
   ``<prefix>/share/tfdaemon/``: the default DBC (``dbc/tfdaemon.dbc``), the default config
   (``config/tfdaemon.yaml``), the alert rules, the dashboard and the systemd units;
 * the sdist has README.md, pyproject.toml, MANIFEST.in, dbc/, config/, systemd/, the
@@ -131,9 +131,9 @@ def test_wheel_carries_the_package_and_scenarios(built: Built) -> None:
     names = set(zipfile.ZipFile(built.wheel).namelist())
     modules = {f for f in _repo_files("tfdaemon/**/*.py") if "__pycache__" not in f}
     assert modules and modules <= names, f"modules missing: {sorted(modules - names)}"
-    scenarios = _repo_files("tfdaemon/scenarios/*.yaml")
-    assert "tfdaemon/scenarios/demo.yaml" in scenarios
-    assert scenarios | {"tfdaemon/scenarios/README.md", "tfdaemon/py.typed"} <= names, (
+    scenarios = _repo_files("tfdaemon/sim/scenarios/*.yaml")
+    assert "tfdaemon/sim/scenarios/demo.yaml" in scenarios
+    assert scenarios | {"tfdaemon/sim/scenarios/README.md", "tfdaemon/py.typed"} <= names, (
         sorted(scenarios - names))
     assert not any(n.endswith((".pyc", ".pyo")) or "__pycache__" in n for n in names)
     # The data files are not also dumped into site-packages as stray top-level dirs.
@@ -174,8 +174,8 @@ def test_sdist_contents(built: Built) -> None:
                 "dbc/tfdaemon.dbc", "config/tfdaemon.yaml",
                 "config/prometheus/tfdaemon-alerts.yml", "config/grafana/tfdaemon-dashboard.json",
                 "systemd/tfdaemon.service", "systemd/README.md",
-                "tfdaemon/__init__.py", "tfdaemon/scenarios/README.md",
-                "tfdaemon/scenarios/demo.yaml", "tests/test_packaging.py"):
+                "tfdaemon/__init__.py", "tfdaemon/sim/scenarios/README.md",
+                "tfdaemon/sim/scenarios/demo.yaml", "tests/test_packaging.py"):
         assert rel in names, f"sdist lacks {rel}"
     for d in ("dbc", "config", "systemd", "tests"):
         assert set(_tracked(d)) <= names, (d, sorted(set(_tracked(d)) - names))
@@ -206,7 +206,7 @@ print(json.dumps({
     "dbc": find("share/tfdaemon/dbc/tfdaemon.dbc"),
     "config": find("share/tfdaemon/config/tfdaemon.yaml"),
     "alerts": find("share/tfdaemon/config/prometheus/tfdaemon-alerts.yml"),
-    "scenarios": sorted(p.name for p in res.files("tfdaemon").joinpath("scenarios").iterdir()),
+    "scenarios": sorted(p.name for p in res.files("tfdaemon.sim").joinpath("scenarios").iterdir()),
 }))
 """
 
@@ -243,7 +243,7 @@ def test_pip_install_gives_a_working_install(built: Built, tmp_path: Path) -> No
     assert Path(info["config"]).resolve() == share / "config" / "tfdaemon.yaml"
     assert Path(info["alerts"]).resolve() == share / "config" / "prometheus" / "tfdaemon-alerts.yml"
     assert (share / "dbc" / "tfdaemon.dbc").read_bytes() == (REPO / "dbc/tfdaemon.dbc").read_bytes()
-    want = sorted(p.name for p in (REPO / "tfdaemon" / "scenarios").iterdir() if p.is_file()
+    want = sorted(p.name for p in (REPO / "tfdaemon" / "sim" / "scenarios").iterdir() if p.is_file()
                   and p.suffix in (".yaml", ".md"))
     assert info["scenarios"] == want
 

@@ -29,7 +29,6 @@ from typing import Any, Literal
 
 import yaml
 
-from tfdaemon.canio.checksums import ALGORITHMS, TAKES_DATA_ID
 from tfdaemon.core.params import (
     PAPER_BAND,
     PASSENGER_CAR,
@@ -40,6 +39,56 @@ from tfdaemon.core.params import (
 )
 from tfdaemon.core.types import WHEELS, is_number
 from tfdaemon.errors import ConfigError
+
+#: Names accepted by ``signals.integrity.<msg>.checksum.algorithm`` (implemented in
+#: :mod:`tfdaemon.canio.checksums`; a test checks the two lists agree), and those that
+#: take a ``data_id``.
+ALGORITHMS: tuple[str, ...] = ("crc8_sae_j1850", "crc8_sae_j1850_data_id", "toyota", "subaru")
+TAKES_DATA_ID: frozenset[str] = frozenset({"crc8_sae_j1850_data_id"})
+
+# The alarm frames' contract with their DBC (encoded by :mod:`tfdaemon.canio.alarm`): the
+# signals each message must have, checked here so that a bad alarm DBC is reported with
+# every other problem of the file, at its line.
+STATUS_SIGNALS: tuple[str, ...] = (
+    *(f"STATE_{w}" for w in WHEELS),
+    *(f"RULE_{w}" for w in WHEELS),
+    "COUNTER",
+    "CRC",
+)
+WHEEL_SIGNALS: tuple[str, ...] = ("STATE", "RULE", "THETA_HAT", "RESIDUAL", "COUNTER", "CRC")
+
+
+def layout_problems(
+    db: Any, status_message: str, wheel_messages: Mapping[str, str]
+) -> list[tuple[str, str]]:
+    """Problems of the alarm layout in ``db`` as (``"status"`` or wheel, text) pairs."""
+    names = {m.name: m for m in db.messages}
+    out: list[tuple[str, str]] = []
+    wanted = [("status", status_message, STATUS_SIGNALS)] + [
+        (w, name, WHEEL_SIGNALS) for w, name in wheel_messages.items()
+    ]
+    for key, name, sigs in wanted:
+        msg = names.get(name)
+        if msg is None:
+            close = difflib.get_close_matches(name, list(names), n=3, cutoff=0.6)
+            hint = f"; did you mean {', '.join(close)}?" if close else ""
+            out.append((key, f"no message {name!r} in the alarm DBC{hint}"))
+            continue
+        have = {s.name: s for s in msg.signals}
+        missing = [s for s in sigs if s not in have]
+        if missing:
+            out.append((key, f"{name} lacks signal(s) {', '.join(missing)}"))
+            continue
+        crc = have["CRC"]
+        aligned = (crc.byte_order == "little_endian" and crc.start % 8 == 0) or (
+            crc.byte_order == "big_endian" and crc.start % 8 == 7
+        )
+        if crc.length != 8 or not aligned:
+            out.append((key, f"{name}.CRC must be one whole byte (8 bits, aligned)"))
+        if msg.is_fd:
+            out.append((key, f"{name} is CAN FD: alarms are classical CAN"))
+    return out
+
 
 #: Speed units tfdaemon converts to rad/s (see :mod:`tfdaemon.canio.codec`).
 SPEED_UNITS: tuple[str, ...] = ("rad/s", "rpm", "km/h", "m/s")
@@ -1216,8 +1265,6 @@ def _alarm(
     strict: bool,
     mapped_ids: set[int],
 ) -> tuple[AlarmConfig | None, Any]:
-    from tfdaemon.canio.alarm import layout_problems
-
     path: KeyPath = ("alarm",)
     d = AlarmConfig()
     m = ck.mapping(

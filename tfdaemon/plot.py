@@ -77,7 +77,7 @@ def plot_replay(result: Any, cfg: Any, out: Path) -> Path:
 def paper_figures(cfg: Any, out_dir: Path) -> list[Path]:
     """Figs. 2-5 equivalents: paper-jump and paper-shift through the default engine."""
     from tfdaemon.app import build_engine
-    from tfdaemon.scenario import load_scenario
+    from tfdaemon.sim.scenario import load_scenario
 
     plt = _pyplot()
     out_dir.mkdir(parents=True, exist_ok=True)

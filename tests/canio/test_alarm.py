@@ -11,9 +11,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tfdaemon.canio.alarm import AlarmDecoder, AlarmEncoder, WheelAlarm, layout_problems
+from tfdaemon.canio.alarm import AlarmDecoder, AlarmEncoder, WheelAlarm
 from tfdaemon.canio.checksums import crc8_sae_j1850_bytes
-from tfdaemon.config import Config
+from tfdaemon.config import Config, layout_problems
 from tfdaemon.core.types import Rule, WheelState
 
 S = WheelState

@@ -6,8 +6,10 @@ import cantools
 import pytest
 from canio_helpers import RAV4_DBC, RAV4_LOG, need, read_candump
 
+from tfdaemon import config
 from tfdaemon.canio.checksums import (
     ALGORITHMS,
+    TAKES_DATA_ID,
     crc8_sae_j1850,
     crc8_sae_j1850_bytes,
     crc8_sae_j1850_data_id,
@@ -61,6 +63,10 @@ def test_toyota_and_subaru_formulas() -> None:
 
 def test_registry() -> None:
     assert set(ALGORITHMS) == {"crc8_sae_j1850", "crc8_sae_j1850_data_id", "toyota", "subaru"}
+    # The configuration's schema names the same algorithms, in the same order, and the
+    # same ones take a data ID: config validates the names, canio implements them.
+    assert config.ALGORITHMS == tuple(ALGORITHMS)
+    assert config.TAKES_DATA_ID == TAKES_DATA_ID
     assert get_checksum("toyota") is toyota
     with pytest.raises(KeyError):
         get_checksum("crc32")

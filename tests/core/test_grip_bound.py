@@ -25,8 +25,8 @@ import pytest
 
 from tfdaemon.app import build_engine, resolve_gains
 from tfdaemon.config import load_config
-from tfdaemon.core.plant import Drive
-from tfdaemon.scenario import load_scenario
+from tfdaemon.sim.plant import Drive
+from tfdaemon.sim.scenario import load_scenario
 
 CONFIG = Path(__file__).resolve().parents[2] / "config" / "tfdaemon.yaml"
 FRONT, REAR = [0, 1], [2, 3]

@@ -10,8 +10,8 @@ import pytest
 from tfdaemon.app import Gains, build_engine, resolve_gains
 from tfdaemon.canio.checksums import crc8_sae_j1850_data_id
 from tfdaemon.config import Config, load_config
-from tfdaemon.core.plant import Drive
-from tfdaemon.scenario import load_scenario
+from tfdaemon.sim.plant import Drive
+from tfdaemon.sim.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parents[2]
 REF_CONFIG = REPO / "config" / "tfdaemon.yaml"

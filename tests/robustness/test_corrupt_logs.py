@@ -29,7 +29,7 @@ from tfdaemon.canio.codec import Codec
 from tfdaemon.errors import LogFormatError
 from tfdaemon.logio import MALFORMED_REASONS, TRUNCATED, open_log
 from tfdaemon.replay import replay_log
-from tfdaemon.sim import write_drive
+from tfdaemon.sim.drive import write_drive
 
 
 @pytest.fixture(scope="module")

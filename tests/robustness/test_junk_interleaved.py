@@ -38,7 +38,7 @@ from tfdaemon.canio.checksums import crc8_sae_j1850_data_id
 from tfdaemon.canio.codec import Codec
 from tfdaemon.logio import LogFrame
 from tfdaemon.replay import Replayer, event_record
-from tfdaemon.sim import drive_frames
+from tfdaemon.sim.drive import drive_frames
 
 from .conftest import MAPPED_IDS, SPEED_IDS, counter_of, crc_ok, ref_payload
 

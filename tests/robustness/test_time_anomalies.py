@@ -15,7 +15,7 @@ from tfdaemon.canio.codec import Codec
 from tfdaemon.core.types import WheelInputs, WheelState
 from tfdaemon.logio import LogFrame, write_log
 from tfdaemon.replay import Replayer, event_record, replay_log
-from tfdaemon.sim import drive_frames
+from tfdaemon.sim.drive import drive_frames
 
 
 @pytest.fixture(scope="module")

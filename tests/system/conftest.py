@@ -8,8 +8,8 @@ import pytest
 
 from tfdaemon.app import Gains, build_engine, resolve_gains
 from tfdaemon.config import Config, load_config
-from tfdaemon.core.plant import Drive
-from tfdaemon.scenario import Scenario, load_scenario
+from tfdaemon.sim.plant import Drive
+from tfdaemon.sim.scenario import Scenario, load_scenario
 
 REPO = Path(__file__).resolve().parents[2]
 

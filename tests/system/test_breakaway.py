@@ -25,10 +25,10 @@ from tfdaemon.app import Gains, build_engine
 from tfdaemon.canio.codec import Codec
 from tfdaemon.config import Config
 from tfdaemon.core.params import ModelParams
-from tfdaemon.core.plant import Drive, IntegratorOptions, simulate_batch
-from tfdaemon.evaluate import PLANT_RTOL, DriveSpec, MatrixSpec, draw_drive
 from tfdaemon.replay import replay_log
-from tfdaemon.sim import drive_frames
+from tfdaemon.sim.drive import drive_frames
+from tfdaemon.sim.evaluate import PLANT_RTOL, DriveSpec, MatrixSpec, draw_drive
+from tfdaemon.sim.plant import Drive, IntegratorOptions, simulate_batch
 
 FL = 0
 

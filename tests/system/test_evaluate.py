@@ -21,11 +21,10 @@ import pytest
 from tfdaemon.app import Gains
 from tfdaemon.cli import main
 from tfdaemon.config import Config
-from tfdaemon.core import profiles as pr
 from tfdaemon.core.params import ModelParams
-from tfdaemon.core.plant import IntegratorOptions, simulate
 from tfdaemon.core.types import WHEELS
-from tfdaemon.evaluate import (
+from tfdaemon.sim import profiles as pr
+from tfdaemon.sim.evaluate import (
     PLANT_RTOL,
     DriveSpec,
     EvalContext,
@@ -38,7 +37,8 @@ from tfdaemon.evaluate import (
     run_drives,
     score_fault,
 )
-from tfdaemon.scenario import load_scenario
+from tfdaemon.sim.plant import IntegratorOptions, simulate
+from tfdaemon.sim.scenario import load_scenario
 
 from .conftest import REPO
 

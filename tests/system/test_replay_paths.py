@@ -18,7 +18,7 @@ from tfdaemon.app import build_engine
 from tfdaemon.canio.codec import Codec
 from tfdaemon.logio import open_log
 from tfdaemon.replay import replay_log
-from tfdaemon.sim import drive_frames, write_drive
+from tfdaemon.sim.drive import drive_frames, write_drive
 
 
 def _key(events):
@@ -76,7 +76,7 @@ def test_offline_replay_equals_the_live_loop_on_a_virtual_bus(drive, cfg, gains,
     """The daemon's own loop (reader thread -> queue -> tick) on a virtual bus, for
     every scenario in the library: the same events and the same final states."""
     from tfdaemon.cli.run import build_daemon
-    from tfdaemon.scenario import list_scenarios
+    from tfdaemon.sim.scenario import list_scenarios
 
     assert set(list_scenarios()) == {p if isinstance(p, str) else p.values[0] for p in LIBRARY}
     _sc, d = drive(name)

@@ -169,12 +169,12 @@ def write_config(
 
 
 def write_scenario(name: str, path: Path, sensor_period_s: float | None = None) -> Path:
-    """A shipped scenario (tfdaemon/scenarios/NAME.yaml), optionally with every sensor's
+    """A shipped scenario (tfdaemon/sim/scenarios/NAME.yaml), optionally with every sensor's
     period changed (the drive's physics, fault and excitation unchanged; only sampled
     less often). Returns the file to give ``tfdaemon simulate``."""
     import yaml
 
-    sc = yaml.safe_load((REPO / "tfdaemon" / "scenarios" / f"{name}.yaml").read_text())
+    sc = yaml.safe_load((REPO / "tfdaemon" / "sim" / "scenarios" / f"{name}.yaml").read_text())
     if sensor_period_s is not None:
         for sensor in (sc.get("sensor") or {}).values():
             sensor["period_s"] = sensor_period_s

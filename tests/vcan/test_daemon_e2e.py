@@ -86,7 +86,7 @@ from daemon_helpers import (
 _SLOWDOWN = max(env_float("TFD_VCAN_SLOWDOWN", 1.0), 1.0)
 
 SCENARIO = "paper-jump"
-FAULT_AT_S = 5.0  # the scenario's FL jump (tfdaemon/scenarios/paper-jump.yaml)
+FAULT_AT_S = 5.0  # the scenario's FL jump (tfdaemon/sim/scenarios/paper-jump.yaml)
 DBC_PERIOD_S = 0.01  # GenMsgCycleTime of the input messages (dbc/tfdaemon.dbc)
 FRAME_PERIOD_S = env_float("TFD_E2E_FRAME_PERIOD_S", 0.01 if _SLOWDOWN < 2.0 else 0.04)
 STRETCH = max(env_float("TFD_E2E_STRETCH", 1.0), 1.0)

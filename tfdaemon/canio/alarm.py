@@ -27,18 +27,11 @@ from typing import TYPE_CHECKING, Any, NamedTuple, Protocol
 
 from tfdaemon.canio.checksums import crc8_sae_j1850_data_id
 from tfdaemon.canio.codec import CAN_EFF_FLAG, Field, MessageLayout
+from tfdaemon.config import layout_problems
 from tfdaemon.core.types import WHEELS, Rule, WheelState
 
 if TYPE_CHECKING:
     from tfdaemon.config import AlarmConfig, Config
-
-STATUS_SIGNALS: tuple[str, ...] = (
-    *(f"STATE_{w}" for w in WHEELS),
-    *(f"RULE_{w}" for w in WHEELS),
-    "COUNTER",
-    "CRC",
-)
-WHEEL_SIGNALS: tuple[str, ...] = ("STATE", "RULE", "THETA_HAT", "RESIDUAL", "COUNTER", "CRC")
 
 _FAULTS = (WheelState.JUMP_FAULT, WheelState.SHIFT_FAULT)
 
@@ -63,40 +56,6 @@ class AlarmInput(Protocol):
     def theta_hat(self) -> float: ...
     @property
     def residual_rad_s(self) -> float: ...
-
-
-def layout_problems(
-    db: Any, status_message: str, wheel_messages: Mapping[str, str]
-) -> list[tuple[str, str]]:
-    """Problems of the alarm layout in ``db`` as (``"status"`` or wheel, text) pairs."""
-    import difflib
-
-    names = {m.name: m for m in db.messages}
-    out: list[tuple[str, str]] = []
-    wanted = [("status", status_message, STATUS_SIGNALS)] + [
-        (w, name, WHEEL_SIGNALS) for w, name in wheel_messages.items()
-    ]
-    for key, name, sigs in wanted:
-        msg = names.get(name)
-        if msg is None:
-            close = difflib.get_close_matches(name, list(names), n=3, cutoff=0.6)
-            hint = f"; did you mean {', '.join(close)}?" if close else ""
-            out.append((key, f"no message {name!r} in the alarm DBC{hint}"))
-            continue
-        have = {s.name: s for s in msg.signals}
-        missing = [s for s in sigs if s not in have]
-        if missing:
-            out.append((key, f"{name} lacks signal(s) {', '.join(missing)}"))
-            continue
-        crc = have["CRC"]
-        aligned = (crc.byte_order == "little_endian" and crc.start % 8 == 0) or (
-            crc.byte_order == "big_endian" and crc.start % 8 == 7
-        )
-        if crc.length != 8 or not aligned:
-            out.append((key, f"{name}.CRC must be one whole byte (8 bits, aligned)"))
-        if msg.is_fd:
-            out.append((key, f"{name} is CAN FD: alarms are classical CAN"))
-    return out
 
 
 def _crc_index(f: Field, length: int) -> int:

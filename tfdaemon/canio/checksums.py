@@ -106,8 +106,8 @@ def subaru(frame_id: int, data: bytes, checksum_byte: int) -> int:
     return s & 0xFF
 
 
-#: Names accepted by ``signals.integrity.<msg>.checksum.algorithm`` and whether each
-#: takes a ``data_id``.
+#: The checksum functions by the names the configuration accepts
+#: (:data:`tfdaemon.config.ALGORITHMS`; a test checks the two agree).
 ALGORITHMS: dict[str, ChecksumFn] = {
     "crc8_sae_j1850": crc8_sae_j1850,
     "crc8_sae_j1850_data_id": crc8_sae_j1850_data_id,

@@ -103,8 +103,8 @@ def run(args: argparse.Namespace) -> int:
     from tfdaemon.cli.run import build_daemon
     from tfdaemon.config import load_config
     from tfdaemon.errors import TfdError
-    from tfdaemon.scenario import load_scenario
-    from tfdaemon.sim import drive_frames
+    from tfdaemon.sim.drive import drive_frames
+    from tfdaemon.sim.scenario import load_scenario
 
     setup_logging("error")  # alarms are printed by the view; keep the log quiet
     if not args.speed > 0:

@@ -1,7 +1,7 @@
 """``tfdaemon evaluate``: detection quality on a seeded, randomized scenario matrix.
 
 Simulated drives (plant -> frames through the configured DBC -> the daemon's replay
-path), scored against the plant's truth; see :mod:`tfdaemon.evaluate` for the matrix,
+path), scored against the plant's truth; see :mod:`tfdaemon.sim.evaluate` for the matrix,
 the excitation labelling and the scoring. Prints a table, or ``--json``.
 """
 
@@ -55,7 +55,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 def run(args: argparse.Namespace) -> int:
     from tfdaemon.cli.replay import parse_sets
     from tfdaemon.errors import TfdError
-    from tfdaemon.evaluate import MatrixSpec, format_report, run_matrix
+    from tfdaemon.sim.evaluate import MatrixSpec, format_report, run_matrix
 
     if args.jobs < 1:
         raise TfdError(f"-j must be >= 1, got {args.jobs}")

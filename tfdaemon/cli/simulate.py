@@ -32,8 +32,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 def run(args: argparse.Namespace) -> int:
     from tfdaemon.config import load_config
     from tfdaemon.errors import TfdError
-    from tfdaemon.scenario import list_scenarios, load_scenario
-    from tfdaemon.sim import write_drive
+    from tfdaemon.sim.drive import write_drive
+    from tfdaemon.sim.scenario import list_scenarios, load_scenario
 
     if args.list:
         for name in list_scenarios():

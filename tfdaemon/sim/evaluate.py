@@ -1,8 +1,8 @@
 """Detection quality: a seeded, randomized scenario matrix through the real replay path.
 
-``tfdaemon evaluate`` builds simulated drives (:mod:`tfdaemon.core.plant`, vectorised
-over vehicles with :func:`~tfdaemon.core.plant.simulate_batch`), turns each into the
-CAN frames of the configured DBC (:func:`tfdaemon.sim.drive_frames`) and replays them
+``tfdaemon evaluate`` builds simulated drives (:mod:`tfdaemon.sim.plant`, vectorised
+over vehicles with :func:`~tfdaemon.sim.plant.simulate_batch`), turns each into the
+CAN frames of the configured DBC (:func:`tfdaemon.sim.drive.drive_frames`) and replays them
 through :func:`tfdaemon.replay.replay_log` -- the codec and engine of the daemon, never
 a copy. Every drive is scored against the plant's truth.
 
@@ -90,9 +90,11 @@ from typing import Any, Literal
 
 import numpy as np
 
-from tfdaemon.core import profiles as pr
 from tfdaemon.core.params import GRAVITY_M_S2, ModelParams
-from tfdaemon.core.plant import (
+from tfdaemon.core.types import WHEELS
+from tfdaemon.logio import LogFrame
+from tfdaemon.sim import profiles as pr
+from tfdaemon.sim.plant import (
     Drive,
     DriverSpec,
     IntegratorOptions,
@@ -104,8 +106,6 @@ from tfdaemon.core.plant import (
     compile_thetas,
     simulate_batch,
 )
-from tfdaemon.core.types import WHEELS
-from tfdaemon.logio import LogFrame
 
 Kind = Literal["jump", "jump-limit", "shift", "none"]
 STYLES: tuple[str, ...] = ("highway", "city", "braking")
@@ -569,7 +569,7 @@ def run_drives(ctx: EvalContext, drives: Sequence[DriveSpec]) -> list[dict[str, 
     from tfdaemon.calibrate import ResidualRecorder, replay_probed
     from tfdaemon.canio.codec import Codec
     from tfdaemon.replay import replay_log
-    from tfdaemon.sim import drive_frames
+    from tfdaemon.sim.drive import drive_frames
 
     cfg = ctx.cfg
     rp = cfg.rules

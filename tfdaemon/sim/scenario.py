@@ -1,13 +1,13 @@
 """Simulation scenarios: YAML files -> validated, frozen :class:`Scenario` objects.
 
-The schema is documented in ``tfdaemon/scenarios/README.md``; the library of
-shipped scenarios lives in ``tfdaemon/scenarios/*.yaml``. Every problem found is
+The schema is documented in ``tfdaemon/sim/scenarios/README.md``; the library of
+shipped scenarios lives in ``tfdaemon/sim/scenarios/*.yaml``. Every problem found is
 reported with the key path it concerns (``theta.FL.faults[0].jump.at_s: ...``),
 all at once, as a :class:`ScenarioError` (a :class:`~tfdaemon.errors.ConfigError`).
 
 The numeric core never sees YAML: a scenario becomes a
-:class:`~tfdaemon.core.plant.PlantCase` plus
-:class:`~tfdaemon.core.plant.IntegratorOptions`, and :meth:`Scenario.simulate`
+:class:`~tfdaemon.sim.plant.PlantCase` plus
+:class:`~tfdaemon.sim.plant.IntegratorOptions`, and :meth:`Scenario.simulate`
 runs it.
 """
 
@@ -22,7 +22,6 @@ from typing import Any, Literal, TypeVar
 
 import yaml
 
-from tfdaemon.core import profiles as pr
 from tfdaemon.core.params import (
     PAPER_BAND,
     PAPER_SECTION4,
@@ -32,7 +31,10 @@ from tfdaemon.core.params import (
     TireParams,
     VehicleParams,
 )
-from tfdaemon.core.plant import (
+from tfdaemon.core.types import WHEELS
+from tfdaemon.errors import ConfigError
+from tfdaemon.sim import profiles as pr
+from tfdaemon.sim.plant import (
     Drive,
     DriverSpec,
     IntegratorOptions,
@@ -44,8 +46,6 @@ from tfdaemon.core.plant import (
     compile_thetas,
     simulate,
 )
-from tfdaemon.core.types import WHEELS
-from tfdaemon.errors import ConfigError
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 """The shipped scenario library."""

@@ -13,7 +13,8 @@ from scipy.integrate import solve_ivp
 
 from tfdaemon.core.model import stribeck_g
 from tfdaemon.core.params import GRAVITY_M_S2, PASSENGER_CAR, ModelParams
-from tfdaemon.core.plant import (
+from tfdaemon.core.types import WheelInputs
+from tfdaemon.sim.plant import (
     Drive,
     IntegratorOptions,
     PlantCase,
@@ -25,7 +26,7 @@ from tfdaemon.core.plant import (
     simulate,
     simulate_batch,
 )
-from tfdaemon.core.profiles import (
+from tfdaemon.sim.profiles import (
     Hold,
     Jump,
     PiecewiseLinear,
@@ -38,7 +39,6 @@ from tfdaemon.core.profiles import (
     road_profile,
     segments,
 )
-from tfdaemon.core.types import WheelInputs
 
 CAR = PASSENGER_CAR
 R = CAR.vehicle.wheel_radius_m
@@ -380,7 +380,7 @@ def test_wheel_inputs_merge_in_time_order() -> None:
     assert all(f.omega_rad_s == (None, None, None, None) for f in torque)
     assert speed[3].omega_rad_s == tuple(d.speed.omega_rad_s[3].tolist())
     # equal timestamps: torque first
-    from tfdaemon.core.plant import SpeedSamples, TorqueSamples
+    from tfdaemon.sim.plant import SpeedSamples, TorqueSamples
 
     s = SpeedSamples(np.array([1.0]), np.ones((1, 4)))
     q = TorqueSamples(np.array([1.0]), np.zeros((1, 4)))

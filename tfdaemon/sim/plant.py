@@ -66,11 +66,11 @@ documented tolerance, and the two engines against each other.
 
 Inputs
 ------
-Per-wheel torque profiles (:class:`~tfdaemon.core.profiles.PiecewiseLinear`), or a
+Per-wheel torque profiles (:class:`~tfdaemon.sim.profiles.PiecewiseLinear`), or a
 :class:`DriverSpec` (PI speed controller), optionally through :class:`SlipControl`
 (a simple ABS/TCS). Controllers run at a fixed period; the applied torque ramps
 linearly to each new command over one period (actuator with one period of delay),
-so it stays continuous. theta per wheel from :class:`~tfdaemon.core.profiles.ThetaSpec`.
+so it stays continuous. theta per wheel from :class:`~tfdaemon.sim.profiles.ThetaSpec`.
 
 Sensors (separate from the physics)
 -----------------------------------
@@ -97,9 +97,9 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
-from .params import GRAVITY_M_S2, ModelParams
-from .profiles import PiecewiseLinear, ThetaSpec
-from .types import WHEELS, WheelInputs
+from tfdaemon.core.params import GRAVITY_M_S2, ModelParams
+from tfdaemon.core.types import WHEELS, WheelInputs
+from tfdaemon.sim.profiles import PiecewiseLinear, ThetaSpec
 
 FloatArray = npt.NDArray[np.float64]
 

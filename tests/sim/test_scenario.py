@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 import yaml
 
-from tfdaemon.core.plant import Drive
 from tfdaemon.core.types import WHEELS
 from tfdaemon.errors import ConfigError
-from tfdaemon.scenario import (
+from tfdaemon.sim.plant import Drive
+from tfdaemon.sim.scenario import (
     SCENARIO_DIR,
     Scenario,
     ScenarioError,

@@ -13,8 +13,8 @@ from pathlib import Path
 
 from tfdaemon.canio.framer import Framer
 from tfdaemon.config import Config
-from tfdaemon.core.plant import Drive
 from tfdaemon.logio import LogFrame, write_log
+from tfdaemon.sim.plant import Drive
 
 #: Messages of one sample are spread by this much, as an ECU sends them back to back.
 MESSAGE_SPACING_S = 0.0002
