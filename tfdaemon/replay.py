@@ -192,6 +192,9 @@ class Replayer:
         if stats is not None:
             out["lines"] = stats.lines
             out["lines_skipped"] = dict(stats.skipped)
+            # per reason, its first skipped line: "file:line: what is wrong" (in the order
+            # the reasons first occurred)
+            out["lines_skipped_first"] = dict(stats.first_skip)
             if stats.dropped_frames:
                 out["recorder_dropped_frames"] = stats.dropped_frames
         # Every frame is accounted for: used + rejected + unmapped + other channel

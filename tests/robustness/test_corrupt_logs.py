@@ -216,4 +216,7 @@ def test_cli_replay_on_damaged_logs_never_tracebacks(clean_log, tmp_path, cfg, d
     print({k: v[0] for k, v in results.items()})
     assert results["damaged.log"][0] == 0
     assert results["cut.log"][0] == 0
-    assert results["empty.log"][0] == 0
+    # nothing to replay is an error that says so (issue 18), not a silent "no state changes"
+    assert results["empty.log"] == (LogFormatError.exit_code,
+                                    f"tfdaemon: error: {empty}: the log is empty: no frame "
+                                    "to replay\n")

@@ -4,6 +4,11 @@ Offline (default): virtual time from the log, as fast as the machine allows.
 ``--json``: one JSON object per state change, then ``{"summary": {...}}``.
 ``--realtime --bus CHANNEL``: pace the frames onto a bus by their timestamps
 (like canplayer) for a daemon listening there.
+
+A log no frame could be read from (empty, or every line skipped) exits with
+LogFormatError's code, one whose frames gave no wheel-speed sample with 1; either
+way one line says why (skipped lines by reason and the first bad one; frames on
+other channels, unmapped or rejected), after the table or the JSON.
 """
 
 from __future__ import annotations
@@ -18,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from tfdaemon.cli._common import default_config_path
-from tfdaemon.errors import TfdError
+from tfdaemon.errors import LogFormatError, TfdError
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -142,6 +147,11 @@ def run(args: argparse.Namespace) -> int:
             out.write(json.dumps({"total": total}) + "\n")
         else:
             out.write(f"\nTOTAL over {len(results)} logs: " + json.dumps(total) + "\n")
+    failures = [e for e in (nothing_replayed(r, channel) for r in results) if e is not None]
+    if failures:
+        # after the tables (or JSON), which say the rest; one line per failed log
+        out.flush()
+        raise type(failures[0])("\n".join(str(e) for e in failures))
     if args.plot is not None:
         from tfdaemon.plot import plot_replay
 
@@ -149,6 +159,80 @@ def run(args: argparse.Namespace) -> int:
         if not args.json:
             out.write(f"plot written to {args.plot}\n")
     return 0
+
+
+def nothing_replayed(res: Any, channel: str | None) -> TfdError | None:
+    """Why a replay judged nothing, as the error to exit with; None if it had samples.
+
+    No frame read (an empty log, or every line skipped): a LogFormatError naming the
+    skipped lines by reason and the first bad one. Frames read but none gave a
+    wheel-speed sample: a TfdError with the frames by reason (other channels, IDs the
+    DBC does not map, codec rejections). One line each.
+    """
+    s = res.summary
+    log = res.path
+    if "lines" in s and s["frames_read"] == 0:
+        n = s["lines"]
+        if n == 0:
+            return LogFormatError(f"{log}: the log is empty: no frame to replay")
+        first = first_bad_line(s, log)
+        return LogFormatError(
+            f"{log}: no CAN frame could be read: all {n} lines were skipped "
+            f"({_by_reason(s.get('lines_skipped', {}))})" + (f"; {first}" if first else "")
+        )
+    if sum(s["wheel_samples"].values()) > 0:
+        return None
+    why: list[str] = []
+    other = s["frames_other_channel"]
+    if other:
+        seen = {k: v for k, v in s.get("channels_seen", {}).items() if k != channel}
+        why.append(
+            f"{other} on channels other than {channel!r} (the log's others: "
+            f"{_by_reason(seen)}; replay with --channel NAME or --channel all)"
+        )
+    if s["frames_unmapped"]:
+        why.append(
+            f"{s['frames_unmapped']} with an ID the DBC maps to no signal (is the config's "
+            "dbc this vehicle's? --set dbc=PATH)"
+        )
+    rejected = s["frames_rejected"]
+    if rejected:
+        why.append(f"{sum(rejected.values())} rejected ({_by_reason(rejected)})")
+    if s.get("values_rejected"):
+        why.append(f"values rejected: {_by_reason(s['values_rejected'])}")
+    if s["frames_used"]:
+        why.append(f"{s['frames_used']} used that carried no wheel speed (torques only)")
+    skipped = sum(s.get("lines_skipped", {}).values())
+    if skipped:
+        why.append(f"and {skipped} lines skipped ({_by_reason(s['lines_skipped'])})")
+    return TfdError(
+        f"{log}: no frame gave a wheel-speed sample: of {s['frames_read']} frames read, "
+        + "; ".join(why)
+    )
+
+
+def first_bad_line(s: dict[str, Any], log: str) -> str:
+    """``"first bad line: N (reason): what is wrong"`` of the replay summary ``s`` of
+    ``log``: its first malformed line, else its first skipped one ("first skipped
+    line"); "" if none was skipped. (A BLF file counts records, not lines.)"""
+    from tfdaemon.logio import MALFORMED_REASONS
+
+    first: dict[str, str] = s.get("lines_skipped_first", {})
+    if not first:
+        return ""
+    bad = [r for r in first if r in MALFORMED_REASONS]
+    reason = bad[0] if bad else next(iter(first))
+    where = first[reason]  # "log:line: detail"
+    unit = "record" if log.lower().endswith((".blf", ".blf.gz")) else "line"
+    kind = "bad" if bad else "skipped"
+    num, sep, detail = where.removeprefix(f"{log}:").partition(": ")
+    if where.startswith(f"{log}:") and sep and num.isdigit():
+        return f"first {kind} {unit}: {num} ({reason}): {detail}"
+    return f"first {kind} {unit} ({reason}): {where}"
+
+
+def _by_reason(counts: dict[str, int]) -> str:
+    return ", ".join(f"{k}={v}" for k, v in sorted(counts.items()))
 
 
 def _total(summaries: list[dict[str, Any]]) -> dict[str, Any]:
@@ -194,6 +278,13 @@ def _print_table(res: Any, out: Any) -> None:
         f"({s['speed_x_realtime']}x real time); samples {s['wheel_samples']}\n"
         f"alarms {al}; final {s['final_states']}\n"
     )
+    skipped = s.get("lines_skipped", {})
+    if skipped:
+        first = first_bad_line(s, res.path)
+        out.write(
+            f"lines skipped {sum(skipped.values())} ({_by_reason(skipped)})"
+            + (f"; {first}" if first else "") + "\n"
+        )
     if "warning" in s:
         out.write(f"warning: {s['warning']}\n")
 

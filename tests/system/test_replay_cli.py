@@ -1,0 +1,125 @@
+"""``tfdaemon replay`` as a newcomer meets it (issue 18): what it says about a log.
+
+* a log no frame could be read from fails, in one line, with the count of skipped lines
+  and the first bad line and why; a log with some lines skipped says so in the table;
+* a log whose frames gave no wheel-speed sample fails, with the counts by reason
+  (other channels, unmapped IDs, codec rejections), a real log on the wrong channel too.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from tfdaemon.cli import main
+from tfdaemon.errors import LogFormatError, TfdError
+from tfdaemon.sim.drive import write_drive
+
+REPO = Path(__file__).resolve().parents[2]
+REAL = REPO.parent / "shared" / "realdata"
+
+
+def _cli(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    assert "Traceback" not in err + out
+    return code, out, err
+
+
+@pytest.fixture(scope="module")
+def jump_log(tmp_path_factory, drive, cfg) -> Path:
+    _sc, d = drive("paper-jump")
+    p = tmp_path_factory.mktemp("replay-cli") / "paper-jump.log"
+    write_drive(d, cfg, p)
+    return p
+
+
+def test_a_log_of_garbage_fails_with_the_skipped_count_and_the_first_bad_line(
+    tmp_path: Path, capsys
+) -> None:
+    p = tmp_path / "garbage.log"
+    p.write_text("# recorded by hand\nhello world\nthis is not a log\n(12.5) can0 XYZ#00\n")
+    for json_flag in ((), ("--json",)):
+        code, out, err = _cli(capsys, "replay", str(p), *json_flag)
+        assert code == LogFormatError.exit_code, (code, out, err)
+        (line,) = err.strip().splitlines()  # one line
+        assert line.startswith(f"tfdaemon: error: {p}: no CAN frame could be read"), line
+        assert "all 4 lines were skipped" in line and "bad_syntax=2" in line, line
+        assert "bad_id=1" in line and "comment=1" in line, line
+        # the first bad line (not the comment before it), its reason and what is wrong
+        assert "first bad line: 2 (bad_syntax): expected '(timestamp) interface" in line, line
+
+
+def test_an_empty_log_fails(tmp_path: Path, capsys) -> None:
+    p = tmp_path / "empty.log"
+    p.write_bytes(b"")
+    code, _out, err = _cli(capsys, "replay", str(p))
+    assert code == LogFormatError.exit_code
+    assert err.strip() == f"tfdaemon: error: {p}: the log is empty: no frame to replay"
+
+
+def test_some_skipped_lines_are_counted_in_the_readable_summary(
+    jump_log: Path, tmp_path: Path, capsys
+) -> None:
+    lines = jump_log.read_text().splitlines(keepends=True)
+    lines.insert(10, "garbage\n")
+    lines.insert(20, "(1.0) can0 12#00\n")
+    p = tmp_path / "some-junk.log"
+    p.write_text("".join(lines))
+    code, out, err = _cli(capsys, "replay", str(p))
+    assert code == 0, err
+    assert "lines skipped 2 (bad_id=1, bad_syntax=1); first bad line: 11 (bad_syntax)" in out, out
+    code, out, _err = _cli(capsys, "replay", str(jump_log))
+    assert code == 0 and "lines skipped" not in out  # a clean log: nothing to say
+
+
+def test_a_log_on_another_channel_fails_with_the_channels_in_it(
+    jump_log: Path, tmp_path: Path, capsys
+) -> None:
+    p = tmp_path / "can3.log"
+    p.write_text(jump_log.read_text().replace(" can0 ", " can3 "))
+    code, out, err = _cli(capsys, "replay", str(p))
+    assert code == TfdError.exit_code, (code, err)
+    (line,) = err.strip().splitlines()
+    n = len(jump_log.read_text().splitlines())
+    assert f"{p}: no frame gave a wheel-speed sample: of {n} frames read" in line, line
+    assert (f"{n} on channels other than 'can0' (the log's others: can3={n}; replay "
+            "with --channel NAME or --channel all)") in line, line
+    # the table is still printed, and so is the JSON summary with --json
+    assert "frames read" in out
+    code, out, _ = _cli(capsys, "replay", str(p), "--channel", "can3")
+    assert code == 0 and "JUMP_FAULT" in out
+
+
+def test_frames_without_a_wheel_sample_fail_with_the_counts_by_reason(
+    tmp_path: Path, capsys
+) -> None:
+    p = tmp_path / "unmapped.log"
+    # ten frames of an ID the DBC does not map, two frames of wheel speeds (0x1A0,
+    # WHEEL_SPEEDS in dbc/tfdaemon.dbc) with a wrong length, one error frame
+    p.write_text(
+        "".join(f"({1 + k * 0.01:.2f}) can0 7F0#0011\n" for k in range(10))
+        + "(2.00) can0 1A0#00\n(2.01) can0 1A0#00\n(2.02) can0 20000004#0000000000000000\n"
+    )
+    code, _out, err = _cli(capsys, "replay", str(p))
+    assert code == TfdError.exit_code, err
+    (line,) = err.strip().splitlines()
+    assert "no frame gave a wheel-speed sample: of 13 frames read" in line, line
+    assert "10 with an ID the DBC maps to no signal" in line, line
+    assert "3 rejected (bad_dlc=2, error_frame=1)" in line, line
+
+
+def test_a_real_log_on_the_wrong_channel_is_explained(capsys) -> None:
+    folder = REAL / "toyota-rav4"
+    log = folder / "rav4-highway-seg40.candump.log"
+    if not log.is_file():
+        pytest.skip(f"{log} absent: real-vehicle data lives in ../shared/realdata/")
+    code, out, err = _cli(
+        capsys, "replay", str(log), "-c", str(REPO / "config" / "rav4.yaml"),
+        "--set", f"dbc={folder / 'toyota_new_mc_pt_generated.dbc'}", "--channel", "can7",
+    )
+    assert code == TfdError.exit_code, err
+    (line,) = err.strip().splitlines()
+    assert "135468 on channels other than 'can7' (the log's others: can0=" in line, line
+    assert "warning: no frame on channel 'can7'" in out
