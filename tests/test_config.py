@@ -460,6 +460,36 @@ def test_yaml_syntax_error_and_duplicates() -> None:
     assert problems_of("- 1\n- 2\n") == ["<top level> (line 1): must be a mapping, got list"]
 
 
+def test_a_yaml_syntax_error_in_a_file_names_the_line_of_the_mistake(tmp_path: Path) -> None:
+    """A key without its ':' is the classic: PyYAML notices it only at the next token,
+    a line (or, past comments and blank lines, several) later; the report names the
+    line of the key (issue 18: it was reported one line late)."""
+    lines = REF_CONFIG.read_text().splitlines(keepends=True)
+    n = next(k for k, ln in enumerate(lines) if ln.startswith("  channel: can0"))
+    lines[n] = lines[n].replace("channel: can0", "channel can0")
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("".join(lines))
+    with pytest.raises(ConfigError) as exc:
+        load_config(broken)
+    (prob,) = exc.value.problems
+    assert prob.startswith(f"(line {n + 1}, column 3): YAML syntax error: could not find "
+                           "expected ':'"), prob
+    assert f"noticed at line {n + 2}, column 3" in prob, prob
+    # a blank line and a comment between the key and the next token: still its line
+    broken.write_text("bus:\n  interface: socketcan\n  channel can0\n\n  # the bus\n"
+                      "  fd: false\n")
+    with pytest.raises(ConfigError) as exc:
+        load_config(broken)
+    assert exc.value.problems[0].startswith("(line 3, column 3): YAML syntax error"), exc.value
+    # a line indented wrong: the line found there (in the mapping begun above it)
+    broken.write_text("bus:\n  interface: socketcan\n   channel: can0\n")
+    with pytest.raises(ConfigError) as exc:
+        load_config(broken)
+    assert exc.value.problems == [
+        "(line 3, column 11): YAML syntax error: mapping values are not allowed here"
+    ], exc.value
+
+
 def test_metrics_on_every_interface_warns() -> None:
     cfg = parse_config(MINIMAL + "metrics: {address: 0.0.0.0}\n")
     assert any("metrics.address" in w and "every interface" in w for w in cfg.warnings)

@@ -441,6 +441,34 @@ class _Loader(yaml.SafeLoader):
     """SafeLoader; composition only (the walk below builds the data)."""
 
 
+def yaml_error_at(err: yaml.YAMLError) -> tuple[str, str]:
+    """``("line L, column C", what is wrong)`` of a YAML error, for a person ("" for
+    an error without a place).
+
+    PyYAML's marks are 0-based. A scanner error's problem mark is where the scanner
+    noticed the problem, not where it is: a key without its ``:`` is noticed at the next
+    token, a line or (past blank and comment lines) several later. Its context mark is
+    the start of the token being scanned (that key, an unclosed quote): the line to
+    fix. A parser error's problem mark is the token that does not fit, its context mark
+    the start of the collection it is in.
+    """
+    if not isinstance(err, yaml.MarkedYAMLError):
+        return "", str(err)
+    pm, cm = err.problem_mark, err.context_mark
+    scanner = isinstance(err, yaml.scanner.ScannerError)
+    at, other = (cm, pm) if scanner and cm is not None else (pm or cm, cm if pm else None)
+    what = err.problem or err.context or str(err)
+    if err.context and err.problem:
+        what += f" ({err.context}"
+        if other is not None and at is not None and other.line != at.line:
+            what += "; noticed at" if scanner else " begun at"
+            what += f" line {other.line + 1}, column {other.column + 1}"
+        what += ")"
+    if at is None:
+        return "", what
+    return f"line {at.line + 1}, column {at.column + 1}", what
+
+
 def _parse_yaml(text: str) -> tuple[Any, dict[KeyPath, int], list[str]]:
     """YAML text -> (data, line of every key path (1-based), problems)."""
     lines: dict[KeyPath, int] = {}
@@ -1428,9 +1456,8 @@ def parse_config(
     try:
         data, lines, problems = _parse_yaml(text)
     except yaml.MarkedYAMLError as err:
-        mark = err.problem_mark or err.context_mark
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "?"
-        raise ConfigError([f"({where}): YAML syntax error: {err.problem or err}"]) from err
+        where, what = yaml_error_at(err)
+        raise ConfigError([f"({where or '?'}): YAML syntax error: {what}"]) from err
     except yaml.YAMLError as err:
         raise ConfigError([f"YAML error: {err}"]) from err
     data, overridden = apply_overrides(data, overrides or {}, problems)

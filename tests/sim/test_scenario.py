@@ -182,6 +182,23 @@ def test_yaml_syntax_error_names_the_line() -> None:
         load_scenario_text("name: x\n  bad: [\n", source="bad.yaml")
 
 
+def test_a_yaml_syntax_error_in_a_scenario_file_names_the_line_of_the_mistake(
+    tmp_path,
+) -> None:
+    lines = (SCENARIO_DIR / "paper-jump.yaml").read_text().splitlines(keepends=True)
+    n = next(k for k, ln in enumerate(lines) if ln.startswith("duration_s:"))
+    lines[n] = lines[n].replace("duration_s:", "duration_s")
+    p = tmp_path / "broken.yaml"
+    p.write_text("".join(lines))
+    with pytest.raises(ScenarioError) as exc:
+        load_scenario(str(p))
+    (prob,) = exc.value.problems
+    assert prob == (
+        f"{p}: not valid YAML (line {n + 1}, column 1): could not find expected ':' "
+        f"(while scanning a simple key; noticed at line {n + 2}, column 1)"
+    )
+
+
 def test_unknown_scenario_name() -> None:
     with pytest.raises(ScenarioError, match="no such scenario"):
         load_scenario("no-such-thing")

@@ -22,6 +22,7 @@ from typing import Any, Literal, TypeVar
 
 import yaml
 
+from tfdaemon.config import yaml_error_at
 from tfdaemon.core.params import (
     PAPER_BAND,
     PAPER_SECTION4,
@@ -193,9 +194,9 @@ def load_scenario_text(text: str, source: str = "<string>") -> Scenario:
     try:
         doc = yaml.safe_load(text)
     except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
-        raise ScenarioError([f"{source}: not valid YAML{where}: {e}"]) from None
+        where, what = yaml_error_at(e)
+        at = f" ({where})" if where else ""
+        raise ScenarioError([f"{source}: not valid YAML{at}: {what}"]) from None
     return scenario_from_dict(doc, source=source)
 
 
