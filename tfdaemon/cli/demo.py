@@ -56,6 +56,10 @@ class _Sender(threading.Thread):
         self.stop_ev = stop
         self.sent = 0
         self.sim_t = 0.0
+        #: the monotonic clock when the drive's first frame was stamped: the daemon's
+        #: engine time of the drive's start (it maps the wall-clock stamps onto the
+        #: monotonic clock), so an event at engine time t is at t - start_mono of the drive
+        self.start_mono: float | None = None
 
     def run(self) -> None:
         import can
@@ -66,6 +70,7 @@ class _Sender(threading.Thread):
             t0 = self.frames[0].t_s
             wall0 = time.monotonic()
             stamp0 = time.time()
+            self.start_mono = wall0
             for f in self.frames:
                 if self.stop_ev.is_set():
                     return
@@ -128,8 +133,11 @@ def run(args: argparse.Namespace) -> int:
 
     def on_event(ev: Any) -> None:
         if ev.new in (WheelState.JUMP_FAULT, WheelState.SHIFT_FAULT):
+            start = sender.start_mono if sender is not None else None
+            at = f"at t={ev.t_s - start:.2f} s " if start is not None else ""  # drive time
             out.write(
-                f"\n*** ALARM {ev.wheel_name}: {ev.new.name} (rule {ev.rule.name.lower()}) "
+                f"\n*** ALARM {at}{ev.wheel_name}: {ev.new.name} "
+                f"(rule {ev.rule.name.lower()}) "
                 f"theta_hat={ev.theta_hat:.2f} residual={ev.residual_rad_s:+.2f} rad/s\n"
             )
             out.flush()

@@ -1,0 +1,35 @@
+"""``tfdaemon demo``'s output as a newcomer reads it (issue 18): the live ALARM line."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from tfdaemon.cli import main
+
+
+@pytest.fixture(scope="module")
+def demo_output() -> str:
+    """The demo drive at 10x real time (about 3 s), no metrics, no live view."""
+    mp = pytest.MonkeyPatch()
+    import io
+    import sys
+
+    buf = io.StringIO()
+    mp.setattr(sys, "stdout", buf)
+    try:
+        code = main(["demo", "--speed", "10", "--no-metrics", "--quiet"])
+    finally:
+        mp.undo()
+    assert code == 0, buf.getvalue()
+    return buf.getvalue()
+
+
+def test_the_alarm_line_says_when_in_the_drive(demo_output: str) -> None:
+    alarms = [ln for ln in demo_output.splitlines() if "*** ALARM" in ln]
+    assert alarms, demo_output
+    m = re.match(r"\*\*\* ALARM at t=(\d+\.\d+) s FL: JUMP_FAULT", alarms[0])
+    assert m, alarms[0]
+    # the demo's tire fails at 20 s of its 30 s drive (scenario demo)
+    assert 20.0 <= float(m.group(1)) <= 30.0, alarms[0]
