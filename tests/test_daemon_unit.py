@@ -262,3 +262,24 @@ def test_the_grip_readings_are_kept_across_a_restart(cfg, tmp_path) -> None:
     assert e._grip_ref[1] == math.inf  # FR was never read
     assert d2.metrics.breakaway_theta.labels("FL")._value.get() == 4.5
     d2.shutdown()
+
+
+def test_the_alarm_log_lines_name_what_raised_the_alarm(cfg, tmp_path, caplog) -> None:
+    """Issue 18: an alarm logged with the residual of the moment (-0.30 against a
+    5 rad/s threshold) said nothing of why it was raised: the lines name the raiser and
+    the quantity it compared with its threshold."""
+    from tfdaemon.core.engine import FaultEvent
+    from tfdaemon.core.types import Rule, WheelState
+
+    d, _ = build_daemon(cfg, tmp_path, serve_metrics=False, bus_factory=lambda: None)
+    caplog.set_level("WARNING", logger="tfdaemon")
+    d.engine._note_raise(0, Rule.JUMP, "residual", -7.3, 5.0)
+    d.engine.alarms[(0, Rule.JUMP)] += 1
+    d._sync_alarms()
+    d._event(FaultEvent(1.0, 0, WheelState.OK, WheelState.JUMP_FAULT, Rule.JUMP, 1.85, -0.3,
+                        raised_by="breakaway_step", value=1.25, threshold=1.1))
+    text = caplog.text
+    assert "ALARM FL rule jump raised by rule 1 (residual): |residual| 7.30 > 5.00 rad/s" in text
+    assert ("ALARM FL JUMP_FAULT (rule jump) raised by breakaway step: theta read - reference "
+            "1.25 >= 1.10; theta_hat=1.850") in text
+    assert "residual=" not in text

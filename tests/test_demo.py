@@ -33,3 +33,11 @@ def test_the_alarm_line_says_when_in_the_drive(demo_output: str) -> None:
     assert m, alarms[0]
     # the demo's tire fails at 20 s of its 30 s drive (scenario demo)
     assert 20.0 <= float(m.group(1)) <= 30.0, alarms[0]
+
+
+def test_the_alarm_line_names_what_raised_it(demo_output: str) -> None:
+    (line,) = [ln for ln in demo_output.splitlines() if "*** ALARM" in ln]
+    m = re.search(r"JUMP_FAULT raised by (rule 1 \(residual\)|breakaway step): .* >=? "
+                  r"\d+\.\d\d", line)
+    assert m, line
+    assert "residual=" not in line  # the residual of the moment says nothing of why

@@ -44,6 +44,7 @@ from typing import Any, Protocol
 
 from tfdaemon.canio.bus import socket_drops
 from tfdaemon.core.engine import Engine, FaultEvent
+from tfdaemon.core.raisers import describe_raise
 from tfdaemon.core.types import WHEELS, WheelInputs, WheelState
 from tfdaemon.errors import StateInUseError
 from tfdaemon.metrics import Metrics
@@ -519,8 +520,10 @@ class Daemon:
                 self.metrics.alarms.labels(WHEELS[i], rule.name.lower()).inc(n - seen)
                 self._alarms_seen[(i, rule)] = n
                 s = self.engine.snapshot(i)
-                log.warning("ALARM %s rule %s raised (state %s, theta_hat=%.3f)",
-                            WHEELS[i], rule.name.lower(), s.state.name, s.theta_hat)
+                log.warning("ALARM %s rule %s raised by %s (state %s, theta_hat=%.3f)",
+                            WHEELS[i], rule.name.lower(),
+                            describe_raise(*self.engine.raised_by(i, rule)),
+                            s.state.name, s.theta_hat)
                 self._state_dirty = True
                 self._alarm_pending = True
 
@@ -528,12 +531,12 @@ class Daemon:
         self.stats.events.append(ev)
         if ev.new in (WheelState.JUMP_FAULT, WheelState.SHIFT_FAULT):
             log.warning(
-                "ALARM %s %s (rule %s) theta_hat=%.3f residual=%.3f rad/s",
+                "ALARM %s %s (rule %s) raised by %s; theta_hat=%.3f",
                 ev.wheel_name,
                 ev.new.name,
                 ev.rule.name.lower(),
+                describe_raise(ev.raised_by, ev.value, ev.threshold),
                 ev.theta_hat,
-                ev.residual_rad_s,
             )
         else:
             log.info("%s %s -> %s", ev.wheel_name, ev.old.name, ev.new.name)

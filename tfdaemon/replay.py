@@ -38,6 +38,10 @@ def event_record(ev: FaultEvent, t0: float) -> dict[str, Any]:
     }
     if ev.rule != Rule.NONE:
         rec["rule"] = ev.rule.name.lower()
+        # what raised it (a RAISERS name) and the quantity it compared with its threshold
+        rec["raised_by"] = ev.raised_by
+        rec["value"] = _finite(ev.value)
+        rec["threshold"] = _finite(ev.threshold)
     return rec
 
 

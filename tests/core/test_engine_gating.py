@@ -650,3 +650,82 @@ def test_a_gain_counts_only_against_a_mate_read_after_the_reference(gains: Gains
     eng, raised = stop((2.0, 2.5, 3.5))
     assert [(e.wheel, e.rule) for e in raised] == [(0, Rule.JUMP)]
     assert eng.step_alarms == [1, 0, 0, 0]
+
+
+# -- what raised an alarm (issue 18) -------------------------------------------------
+#
+# Each fault event names its raiser and the quantity that raiser compared with its
+# threshold: rule 1's judged residual, rule 2's theta_hat - theta_bar, or a breakaway
+# reading against its reference or the band; the residual of the moment says nothing
+# about a breakaway alarm.
+
+
+def _faults(events: list) -> list:
+    return [e for e in events if e.new in (WheelState.JUMP_FAULT, WheelState.SHIFT_FAULT)]
+
+
+def test_a_rule_1_alarm_names_rule_1_and_the_residual_it_judged(gains: Gains) -> None:
+    eng = engine(gains, lone_slip_min_s=0.15, residual_threshold_rad_s=1e-12)
+    _, events, _ = run(eng, {0: [(1.0, 1.5)]})
+    (ev,) = _faults(events)
+    assert (ev.rule, ev.raised_by, ev.threshold) == (Rule.JUMP, "residual", 1e-12)
+    assert abs(ev.value) > ev.threshold
+    assert eng.raised_by(0, Rule.JUMP) == ("residual", ev.value, ev.threshold)
+    assert eng.step_alarms == [0, 0, 0, 0]
+
+
+def test_a_rule_2_alarm_names_rule_2_and_theta_hats_distance_from_theta_bar(
+    gains: Gains,
+) -> None:
+    band = load_config(CONFIG).band
+    eng = engine_theta0(gains, 5.5, lone_slip_min_s=0.0)
+    _, events, _ = run(eng, {0: [(1.0, 1.03)]})
+    (ev,) = _faults(events)
+    assert (ev.rule, ev.raised_by, ev.threshold) == (Rule.SHIFT, "band", band.dtheta_max)
+    assert ev.value > band.dtheta_max and ev.value == pytest.approx(5.5 - band.theta_bar, abs=0.5)
+
+
+def test_a_breakaway_step_names_the_step_and_the_reading_against_its_reference(
+    gains: Gains,
+) -> None:
+    rules = load_config(CONFIG).rules
+    _, events, _ = abs_stop(gains)
+    (ev,) = _faults(events)
+    assert (ev.rule, ev.raised_by) == (Rule.JUMP, "breakaway_step")
+    # theta read less the reference, against breakaway_dtheta_min plus the drift allowed
+    # since the reference was read (at most the 2.6 s between the stops)
+    assert ev.value >= ev.threshold >= rules.breakaway_dtheta_min
+    assert ev.threshold <= rules.breakaway_dtheta_min + rules.breakaway_drift_per_s * 2.6
+    assert 1.0 <= ev.value <= 1.6  # reads mu_s / 0.2 against mu_s / 0.3 (about 1.3)
+    # the step the other way: more grip than the reference
+    _, events, _ = abs_stop(gains, fl=0.9)
+    (ev,) = _faults(events)
+    assert (ev.rule, ev.raised_by) == (Rule.JUMP, "breakaway_gain")
+    assert ev.value >= ev.threshold >= rules.breakaway_step_at_once_dtheta
+
+
+def test_a_breakaway_band_alarm_names_the_band_and_the_reading(gains: Gains) -> None:
+    cfg = load_config(CONFIG)
+    out = cfg.band.theta_bar + cfg.band.dtheta_max + cfg.rules.breakaway_dtheta_min
+    _, events, _ = band_stop(gains)
+    (ev,) = _faults(events)
+    assert (ev.rule, ev.raised_by) == (Rule.SHIFT, "breakaway_band")
+    assert ev.threshold == pytest.approx(out) and ev.value >= out
+
+
+def test_describe_raise_names_the_rule_and_its_comparison() -> None:
+    from tfdaemon.core.raisers import describe_raise
+
+    assert describe_raise("residual", -7.3, 5.0) == (
+        "rule 1 (residual): |residual| 7.30 > 5.00 rad/s")
+    assert describe_raise("band", -2.31, 2.0) == (
+        "rule 2 (band): |theta_hat - theta_bar| 2.31 > 2.00")
+    assert describe_raise("breakaway_step", 1.31, 0.93) == (
+        "breakaway step: theta read - reference 1.31 >= 0.93")
+    assert describe_raise("breakaway_gain", 1.8, 1.5) == (
+        "breakaway step (more grip): reference - theta read 1.80 >= 1.50")
+    assert describe_raise("breakaway_band", 5.6, 5.25) == (
+        "breakaway band: theta read 5.60 >= 5.25")
+    assert describe_raise("restored", math.nan, math.nan) == (
+        "restored from the state file (latched)")
+    assert describe_raise("", math.nan, math.nan) == "unknown"

@@ -123,3 +123,22 @@ def test_a_real_log_on_the_wrong_channel_is_explained(capsys) -> None:
     (line,) = err.strip().splitlines()
     assert "135468 on channels other than 'can7' (the log's others: can0=" in line, line
     assert "warning: no frame on channel 'can7'" in out
+
+
+def test_the_readable_events_name_what_raised_an_alarm(jump_log: Path, capsys) -> None:
+    """Issue 18: the table showed the residual of the moment beside an alarm a
+    breakaway step raised; now it names the raiser and what that compared."""
+    import json
+
+    code, out, _ = _cli(capsys, "replay", str(jump_log))
+    assert code == 0
+    (row,) = [ln for ln in out.splitlines() if ln.split()[1:3] == ["FL", "JUMP_FAULT"]]
+    assert "raised by" in out.splitlines()[1]
+    assert row.split("JUMP_FAULT")[1].split(maxsplit=1)[1].startswith(
+        "breakaway step: theta read - reference "), row
+    code, out, _ = _cli(capsys, "replay", str(jump_log), "--json")
+    (ev,) = [json.loads(ln) for ln in out.splitlines() if '"state": "JUMP_FAULT"' in ln]
+    # the fields of before, and what raised it
+    assert {"t", "t_rel", "wheel", "state", "old", "theta_hat", "residual", "rule"} <= set(ev)
+    assert ev["rule"] == "jump" and ev["raised_by"] == "breakaway_step"
+    assert ev["value"] >= ev["threshold"] > 0

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from tfdaemon.cli._common import default_config_path, setup_logging
+from tfdaemon.core.raisers import describe_raise
 from tfdaemon.core.types import WHEELS, WheelState
 
 DEMO_CHANNEL = "tfdaemon-demo"
@@ -136,9 +137,9 @@ def run(args: argparse.Namespace) -> int:
             start = sender.start_mono if sender is not None else None
             at = f"at t={ev.t_s - start:.2f} s " if start is not None else ""  # drive time
             out.write(
-                f"\n*** ALARM {at}{ev.wheel_name}: {ev.new.name} "
-                f"(rule {ev.rule.name.lower()}) "
-                f"theta_hat={ev.theta_hat:.2f} residual={ev.residual_rad_s:+.2f} rad/s\n"
+                f"\n*** ALARM {at}{ev.wheel_name}: {ev.new.name} raised by "
+                f"{describe_raise(ev.raised_by, ev.value, ev.threshold)}; "
+                f"theta_hat={ev.theta_hat:.2f}\n"
             )
             out.flush()
 

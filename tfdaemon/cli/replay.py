@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from tfdaemon.cli._common import default_config_path
+from tfdaemon.core.raisers import describe_raise
 from tfdaemon.errors import LogFormatError, TfdError
 
 
@@ -257,15 +258,20 @@ def _print_table(res: Any, out: Any) -> None:
     s = res.summary
     out.write(f"== {res.path}\n")
     if res.events:
-        out.write(
-            f"{'t_rel [s]':>10}  {'wheel':5} {'state':13} {'rule':5} {'theta_hat':>9} "
-            f"{'residual':>9}\n"
-        )
+        # for an alarm, what raised it and what that compared with its threshold (the
+        # residual of the moment says nothing of a breakaway alarm: it is in --json)
+        out.write(f"{'t_rel [s]':>10}  {'wheel':5} {'state':13} {'theta_hat':>9}  raised by\n")
         for ev in res.events:
+            by = ""
+            if "rule" in ev:
+                by = describe_raise(
+                    ev.get("raised_by", ""),
+                    _nan(ev.get("value")),
+                    _nan(ev.get("threshold")),
+                )
             out.write(
                 f"{ev['t_rel']:10.3f}  {ev['wheel']:5} {ev['state']:13} "
-                f"{ev.get('rule', ''):5} {ev['theta_hat'] or math.nan:9.3f} "
-                f"{ev['residual'] or math.nan:9.3f}\n"
+                f"{_nan(ev['theta_hat']):9.3f}  {by}".rstrip() + "\n"
             )
     else:
         out.write("no state changes\n")
@@ -287,6 +293,10 @@ def _print_table(res: Any, out: Any) -> None:
         )
     if "warning" in s:
         out.write(f"warning: {s['warning']}\n")
+
+
+def _nan(x: float | None) -> float:
+    return math.nan if x is None else x
 
 
 def _realtime(args: argparse.Namespace, cfg: Any) -> int:

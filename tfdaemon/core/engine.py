@@ -152,9 +152,15 @@ class FaultEvent:
         old, new: the states before and after.
         rule: the rule that raised the alarm when ``new`` is a fault, else NONE.
         theta_hat, residual_rad_s: the wheel's estimate and residual at that moment.
+        raised_by: when ``new`` is a fault, what raised its alarm (a name of
+            :data:`~tfdaemon.core.raisers.RAISERS`: rule 1 or 2, or a breakaway test),
+            else "".
+        value, threshold: the quantity ``raised_by`` compared with its threshold when
+            it raised the alarm, and that threshold (NaN when not a fault, or unknown).
     """
 
-    __slots__ = ("new", "old", "residual_rad_s", "rule", "t_s", "theta_hat", "wheel")
+    __slots__ = ("new", "old", "raised_by", "residual_rad_s", "rule", "t_s", "theta_hat",
+                 "threshold", "value", "wheel")
 
     def __init__(
         self,
@@ -165,6 +171,9 @@ class FaultEvent:
         rule: Rule,
         theta_hat: float,
         residual_rad_s: float,
+        raised_by: str = "",
+        value: float = math.nan,
+        threshold: float = math.nan,
     ) -> None:
         self.t_s: Final = t_s
         self.wheel: Final = wheel
@@ -173,6 +182,9 @@ class FaultEvent:
         self.rule: Final = rule
         self.theta_hat: Final = theta_hat
         self.residual_rad_s: Final = residual_rad_s
+        self.raised_by: Final = raised_by
+        self.value: Final = value
+        self.threshold: Final = threshold
 
     @property
     def wheel_name(self) -> str:
@@ -180,7 +192,7 @@ class FaultEvent:
 
     def _key(self) -> tuple[object, ...]:
         return (self.t_s, self.wheel, self.old, self.new, self.rule, self.theta_hat,
-                self.residual_rad_s)
+                self.residual_rad_s, self.raised_by, self.value, self.threshold)
 
     def __eq__(self, other: object) -> bool:
         return isinstance(other, FaultEvent) and self._key() == other._key()
@@ -192,7 +204,8 @@ class FaultEvent:
         return (
             f"FaultEvent(t_s={self.t_s!r}, wheel={self.wheel!r}, old={self.old!r}, "
             f"new={self.new!r}, rule={self.rule!r}, theta_hat={self.theta_hat!r}, "
-            f"residual_rad_s={self.residual_rad_s!r})"
+            f"residual_rad_s={self.residual_rad_s!r}, raised_by={self.raised_by!r}, "
+            f"value={self.value!r}, threshold={self.threshold!r})"
         )
 
 
@@ -341,6 +354,11 @@ class Engine:
         self.band_alarms = [0] * len(WHEELS)
         #: per wheel, the lone slips rule 1 did not judge (the breakaway test)
         self.grip_consistent = [0] * len(WHEELS)
+        # per wheel and rule (indexed by Rule), what raised its alarm last (a RAISERS
+        # name), the quantity it compared and its threshold (see raised_by())
+        self._raised_by: list[list[str]] = [["", "", ""] for _ in WHEELS]
+        self._raised_value: list[list[float]] = [[math.nan] * 3 for _ in WHEELS]
+        self._raised_limit: list[list[float]] = [[math.nan] * 3 for _ in WHEELS]
         #: when a list, every residual rule 1 judges is appended as (wheel, t_s, judged
         #: residual) -- for calibration; None (the default) costs one test per sample
         self.judged_sink: list[tuple[int, float, float]] | None = None
@@ -582,6 +600,12 @@ class Engine:
         upd = rules[i].update(t, judged, obs.theta_hat, excited, judge_residual=judge)
         for rule in upd.raised:
             self.alarms[(i, rule)] += 1
+            if rule == Rule.JUMP:
+                self._note_raise(i, rule, "residual", judged,
+                                 float(self.rule_params.residual_threshold_rad_s))
+            else:
+                self._note_raise(i, rule, "band", obs.theta_hat - self.band.theta_bar,
+                                 float(self.band.dtheta_max))
         if upd.state == self._state[i]:
             return None
         return self._transition(i, t, upd.state)
@@ -715,6 +739,7 @@ class Engine:
                 if self._band_run[i] == self._band_n and self.rules[i].raise_shift():
                     self.alarms[(i, Rule.SHIFT)] += 1
                     self.band_alarms[i] += 1
+                    self._note_raise(i, Rule.SHIFT, "breakaway_band", theta, self._band_out)
         else:
             self._band_run[i] = 0
         if over >= d:  # a step
@@ -735,6 +760,10 @@ class Engine:
                 if (self._step_run[i] == n or now) and self.rules[i].raise_jump():
                     self.alarms[(i, Rule.JUMP)] += 1
                     self.step_alarms[i] += 1
+                    # theta read less the reference, against dtheta_min plus the drift
+                    # allowed since the reference (over = that difference less the drift)
+                    above = theta - self._grip_ref[i]
+                    self._note_raise(i, Rule.JUMP, "breakaway_step", above, d + above - over)
             return
         self._step_run[i] = 0
         g = max(d, self._step_at_once)  # a gain is as large as the smallest target jump
@@ -744,6 +773,9 @@ class Engine:
             if self._gain_run[i] == self._gain_n and self.rules[i].raise_jump():
                 self.alarms[(i, Rule.JUMP)] += 1
                 self.step_alarms[i] += 1
+                below = self._grip_ref[i] - theta
+                gain = self._ref_change(i, theta, t, -1.0)  # below, less the drift
+                self._note_raise(i, Rule.JUMP, "breakaway_gain", below, g + below - gain)
             return
         self._gain_run[i] = 0
         self._grip_ref[i] = theta
@@ -794,6 +826,8 @@ class Engine:
                 sink.append((i, ts[k], rs[k]))
             if rules.judge_residual(rs[k]) > 0:
                 self.alarms[(i, Rule.JUMP)] += 1
+                self._note_raise(i, Rule.JUMP, "residual", rs[k],
+                                 float(self.rule_params.residual_threshold_rad_s))
         self._drop_pending(i)
 
     def _drop_pending(self, i: int) -> None:
@@ -816,15 +850,36 @@ class Engine:
         self._state[i] = new
         obs = self.observers[i]
         rule = self.rules[i].active_rule()
+        if new not in (WheelState.JUMP_FAULT, WheelState.SHIFT_FAULT):
+            rule = Rule.NONE
+        by, value, limit = self.raised_by(i, rule)
         return FaultEvent(
             t_s=t,
             wheel=i,
             old=old,
             new=new,
-            rule=rule if new in (WheelState.JUMP_FAULT, WheelState.SHIFT_FAULT) else Rule.NONE,
+            rule=rule,
             theta_hat=obs.theta_hat if obs is not None else self.theta0,
             residual_rad_s=obs.residual_rad_s if obs is not None else 0.0,
+            raised_by=by,
+            value=value,
+            threshold=limit,
         )
+
+    def _note_raise(self, i: int, rule: Rule, by: str, value: float, limit: float) -> None:
+        k = int(rule)
+        self._raised_by[i][k] = by
+        self._raised_value[i][k] = value
+        self._raised_limit[i][k] = limit
+
+    def raised_by(self, i: int, rule: Rule) -> tuple[str, float, float]:
+        """What raised wheel ``i``'s alarm of ``rule`` last: ``(name, value, threshold)``,
+        a name of :data:`~tfdaemon.core.raisers.RAISERS` with the quantity it compared and
+        its threshold; ``("", nan, nan)`` if none was raised (or ``rule`` is NONE)."""
+        if rule == Rule.NONE:
+            return "", math.nan, math.nan
+        k = int(rule)
+        return self._raised_by[i][k], self._raised_value[i][k], self._raised_limit[i][k]
 
     # -- views ---------------------------------------------------------------
 
@@ -948,6 +1003,9 @@ class Engine:
                 r = self.rules[i]
                 r.jump_active = bool(w.get("jump_active", False))
                 r.shift_active = bool(w.get("shift_active", False))
+                for rule, active in ((Rule.JUMP, r.jump_active), (Rule.SHIFT, r.shift_active)):
+                    if active:
+                        self._note_raise(i, rule, "restored", math.nan, math.nan)
                 self._state[i] = (
                     r.state(0.0) if (r.jump_active or r.shift_active) else self._state[i]
                 )
