@@ -18,6 +18,7 @@ def demo_output() -> str:
 
     buf = io.StringIO()
     mp.setattr(sys, "stdout", buf)
+    mp.setenv("COLUMNS", "72")  # the width the description is wrapped to
     try:
         code = main(["demo", "--speed", "10", "--no-metrics", "--quiet"])
     finally:
@@ -41,3 +42,19 @@ def test_the_alarm_line_names_what_raised_it(demo_output: str) -> None:
                   r"\d+\.\d\d", line)
     assert m, line
     assert "residual=" not in line  # the residual of the moment says nothing of why
+
+
+def test_the_description_is_wrapped_to_the_terminal(demo_output: str) -> None:
+    """Issue 18: it printed as one line of 750 characters."""
+    from tfdaemon.sim.scenario import load_scenario
+
+    lines = demo_output.splitlines()
+    assert lines[0].startswith("tfdaemon demo: scenario 'demo'")
+    desc = []
+    for ln in lines[1:]:
+        if not ln.startswith("  "):
+            break
+        desc.append(ln)
+    assert len(desc) > 5 and max(map(len, desc)) <= 72, desc
+    assert " ".join(d.strip() for d in desc) == " ".join(
+        load_scenario("demo").description.split())

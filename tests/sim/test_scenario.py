@@ -199,6 +199,41 @@ def test_a_yaml_syntax_error_in_a_scenario_file_names_the_line_of_the_mistake(
     )
 
 
+def test_the_first_sentence_of_a_description_is_whole() -> None:
+    from tfdaemon.sim.scenario import first_sentence
+
+    assert first_sentence(load_scenario("paper-jump").description) == (
+        "The paper's jump fault (Section 4, Figs. 2-3) on a passenger car: theta of the "
+        "front-left wheel jumps from 1 (dry) to 3 at t = 5 s; the other wheels stay at 1.")
+    assert first_sentence("One hour, e.g. on a highway. Then more.") == (
+        "One hour, e.g. on a highway.")
+    assert first_sentence("  No full stop at all ") == "No full stop at all"
+
+
+def test_simulate_list_shows_each_first_sentence_whole_wrapped_to_the_terminal(
+    capsys, monkeypatch
+) -> None:
+    """Issue 18: --list cut paper-jump's description at 'Figs'."""
+    from tfdaemon.cli import main
+    from tfdaemon.sim.scenario import first_sentence
+
+    monkeypatch.setenv("COLUMNS", "72")
+    assert main(["simulate", "--list"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert max(map(len, lines)) <= 72, lines
+    entries: dict[str, list[str]] = {}
+    for ln in lines:
+        if ln[:1] != " ":
+            name, _dur, _s, text = ln.split(maxsplit=3)
+            entries[name] = [text]
+        else:
+            entries[name].append(ln.strip())
+    assert sorted(entries) == list_scenarios()
+    for name, parts in entries.items():
+        assert " ".join(parts) == first_sentence(load_scenario(name).description), name
+    assert len(entries["paper-jump"]) > 1  # wrapped, not cut
+
+
 def test_unknown_scenario_name() -> None:
     with pytest.raises(ScenarioError, match="no such scenario"):
         load_scenario("no-such-thing")

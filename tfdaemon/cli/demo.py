@@ -110,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
     from tfdaemon.config import load_config
     from tfdaemon.errors import TfdError
     from tfdaemon.sim.drive import drive_frames
-    from tfdaemon.sim.scenario import load_scenario
+    from tfdaemon.sim.scenario import load_scenario, wrap_text
 
     setup_logging("error")  # alarms are printed by the view; keep the log quiet
     if not args.speed > 0:
@@ -127,7 +127,7 @@ def run(args: argparse.Namespace) -> int:
         f"tfdaemon demo: scenario {scenario.name!r}, {scenario.duration_s:.0f} s at "
         f"{args.speed:g}x real time on a python-can virtual bus\n"
     )
-    out.write("  " + " ".join(scenario.description.split()) + "\n")
+    out.write(wrap_text(scenario.description, "  ") + "\n")
     out.flush()
 
     import can

@@ -33,13 +33,14 @@ def run(args: argparse.Namespace) -> int:
     from tfdaemon.config import load_config
     from tfdaemon.errors import TfdError
     from tfdaemon.sim.drive import write_drive
-    from tfdaemon.sim.scenario import list_scenarios, load_scenario
+    from tfdaemon.sim.scenario import first_sentence, list_scenarios, load_scenario, wrap_text
 
     if args.list:
+        # each scenario's first sentence, whole, wrapped under its column
         for name in list_scenarios():
             sc = load_scenario(name)
-            first = sc.description.strip().split(". ")[0]
-            print(f"{name:16} {sc.duration_s:7.0f} s  {first}")
+            head = f"{name:16} {sc.duration_s:7.0f} s  "
+            print(wrap_text(first_sentence(sc.description), " " * len(head), head))
         return 0
     if not args.scenario or not args.output:
         raise TfdError("simulate needs SCENARIO and -o OUT (or --list)")

@@ -15,6 +15,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
+import shutil
+import textwrap
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -158,6 +161,33 @@ class Scenario:
 # ---------------------------------------------------------------------------
 # Loading
 # ---------------------------------------------------------------------------
+
+
+# A sentence ends at . ! ? before a space and a capital (or an opening parenthesis), not
+# after an abbreviation: "Figs. 2-3" goes on (a digit follows), so does "e.g. Foo".
+_SENTENCE_END = re.compile(
+    r"(?<=[.!?])(?<!\be\.g\.)(?<!\bi\.e\.)(?<!\bcf\.)(?<!\bvs\.)(?<!\bFig\.)"
+    r"(?<!\bFigs\.)(?<!\bEq\.)(?<!\bEqs\.)\s+(?=[A-Z(])"
+)
+
+
+def first_sentence(text: str) -> str:
+    """The first sentence of a description, whole (its whitespace made single spaces)."""
+    flat = " ".join(text.split())
+    return _SENTENCE_END.split(flat, maxsplit=1)[0]
+
+
+def wrap_text(text: str, indent: str = "", first_indent: str | None = None,
+              width: int | None = None) -> str:
+    """``text`` wrapped to the terminal's width (``shutil.get_terminal_size``: the
+    COLUMNS variable, else the terminal, else 80; never under 40), lines indented by
+    ``indent`` (the first by ``first_indent`` if given). Words are never cut."""
+    cols = width or shutil.get_terminal_size((80, 24)).columns
+    return textwrap.fill(
+        " ".join(text.split()), width=max(cols, 40),
+        initial_indent=indent if first_indent is None else first_indent,
+        subsequent_indent=indent, break_long_words=False, break_on_hyphens=False,
+    )
 
 
 def list_scenarios() -> list[str]:
