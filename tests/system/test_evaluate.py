@@ -25,13 +25,17 @@ from tfdaemon.core.params import ModelParams
 from tfdaemon.core.types import WHEELS
 from tfdaemon.sim import profiles as pr
 from tfdaemon.sim.evaluate import (
+    IDENT_CARRY_MARGIN,
     PLANT_RTOL,
     DriveSpec,
     EvalContext,
     FaultTruth,
     MatrixSpec,
+    _fault_stats,
+    _targets,
     draw_drive,
     excited_alone,
+    identifiability,
     outside_vehicle_events,
     rescore,
     run_drives,
@@ -193,8 +197,9 @@ def test_report_schema(report: dict[str, Any]) -> None:
     th = report["thresholds"]
     assert th["theory_rad_s"] == pytest.approx(2 / 0.3 * th["dbar"], rel=1e-3)
     assert th["configured_rad_s"] == 5.0
+    assert report["matrix"]["seed_role"] == "fresh"  # seed 5 was never tuned on
     names = [t["target"] for t in report["targets"]]
-    assert len(names) == 5 and all(t["result"] in ("PASS", "FAIL", "n/a")
+    assert len(names) == 6 and all(t["result"] in ("PASS", "FAIL", "n/a")
                                    for t in report["targets"])
     # 0.05 h cannot pass a 200-h target: never PASS on too few hours
     (fa_t,) = [t for t in report["targets"] if t["target"].startswith("false alarms")]
@@ -209,7 +214,8 @@ def test_fault_targets_without_fault_drives_have_no_verdict(
     rep = rescore({**report, "drives": []}, cfg, gains)
     res = {t["target"]: t["result"] for t in rep["targets"]}
     assert res["wrong-wheel alarms"] == "n/a"
-    assert res["jump |dtheta|>=1.5 while excited: detection"] == "n/a"
+    assert res["jump |dtheta|>=1.5 identifiable: detection"] == "n/a"
+    assert res["pre-onset alarms"] == "n/a"
     assert res["shift (observable): detected within 2 s of leaving the band"] == "n/a"
     assert rep["false_alarms"] == report["false_alarms"]
 
@@ -251,7 +257,9 @@ def test_table_output_names_targets_and_thresholds(capsys: pytest.CaptureFixture
     assert rc == 0
     assert "targets (default config):" in out and "theory (2/r) dbar" in out
     assert len([ln for ln in out.splitlines()
-                if ln.strip().startswith(("PASS", "FAIL", "n/a"))]) == 5
+                if ln.strip().startswith(("PASS", "FAIL", "n/a"))]) == 6
+    # seed 2 was looked at while the rules were changed: the table says so
+    assert "seed 2 is a tuning seed" in out
 
 
 def test_bad_matrix_arguments_are_one_line_errors(capsys: pytest.CaptureFixture[str]) -> None:
@@ -260,3 +268,122 @@ def test_bad_matrix_arguments_are_one_line_errors(capsys: pytest.CaptureFixture[
     assert rc != 0 and err.startswith("tfdaemon: error: evaluate: fault_drive_s")
     rc = main(["evaluate", "-j", "0"])
     assert rc != 0 and "-j must be >= 1" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------
+# Identifiable jumps, the first-slip drives, and targets with their intervals
+# ---------------------------------------------------------------------------
+
+
+def _first_slip(cfg: Config, index: int, seed: int = SEED) -> tuple[DriveSpec, Any]:
+    params = ModelParams(tire=cfg.tire, vehicle=cfg.vehicle, name="config")
+    d = draw_drive(MatrixSpec(seed=seed), params, 0.5, 4.5, "jump-first", index)
+    return d, simulate(d.case, IntegratorOptions(truth_rate_hz=100.0, rtol=PLANT_RTOL))
+
+
+def test_a_first_slip_drive_carries_more_than_the_new_grip_and_slips_only_after(
+    cfg: Config,
+) -> None:
+    """The drive kind keeps its promise, checked on the plant's truth with own code: the
+    faulty wheel carried at least 1.15 times the grip it has after the onset for the
+    lead time before it, and (without the ABS stop first) no wheel slipped before."""
+    seen = 0
+    for index in range(16):
+        d, drive = _first_slip(cfg, index)
+        f = d.fault
+        assert f is not None and f.type == "jump" and d.style.startswith("first-slip")
+        t = np.asarray(drive.truth.t_s)
+        mu = np.abs(np.asarray(drive.truth.mu)[:, f.wheel])
+        th = np.asarray(drive.truth.theta)[:, f.wheel]
+        k_on = int(np.searchsorted(t, f.onset_s))
+        new_grip = cfg.tire.mu_s / th[k_on + 2]
+        if abs(pr.SURFACE_THETA[d.road] + f.magnitude - 5.8) < 1e-9:
+            continue  # the jump was capped at theta 5.8: no promise made
+        seen += 1
+        # the manoeuvre began at least 0.6 s before the onset; the driver's PI needs a
+        # few tenths to settle onto the demand: the last 0.2 s before the onset
+        pre = (t >= f.onset_s - 0.2) & (t < f.onset_s)
+        assert mu[pre].min() >= 1.1 * new_grip, (index, mu[pre].min(), new_grip)
+        ident = identifiability(drive, f, cfg.rules.excitation_min_slip_m_s,
+                                cfg.band.tau_per_s)
+        assert ident["carried_ratio_before"] == pytest.approx(
+            mu[(t >= f.onset_s - 3.0) & (t < f.onset_s)].max() * th[k_on + 2] / cfg.tire.mu_s,
+            rel=1e-3)
+        assert ident["proved"] == (ident["carried_ratio_before"] >= 1 + IDENT_CARRY_MARGIN
+                                   or (ident["last_read_before_s"] is not None
+                                   and ident["last_read_before_s"]
+                                   <= (abs(f.magnitude) - 0.5) / cfg.band.tau_per_s))
+        if d.style == "first-slip":
+            om = np.asarray(drive.truth.omega_rad_s)
+            r = cfg.vehicle.wheel_radius_m
+            slip = np.abs(r * (np.median(om, axis=1)[:, None] - om))
+            assert (slip[:k_on] < cfg.rules.excitation_min_slip_m_s).all(), index
+            assert ident["last_read_before_s"] is None
+    assert seen >= 4
+
+
+def test_the_demo_jump_is_identifiable_and_the_coasting_one_is_not(
+    cfg: Config, gains: Gains
+) -> None:
+    """The demo's jump 1 -> 3 at 20 s comes under braking: FL carried more than 1.15
+    times its new grip 0.9 / 3 just before, and slips at once: identifiable. Moved to
+    15 s, into the coasting phase, FL carries next to nothing before it and does not
+    slip: neither observable nor identifiable."""
+    ctx = EvalContext(cfg, gains, SPEC)
+    (braking,) = run_drives(ctx, [_demo_drive(20.0)])
+    (coasting,) = run_drives(ctx, [_demo_drive(15.0)])
+    f = braking["fault"]
+    assert f["observable"] and f["identifiable"]
+    assert f["carried_ratio_before"] >= 1 + IDENT_CARRY_MARGIN
+    f = coasting["fault"]
+    assert not f["observable"] and not f["identifiable"]
+    assert f["carried_ratio_before"] < 0.5
+
+
+def _rows(n: int, detected: int, latency_s: float = 0.3) -> list[dict[str, Any]]:
+    rows = []
+    for k in range(n):
+        det = k < detected
+        rows.append({"fault": {"type": "jump", "magnitude": 2.0, "observable": True,
+                               "identifiable": True},
+                     "score": {"detected": det, "latency_s": latency_s if det else None,
+                               "rule": "jump" if det else None, "wrong_wheels": [],
+                               "early_alarm": False, "masked": False}})
+    return rows
+
+
+@pytest.mark.parametrize(("n", "detected", "result"), [
+    (300, 300, "PASS"),  # 100 %, exact lower bound 98.8 %
+    (300, 297, "FAIL"),  # 99.0 %, but the lower bound is 97.1 %
+    (22, 22, "FAIL"),    # 22 of 22 does not show 99 %: lower bound 84.6 %
+    (600, 596, "PASS"),  # 99.3 %, lower bound 98.3 %
+])
+def test_the_jump_target_needs_its_lower_bound(n: int, detected: int, result: str) -> None:
+    st = _fault_stats(_rows(n, detected))
+    empty = _fault_stats([])
+    by_type = {
+        "jump": {"identifiable_dtheta_ge_1.5_unmasked": st, "identifiable_dtheta_ge_1.5": st,
+                 "excited_not_identifiable": empty},
+        "shift": {"observable_unmasked": empty, "observable": empty,
+                  "observable_unmasked_detected_within_2s": 0},
+    }
+    t = {x["target"]: x for x in _targets(by_type, 0, 200.0, 0, n, 0)}
+    jt = t["jump |dtheta|>=1.5 identifiable: detection"]
+    assert jt["result"] == result, jt
+    assert "95 % CI" in jt["measured"]
+    assert t["false alarms in fault-free hours"]["result"] == "PASS"
+    # zero in 200 h: the rate's exact upper bound is 3.689 / 200 h
+    assert "18.4 per 1000 h" in t["false alarms in fault-free hours"]["note"]
+
+
+def test_profile_full_turns_on_the_new_drive_kinds(capsys: pytest.CaptureFixture[str]) -> None:
+    rc = main(["evaluate", "-c", str(CONFIG), "--profile", "full", "--seed", str(SEED),
+               "--jumps", "0", "--limit-jumps", "0", "--first-slip-jumps", "1",
+               "--shifts", "0", "--hours", "0", "-q", "--json"])
+    assert rc == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["matrix"]["abs_variety"] is True
+    assert rep["matrix"]["first_slip_jump_drives"] == 1
+    (row,) = rep["drives"]
+    assert row["kind"] == "jump-first" and row["fault"]["placement"] == "first-slip"
+    assert set(row["fault"]) >= {"identifiable", "carried_ratio_before", "last_read_before_s"}

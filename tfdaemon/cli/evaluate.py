@@ -11,8 +11,21 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 from tfdaemon.cli._common import default_config_path
+
+#: Matrix sizes by --profile. ``full`` gives the targets their sample sizes (issue 19).
+#: Measured on tuning seed 1: 40 % of first-slip, 17 % of at-limit and 3 % of randomly
+#: placed jumps were identifiable with |dtheta| >= 1.5 (the lumped LuGre wheel holds its
+#: bristle force at zero slip, so a jump under a steady demand often makes its wheel slip
+#: only seconds later, or never).
+PROFILES: dict[str, dict[str, Any]] = {
+    "default": {"jump_drives": 150, "limit_jump_drives": 60, "first_slip_jump_drives": 0,
+                "shift_drives": 60, "hours": 2.0, "batch": 4, "abs_variety": False},
+    "full": {"jump_drives": 150, "limit_jump_drives": 200, "first_slip_jump_drives": 700,
+             "shift_drives": 150, "hours": 200.0, "batch": 8, "abs_variety": True},
+}
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -30,18 +43,28 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config value (dotted key), e.g. "
                    "--set rules.residual_threshold_rad_s=8")
-    p.add_argument("--seed", type=int, default=1, help="master seed (default 1)")
-    p.add_argument("--jumps", type=int, default=150, help="jump-fault drives (default 150)")
-    p.add_argument("--limit-jumps", type=int, default=60,
+    p.add_argument("--profile", choices=sorted(PROFILES), default="default",
+                   help="matrix size: default (minutes), full (the targets' sample sizes: "
+                   "300+ identifiable jumps, 100+ observable shifts, 200 fault-free hours, "
+                   "ABS variety; hours of CPU, use -j); the flags below override it")
+    p.add_argument("--seed", type=int, default=1,
+                   help="master seed (default 1, a tuning seed: quote fresh ones)")
+    p.add_argument("--jumps", type=int, default=None, help="jump-fault drives (default 150)")
+    p.add_argument("--limit-jumps", type=int, default=None,
                    help="jump drives placed to make their wheel slip (default 60)")
-    p.add_argument("--shifts", type=int, default=60, help="shift-fault drives (default 60)")
-    p.add_argument("--hours", type=float, default=2.0,
+    p.add_argument("--first-slip-jumps", type=int, default=None,
+                   help="jump drives at the wheel's first slip after a stretch of high "
+                   "demand (default 0; full: 700)")
+    p.add_argument("--shifts", type=int, default=None, help="shift-fault drives (default 60)")
+    p.add_argument("--hours", type=float, default=None,
                    help="simulated fault-free hours (default 2; the target needs 200)")
+    p.add_argument("--abs-variety", action=argparse.BooleanOptionalAction, default=None,
+                   help="draw each vehicle's ABS/TCS modulator (default off; full: on)")
     p.add_argument("--fault-drive-s", type=float, default=40.0,
                    help="duration of a fault drive [s] (default 40)")
     p.add_argument("--free-drive-s", type=float, default=600.0,
                    help="duration of a fault-free drive [s] (default 600)")
-    p.add_argument("--batch", type=int, default=4,
+    p.add_argument("--batch", type=int, default=None,
                    help="fault-free vehicles simulated together on one trip (default 4; "
                    "8 for long runs)")
     p.add_argument("-j", "--jobs", type=int, default=1, help="worker processes (default 1)")
@@ -59,11 +82,13 @@ def run(args: argparse.Namespace) -> int:
 
     if args.jobs < 1:
         raise TfdError(f"-j must be >= 1, got {args.jobs}")
+    given = {"jump_drives": args.jumps, "limit_jump_drives": args.limit_jumps,
+             "first_slip_jump_drives": args.first_slip_jumps, "shift_drives": args.shifts,
+             "hours": args.hours, "batch": args.batch, "abs_variety": args.abs_variety}
+    sizes = {**PROFILES[args.profile], **{k: v for k, v in given.items() if v is not None}}
     try:
-        spec = MatrixSpec(seed=args.seed, jump_drives=args.jumps,
-                          limit_jump_drives=args.limit_jumps, shift_drives=args.shifts,
-                          fault_drive_s=args.fault_drive_s, hours=args.hours,
-                          free_drive_s=args.free_drive_s, batch=args.batch)
+        spec = MatrixSpec(seed=args.seed, fault_drive_s=args.fault_drive_s,
+                          free_drive_s=args.free_drive_s, **sizes)
     except ValueError as err:
         raise TfdError(f"evaluate: {err}") from err
     if args.seed < 0:

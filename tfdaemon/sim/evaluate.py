@@ -106,11 +106,12 @@ from tfdaemon.sim.plant import (
     compile_thetas,
     simulate_batch,
 )
+from tfdaemon.sim.stats import clopper_pearson, poisson_rate, quantile_ci
 
-Kind = Literal["jump", "jump-limit", "shift", "none"]
+Kind = Literal["jump", "jump-limit", "jump-first", "shift", "none"]
 STYLES: tuple[str, ...] = ("highway", "city", "braking")
 SURFACES: tuple[str, ...] = ("dry", "wet", "snow")
-_KIND_CODE = {"none": 0, "jump": 1, "shift": 2, "jump-limit": 3}
+_KIND_CODE = {"none": 0, "jump": 1, "shift": 2, "jump-limit": 3, "jump-first": 4}
 
 #: The plant's relative tolerance here (its default is 1e-5): ABS/TCS cycling on snow
 #: costs the integrator 5x more steps at 1e-5, and 1e-4 keeps the wheel speeds well
@@ -120,11 +121,28 @@ PLANT_RTOL = 1e-4
 #: Lowest true theta a fault may give (below, the fault is flipped upwards).
 THETA_FLOOR = 0.2
 
-#: Targets on the default configuration (issue 7).
+#: Targets on the default configuration (issues 7 and 19).
 TARGET_JUMP_MIN_DTHETA = 1.5
 TARGET_DETECTION = 0.99
+#: The jump target's exact (Clopper-Pearson) 95 % lower bound must reach this too.
+TARGET_DETECTION_LOWER = 0.98
 TARGET_JUMP_P95_S = 0.5
 TARGET_SHIFT_LATENCY_S = 2.0
+TARGET_SHIFT_DETECTION = 0.95
+TARGET_FREE_HOURS = 200.0
+
+#: Identifiability of a jump (module doc): the wheel carried at least its new grip times
+#: ``1 + IDENT_CARRY_MARGIN`` within ``IDENT_PRE_S`` before the onset, or its grip was
+#: read (it slipped) less than ``(|dtheta| - IDENT_READ_MARGIN) / tau`` before it.
+IDENT_CARRY_MARGIN = 0.15
+IDENT_PRE_S = 3.0
+IDENT_READ_MARGIN = 0.5
+
+#: Seeds that were looked at while the detector was changed (its rules were fitted to
+#: their misses): a report on one of them is a tuning result, not a figure to quote.
+#: 1 and 2: the eight rule changes; 11 and 23: issue 19's measurements; 3: kept back
+#: in issue 19 and since reported. Fresh seeds for the README are fixed before a run.
+TUNING_SEEDS: frozenset[int] = frozenset({1, 2, 3, 11, 23})
 
 
 @dataclass(frozen=True)
@@ -135,17 +153,22 @@ class MatrixSpec:
         seed: master seed; drive k of kind K uses ``default_rng([seed, K, k])``.
         jump_drives, shift_drives: fault drives of each type (random placement).
         limit_jump_drives: jump drives placed to make their wheel slip (at the limit).
+        first_slip_jump_drives: jump drives at the wheel's first slip of the drive after
+            a stretch of high demand (a third of them 1-2 s after an ABS stop instead).
         fault_drive_s: duration of a fault drive [s].
         hours: simulated fault-free hours (split into drives of ``free_drive_s``).
         free_drive_s: duration of one fault-free drive [s].
         batch: fault-free vehicles simulated together on one trip (vectorised plant).
         jump_window_s, shift_window_s, min_excited_s: the observability label (module doc).
+        abs_variety: draw each vehicle's ABS/TCS modulator (thresholds, release and
+            re-apply rates) instead of the plant's default one.
     """
 
     seed: int = 1
     jump_drives: int = 150
     limit_jump_drives: int = 60
     shift_drives: int = 60
+    first_slip_jump_drives: int = 0
     fault_drive_s: float = 40.0
     hours: float = 2.0
     free_drive_s: float = 600.0
@@ -153,9 +176,11 @@ class MatrixSpec:
     jump_window_s: float = 0.5
     shift_window_s: float = 2.0
     min_excited_s: float = 0.1
+    abs_variety: bool = False
 
     def __post_init__(self) -> None:
-        for name in ("jump_drives", "limit_jump_drives", "shift_drives", "batch"):
+        for name in ("jump_drives", "limit_jump_drives", "shift_drives",
+                     "first_slip_jump_drives", "batch"):
             if getattr(self, name) < 0 or (name == "batch" and self.batch < 1):
                 raise ValueError(f"{name} must be >= {1 if name == 'batch' else 0}")
         for name in ("fault_drive_s", "free_drive_s", "jump_window_s", "shift_window_s",
@@ -376,6 +401,89 @@ def _jump_at_limit(
     return FaultTruth("jump", wheel, t_on, dtheta, None), thetas
 
 
+def _first_slip_trip(
+    rng: np.random.Generator, params: ModelParams, theta_old: float, axle: str, f_brake: float,
+    duration: float,
+) -> tuple[float, list[tuple[float, float]], list[tuple[float, float]], list[float],
+           FaultTruth, bool]:
+    """A trip whose jump comes at the wheel's first slip after a stretch of high demand.
+
+    Cruise at ``v0`` until ``t_m`` (8-14 s), then one manoeuvre (braking two times in
+    three, else pulling away on the driven axle) whose target acceleration makes the
+    most loaded wheel carry ``U(0.55, 0.85)`` of its grip ``mu_s / theta`` (the healthy
+    tires do not slip). ``U(0.6, 2.8)`` s into it the loaded wheel's theta jumps by the
+    larger of ``U(1.5, 3)`` and what brings its grip to ``1 / 1.15`` of the demand
+    (capped at theta 5.8): it carried 1.15 times its new grip for that long, so its
+    next slip reads the loss against what it carried. With probability 1/3 an ABS stop
+    (1.2 times the grip of the front wheels) comes first, ending 1-2 s before the
+    onset: the wheel's grip was read just before.
+    """
+    g = GRAVITY_M_S2
+    mu_s = params.tire.mu_s
+    brake_man = rng.random() < 2 / 3
+    after_stop = rng.random() < 1 / 3
+    if brake_man:
+        front = rng.random() < 0.75
+        wheel = int(rng.integers(2)) + (0 if front else 2)
+        share = f_brake / 2 if front else (1 - f_brake) / 2
+        top_share = max(f_brake, 1 - f_brake) / 2
+    else:
+        driven = {"front": (0, 1), "rear": (2, 3), "all": (0, 1, 2, 3)}[axle]
+        wheel = int(driven[int(rng.integers(len(driven)))])
+        share = top_share = 0.25 if axle == "all" else 0.5
+    grip_old = mu_s / theta_old
+    # the most loaded wheel carries U(0.55, 0.85) of its grip
+    a = float(rng.uniform(0.55, 0.85)) * grip_old * g / (4.0 * top_share)
+    a = min(a, 3.0) if not brake_man else a
+    demand = a * share * 4.0 / g
+    v0 = float(rng.uniform(20.0, 30.0))
+    t_m = float(rng.uniform(8.0, 14.0))
+    knots: list[tuple[float, float]] = [(0.0, v0), (t_m, v0)]
+    man: list[tuple[float, float]] = []
+    acc: list[float] = []
+    v = v0
+    t = t_m
+    if after_stop:  # an ABS stop to 40 % of the speed first
+        a_stop = 1.2 * grip_old * g / (4.0 * max(f_brake, 1 - f_brake) / 2)
+        v1 = 0.4 * v
+        t1 = t + (v - v1) / a_stop
+        knots.append((t1, v1))
+        man.append((t, t1 + 0.5))
+        acc.append(-a_stop)
+        v, t = v1, t1 + 0.2
+        knots.append((t, v))
+    lead = float(rng.uniform(1.0, 2.0) if after_stop else rng.uniform(0.6, 2.8))
+    t_on = t + lead
+    span = lead + float(rng.uniform(1.5, 3.0))  # the manoeuvre goes on after the onset
+    if brake_man:
+        span = min(span, 0.9 * v / a)
+        t_on = min(t_on, t + 0.8 * span)
+        v_end = v - a * span
+    else:
+        v_end = v + a * span
+    knots.append((t + span, v_end))
+    man.append((t, t + span + 0.5))
+    acc.append(-a if brake_man else a)
+    knots.append((duration, v_end))
+    theta_new = max(theta_old + float(rng.uniform(1.5, 3.0)), 1.15 * mu_s / max(demand, 1e-6))
+    theta_new = min(theta_new, 5.8)
+    fault = FaultTruth("jump", wheel, t_on, theta_new - theta_old, None)
+    return v0, knots, man, acc, fault, after_stop
+
+
+def _slip_control(rng: np.random.Generator) -> SlipControl:
+    """An ABS/TCS modulator drawn per vehicle: release at 8-20 % slip, re-apply below
+    20-60 % of that, release at 10-40 kN m/s and re-apply at 1.5-30 kN m/s (log-uniform),
+    which spans slow and fast wheel-slip cycles."""
+    rel = float(rng.uniform(0.08, 0.2))
+    return SlipControl(
+        slip_release=rel,
+        slip_reapply=rel * float(rng.uniform(0.2, 0.6)),
+        release_rate_nm_s=float(rng.uniform(1e4, 4e4)),
+        apply_rate_nm_s=float(np.exp(rng.uniform(np.log(1500.0), np.log(30000.0)))),
+    )
+
+
 def draw_drive(spec: MatrixSpec, params: ModelParams, band_low: float, band_high: float,
                kind: Kind, index: int, vehicle: int = 0) -> DriveSpec:
     """Drive ``index`` of ``kind``, vehicle ``vehicle`` of its batch (deterministic).
@@ -390,18 +498,34 @@ def draw_drive(spec: MatrixSpec, params: ModelParams, band_low: float, band_high
     rng = np.random.default_rng([spec.seed, _KIND_CODE[kind], index, vehicle])
     duration = spec.free_drive_s if kind == "none" else spec.fault_drive_s
     style = STYLES[index % len(STYLES)] if kind != "none" else str(trip.choice(STYLES))
-    road_name, base = _road(trip, duration)
+    if kind == "jump-first":
+        style = "first-slip"
+        s0 = str(trip.choice(SURFACES))
+        road_name, base = s0, pr.PiecewiseLinear.constant(pr.SURFACE_THETA[s0])
+    else:
+        road_name, base = _road(trip, duration)
     grip = params.tire.mu_s / max(base.values) * GRAVITY_M_S2  # worst surface of the drive
     # the limits of the most loaded wheel: brakes up to 70 % front, one driven axle
-    v0, knots, man, dmax, acc = _speed_profile(style, duration, trip, a_brake_lim=grip / 1.4,
-                                          a_drive_lim=grip / 2.0)
+    if kind != "jump-first":
+        v0, knots, man, dmax, acc = _speed_profile(style, duration, trip,
+                                                   a_brake_lim=grip / 1.4,
+                                                   a_drive_lim=grip / 2.0)
     sensor_d, sensor = _sensor(rng)
     axle = str(rng.choice(["front", "front", "rear", "all"]))
     f_brake = float(rng.uniform(0.55, 0.7))
+    slip_control = _slip_control(rng) if spec.abs_variety else SlipControl()
     variation = pr.RoadVariation(amplitude=0.2, tau_per_s=0.05, correlation_s=20.0)
     thetas = [pr.ThetaSpec(base, variation) for _ in WHEELS]
     fault: FaultTruth | None = None
-    if kind == "jump-limit":
+    if kind == "jump-first":
+        v0, knots, man, acc, fault, after_stop = _first_slip_trip(
+            rng, params, float(base.values[0]), axle, f_brake, duration)
+        dmax = 12.0
+        if after_stop:
+            style = "first-slip-after-stop"
+        thetas[fault.wheel] = pr.ThetaSpec(base, variation,
+                                           (pr.Jump(fault.onset_s, by=fault.magnitude),))
+    elif kind == "jump-limit":
         fault, thetas = _jump_at_limit(rng, params, base, variation, man, acc, duration,
                                           axle, f_brake)
     elif kind != "none":
@@ -448,7 +572,7 @@ def draw_drive(spec: MatrixSpec, params: ModelParams, band_low: float, band_high
     case = PlantCase(
         params=params, duration_s=duration, v0_m_s=v0,
         theta=(thetas[0], thetas[1], thetas[2], thetas[3]),
-        driver=driver, slip_control=SlipControl(), sensor=sensor,
+        driver=driver, slip_control=slip_control, sensor=sensor,
         seed=int(rng.integers(2**31)),
     )
     if fault is not None:
@@ -511,6 +635,43 @@ def outside_vehicle_events(drive: Drive, alone: np.ndarray, slip_min_m_s: float,
     lo = np.maximum(np.arange(1, t.size + 1) - (w + 1), 0)
     recent = (cs[1:] - cs[lo]) > 0  # slipped in the last w + 1 samples
     return alone & (recent.sum(axis=1) < common_mode_wheels)[:, None]
+
+
+_PLACEMENT: dict[str, str] = {"jump": "random", "shift": "random", "jump-limit": "at-limit",
+                              "jump-first": "first-slip"}
+
+
+def identifiability(drive: Drive, fault: FaultTruth, slip_min_m_s: float, tau_per_s: float
+                    ) -> dict[str, Any]:
+    """What the faulty wheel proved about its grip before a jump's onset (module doc).
+
+    ``carried_ratio_before``: the largest friction the wheel carried in the
+    ``IDENT_PRE_S`` before the onset, ``max |mu_i|``, over the grip it has after the
+    onset, ``mu_s / theta_after``. At 1.15 it carried 15 % more than the new tire can
+    hold, so its next slip breaks away below what it carried moments before.
+    ``last_read_before_s``: how long before the onset the wheel last slipped (any
+    slip against the median wheel: every slip reads the grip); within
+    ``(|dtheta| - IDENT_READ_MARGIN) / tau`` the road cannot have moved as far as the
+    jump did. ``proved``: either holds.
+    """
+    tt = np.asarray(drive.truth.t_s)
+    w = fault.wheel
+    i_on = int(np.searchsorted(tt, fault.onset_s))
+    th = np.asarray(drive.truth.theta)[:, w]
+    theta_after = float(th[min(i_on + 2, th.size - 1)])
+    mu = np.abs(np.asarray(drive.truth.mu)[:, w])
+    pre = (tt >= fault.onset_s - IDENT_PRE_S) & (tt < fault.onset_s)
+    carried = float(mu[pre].max()) if pre.any() else 0.0
+    ratio = carried * theta_after / drive.params.tire.mu_s
+    _, slipping = _truth_slipping(drive, slip_min_m_s)
+    before = np.flatnonzero(slipping[:i_on, w])
+    ago = float(fault.onset_s - tt[before[-1]]) if before.size else None
+    read = ago is not None and ago <= (abs(fault.magnitude) - IDENT_READ_MARGIN) / tau_per_s
+    return {
+        "carried_ratio_before": round(ratio, 4),
+        "last_read_before_s": None if ago is None else round(ago, 4),
+        "proved": bool(ratio >= 1.0 + IDENT_CARRY_MARGIN or read),
+    }
 
 
 def _excited_time(t: np.ndarray, alone: np.ndarray, wheel: int, t0: float, t1: float
@@ -641,16 +802,23 @@ def run_drives(ctx: EvalContext, drives: Sequence[DriveSpec]) -> list[dict[str, 
                 tt, held, f.wheel, t_ref, t_ref + win)[0]
             th = np.asarray(drive.truth.theta)
             i_on = int(np.searchsorted(tt, f.onset_s))
+            observable = t_ref is not None and exc_s >= ctx.spec.min_excited_s - 1e-9
+            ident = identifiability(drive, f, rp.excitation_min_slip_m_s, cfg.band.tau_per_s)
             row["fault"] = {
                 "type": f.type,
-                "placement": "at-limit" if d.kind == "jump-limit" else "random",
+                "placement": _PLACEMENT[d.kind],
                 "wheel": WHEELS[f.wheel], "onset_s": round(f.onset_s, 4),
                 "magnitude": round(f.magnitude, 4),
                 "leaves_band_s": None if f.leaves_band_s is None else round(f.leaves_band_s, 4),
                 "theta_before": round(float(th[max(0, i_on - 2), f.wheel]), 4),
                 "excited_s_in_window": round(exc_s, 4),
                 "first_excited_s": None if first is None else round(first, 4),
-                "observable": t_ref is not None and exc_s >= ctx.spec.min_excited_s - 1e-9,
+                "observable": observable,
+                # what the wheel proved about its grip before the onset (module doc): a
+                # jump is identifiable when it is observable and either holds
+                "carried_ratio_before": ident["carried_ratio_before"],
+                "last_read_before_s": ident["last_read_before_s"],
+                "identifiable": observable and (f.type == "shift" or ident["proved"]),
                 # observable and, for as long, outside vehicle events (no second wheel
                 # slipped within rules.common_mode_hold_s): where rule 1 can judge
                 "outside_vehicle_events": held_s >= ctx.spec.min_excited_s - 1e-9,
@@ -721,6 +889,8 @@ def _jobs(spec: MatrixSpec) -> list[tuple[Kind, int, int]]:
         jobs.append(("jump", i, 1))
     for i in range(spec.limit_jump_drives):
         jobs.append(("jump-limit", i, 1))
+    for i in range(spec.first_slip_jump_drives):
+        jobs.append(("jump-first", i, 1))
     for i in range(spec.shift_drives):
         jobs.append(("shift", i, 1))
     n = spec.free_drives
@@ -771,6 +941,18 @@ def _rate(n: int, d: int) -> float | None:
     return round(n / d, 4) if d else None
 
 
+def _ci(k: int, n: int) -> list[float] | None:
+    """The exact 95 % interval of k / n (Clopper-Pearson), or None without drives."""
+    return [round(x, 4) for x in clopper_pearson(k, n)] if n else None
+
+
+def _q_ci(xs: Sequence[float], q: float) -> list[float | None] | None:
+    """The distribution-free 95 % interval of the q-quantile of xs."""
+    if not xs:
+        return None
+    return [None if x is None else round(x, 4) for x in quantile_ci(xs, q)]
+
+
 def _fault_stats(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
     det = [r for r in rows if r["score"]["detected"]]
     lat = [r["score"]["latency_s"] for r in det if r["score"]["latency_s"] is not None]
@@ -782,8 +964,10 @@ def _fault_stats(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "drives": len(rows),
         "detected": len(det),
         "detection_rate": _rate(len(det), len(rows)),
+        "detection_ci95": _ci(len(det), len(rows)),
         "latency_p50_s": _pct(lat, 50),
         "latency_p95_s": _pct(lat, 95),
+        "latency_p95_ci95_s": _q_ci(lat, 0.95),
         "latency_max_s": round(max(lat), 4) if lat else None,
         "detected_within_0.5s": sum(1 for x in lat if x <= TARGET_JUMP_P95_S),
         "detected_within_2s": sum(1 for x in lat if x <= TARGET_SHIFT_LATENCY_S),
@@ -815,6 +999,15 @@ def build_report(rows: Sequence[dict[str, Any]], spec: MatrixSpec, cfg: Any, gai
                 [r for r in unobs if r["fault"]["excited_later"]]),
         }
         if typ == "jump":
+            ident = [r for r in obs if r["fault"].get("identifiable")]
+            ident_big = [r for r in ident
+                         if abs(r["fault"]["magnitude"]) >= TARGET_JUMP_MIN_DTHETA]
+            entry["identifiable"] = _fault_stats(ident)
+            entry["identifiable_dtheta_ge_1.5"] = _fault_stats(ident_big)
+            entry["identifiable_dtheta_ge_1.5_unmasked"] = _fault_stats(
+                [r for r in ident_big if not r["score"]["masked"]])
+            entry["excited_not_identifiable"] = _fault_stats(
+                [r for r in obs if not r["fault"].get("identifiable")])
             big = [r for r in obs if abs(r["fault"]["magnitude"]) >= TARGET_JUMP_MIN_DTHETA]
             entry["observable_dtheta_ge_1.5"] = _fault_stats(big)
             entry["observable_dtheta_ge_1.5_unmasked"] = _fault_stats(
@@ -828,7 +1021,7 @@ def build_report(rows: Sequence[dict[str, Any]], spec: MatrixSpec, cfg: Any, gai
                 [r for r in obs if abs(r["fault"]["magnitude"]) < TARGET_JUMP_MIN_DTHETA])
             entry["observable_downward"] = _fault_stats(
                 [r for r in obs if r["fault"]["magnitude"] < 0])
-            for pl in ("random", "at-limit"):
+            for pl in ("random", "at-limit", "first-slip"):
                 entry[f"placed_{pl}"] = _fault_stats(
                     [r for r in fr if r["fault"].get("placement", "random") == pl])
                 entry[f"placed_{pl}_observable"] = _fault_stats(
@@ -843,12 +1036,17 @@ def build_report(rows: Sequence[dict[str, Any]], spec: MatrixSpec, cfg: Any, gai
             entry["observable_detected_within_2s"] = len(within)
             entry["observable_unmasked_detected_within_2s"] = sum(
                 1 for r in within if not r["score"]["masked"])
+            entry["observable_unmasked_within_2s_ci95"] = _ci(
+                entry["observable_unmasked_detected_within_2s"],
+                entry["observable_unmasked"]["drives"])
         by_type[typ] = entry
 
     hours = sum(r["duration_s"] for r in free) / 3600.0
     n_fa = sum(r["alarms_raised"] for r in free)
     fa_drives = [r for r in free if r["alarms_raised"]]
     far = round(n_fa / hours * 1000.0, 3) if hours else None
+    far_ci = [round(x * 1000.0, 3) for x in poisson_rate(n_fa, hours)] if hours else None
+    judged = sum(r.get("judged_samples", 0) for r in free)
     # UNOBSERVABLE share by style (fault-free drives)
     unobs_share: dict[str, Any] = {}
     for style in STYLES:
@@ -886,13 +1084,15 @@ def build_report(rows: Sequence[dict[str, Any]], spec: MatrixSpec, cfg: Any, gai
         "dtheta_max": cfg.band.dtheta_max,
     }
     wrong_total = sum(1 for r in faults if r["score"]["wrong_wheels"])
-    targets = _targets(by_type, n_fa, hours, wrong_total, len(faults))
+    early_total = sum(1 for r in faults if r["score"]["early_alarm"])
+    targets = _targets(by_type, n_fa, hours, wrong_total, len(faults), early_total)
     sim_wall = sum(r["sim_wall_s"] for r in rows)
     replay_wall = sum(r["replay_wall_s"] for r in rows)
     sim_s = sum(r["duration_s"] for r in rows)
     return {
         "matrix": {**dataclasses.asdict(spec), "free_drives": len(free),
-                   "fault_drives": len(faults)},
+                   "fault_drives": len(faults),
+                   "seed_role": "tuning" if spec.seed in TUNING_SEEDS else "fresh"},
         "config": str(cfg.source),
         "run": {"wall_s": round(wall, 1), "jobs": jobs,
                 "simulated_hours": round(sim_s / 3600.0, 3),
@@ -904,6 +1104,11 @@ def build_report(rows: Sequence[dict[str, Any]], spec: MatrixSpec, cfg: Any, gai
             "fault_free_hours": round(hours, 3), "drives": len(free),
             "alarms": n_fa, "drives_with_alarm": len(fa_drives),
             "per_1000h": far,
+            "per_1000h_ci95": far_ci,
+            # what rule 1 judged on them (samples of 10 ms): a detector that judges nothing
+            # raises nothing
+            "rule1_judged_samples": judged,
+            "rule1_judged_s": round(judged * 0.01, 2),
             "examples": [{"index": r["index"], "style": r["style"], "road": r["road"],
                           "alarms": r["alarms"]} for r in fa_drives[:10]],
         },
@@ -922,19 +1127,22 @@ def rescore(rep: dict[str, Any], cfg: Any, gains: Any) -> dict[str, Any]:
     for r in rows:
         if r["kind"] != "none":
             r["score"] = score_fault(r["fault"], r["alarms"])
-    m = {k: v for k, v in rep["matrix"].items() if k not in ("free_drives", "fault_drives")}
+    m = {k: v for k, v in rep["matrix"].items()
+         if k not in ("free_drives", "fault_drives", "seed_role")}
     return build_report(rows, MatrixSpec(**m), cfg, gains, wall=rep["run"]["wall_s"],
                         jobs=rep["run"]["jobs"])
 
 
-def _targets(by_type: dict[str, Any], n_fa: int, hours: float, wrong: int, n_faults: int
-             ) -> list[dict[str, Any]]:
-    # on faults not hidden by a false alarm latched on their wheel before the onset (the
-    # false alarms are their own target); the masked ones are in the note
-    j = by_type["jump"]["observable_dtheta_ge_1.5_unmasked"]
-    j_masked = by_type["jump"]["observable_dtheta_ge_1.5"]["masked_drives"]
-    j_armed = by_type["jump"]["observable_dtheta_ge_1.5_unmasked_armed"]
-    j_out = by_type["jump"]["observable_dtheta_ge_1.5_outside_events"]
+def _targets(by_type: dict[str, Any], n_fa: int, hours: float, wrong: int, n_faults: int,
+             early: int) -> list[dict[str, Any]]:
+    """The targets of issue 19, each judged with its sample size and interval.
+
+    On faults not hidden by a false alarm latched on their wheel before the onset (the
+    false alarms are their own target); the masked ones are in the note.
+    """
+    j = by_type["jump"]["identifiable_dtheta_ge_1.5_unmasked"]
+    j_masked = by_type["jump"]["identifiable_dtheta_ge_1.5"]["masked_drives"]
+    j_exc = by_type["jump"]["excited_not_identifiable"]
     s = by_type["shift"]["observable_unmasked"]
     s_masked = by_type["shift"]["observable"]["masked_drives"]
     s_within = by_type["shift"]["observable_unmasked_detected_within_2s"]
@@ -945,24 +1153,42 @@ def _targets(by_type: dict[str, Any], n_fa: int, hours: float, wrong: int, n_fau
                     "result": "n/a" if ok is None else ("PASS" if ok else "FAIL"),
                     "note": note})
 
+    def ci_s(ci: list[float] | None) -> str:
+        return "" if ci is None else f" [95 % CI {ci[0] * 100:.1f}-{ci[1] * 100:.1f} %]"
+
     n = j["drives"]
-    add("jump |dtheta|>=1.5 while excited: detection", f"{j['detected']}/{n}",
-        ">= 99 %", None if not n else j["detected"] / n >= TARGET_DETECTION,
-        (f"{j_masked} more masked by a false alarm latched before the onset; "
-         if j_masked else "") + f"rule 1 armed at the onset: {j_armed['detected']} of "
-        f"{j_armed['drives']} detected; outside vehicle events: {j_out['detected']} of "
-        f"{j_out['drives']}" if n else "no observable jump of that size in the matrix")
-    add("jump |dtheta|>=1.5 while excited: p95 latency", j["latency_p95_s"], "<= 0.5 s",
-        None if j["latency_p95_s"] is None else j["latency_p95_s"] <= TARGET_JUMP_P95_S)
+    ok = None
+    if n:
+        ok = (j["detected"] / n >= TARGET_DETECTION
+              and j["detection_ci95"][0] >= TARGET_DETECTION_LOWER)
+    add("jump |dtheta|>=1.5 identifiable: detection",
+        f"{j['detected']}/{n}{ci_s(j['detection_ci95'])}",
+        ">= 99 %, lower bound >= 98 %", ok,
+        ((f"{j_masked} more masked by a false alarm latched before the onset; "
+          if j_masked else "")
+         + f"excited but not identifiable: {j_exc['detected']} of {j_exc['drives']} detected")
+        if n else "no identifiable jump of that size in the matrix")
+    p95ci = j["latency_p95_ci95_s"]
+    add("jump |dtheta|>=1.5 identifiable: p95 latency", j["latency_p95_s"], "<= 0.5 s",
+        None if j["latency_p95_s"] is None else j["latency_p95_s"] <= TARGET_JUMP_P95_S,
+        "" if not p95ci else f"95 % CI {_f(p95ci[0])}-{_f(p95ci[1])} s")
     ns = s["drives"]
-    add("shift (observable): detected within 2 s of leaving the band", f"{s_within}/{ns}",
-        ">= 99 %", None if not ns else s_within / ns >= TARGET_DETECTION,
+    s_ci = by_type["shift"].get("observable_unmasked_within_2s_ci95")
+    add("shift (observable): detected within 2 s of leaving the band",
+        f"{s_within}/{ns}{ci_s(s_ci)}", ">= 95 %",
+        None if not ns else s_within / ns >= TARGET_SHIFT_DETECTION,
         f"{s_masked} more masked by a false alarm latched before the onset" if s_masked else "")
+    fa_ci = poisson_rate(n_fa, hours) if hours else None
     add("false alarms in fault-free hours", f"{n_fa} in {hours:.1f} h", "0 in 200 h",
-        n_fa == 0 and hours >= 200.0 if n_fa == 0 else False,
-        "" if hours >= 200.0 or n_fa else f"only {hours:.1f} h simulated: run --hours 200")
+        n_fa == 0 and hours >= TARGET_FREE_HOURS if n_fa == 0 else False,
+        ("" if hours >= TARGET_FREE_HOURS or n_fa else
+         f"only {hours:.1f} h simulated: run --hours 200; ")
+        + ("" if fa_ci is None else f"95 % upper bound {fa_ci[1] * 1000:.3g} per 1000 h"))
     add("wrong-wheel alarms", f"{wrong}/{n_faults} fault drives", "0",
         None if not n_faults else wrong == 0,
+        "" if n_faults else "no fault drive in the matrix")
+    add("pre-onset alarms", f"{early}/{n_faults} fault drives", "0",
+        None if not n_faults else early == 0,
         "" if n_faults else "no fault drive in the matrix")
     return out
 
@@ -977,13 +1203,17 @@ def format_report(rep: dict[str, Any]) -> str:
     m, run = rep["matrix"], rep["run"]
     lines.append(
         f"matrix: seed {m['seed']}, {m['jump_drives']} + {m['limit_jump_drives']} (at the "
-        f"limit) jump + {m['shift_drives']} shift drives "
+        f"limit) + {m.get('first_slip_jump_drives', 0)} (first slip) jump + "
+        f"{m['shift_drives']} shift drives "
         f"of {m['fault_drive_s']:g} s, {m['free_drives']} fault-free drives of "
         f"{m['free_drive_s']:g} s ({rep['false_alarms']['fault_free_hours']:.2f} h); "
         f"{run['simulated_hours']:.2f} simulated h in {run['wall_s']:.0f} s wall with "
         f"-j {run['jobs']} (replay {run['replay_x_realtime']}x real time per process)")
+    if m.get("seed_role") == "tuning":
+        lines.append(f"seed {m['seed']} is a tuning seed (looked at while the detector was "
+                     "changed): quote fresh seeds, not this run")
     lines.append("")
-    hdr = (f"{'fault':7} {'subset':34} {'drives':>6} {'detect':>8} {'p50 s':>7} "
+    hdr = (f"{'fault':7} {'subset':34} {'drives':>6} {'detect':>8} {'95 % CI':>13} {'p50 s':>7} "
            f"{'p95 s':>7} {'wrong wheel':>11} {'pre-onset FA':>12} {'masked':>6}  first rule")
     lines.append(hdr)
     lines.append("-" * len(hdr))
@@ -991,19 +1221,24 @@ def format_report(rep: dict[str, Any]) -> str:
         e = rep["faults"][typ]
         subsets = ["all", "observable"]
         if typ == "jump":
-            subsets += ["observable_dtheta_ge_1.5", "observable_dtheta_ge_1.5_unmasked",
+            subsets += ["identifiable", "identifiable_dtheta_ge_1.5",
+                        "identifiable_dtheta_ge_1.5_unmasked", "excited_not_identifiable",
+                        "observable_dtheta_ge_1.5", "observable_dtheta_ge_1.5_unmasked",
                         "observable_dtheta_ge_1.5_unmasked_armed",
                         "observable_dtheta_ge_1.5_outside_events",
                         "observable_dtheta_lt_1.5", "observable_downward", "placed_random",
                         "placed_random_observable", "placed_at-limit",
-                        "placed_at-limit_observable"]
+                        "placed_at-limit_observable", "placed_first-slip",
+                        "placed_first-slip_observable"]
         else:
             subsets += ["observable_unmasked"]
         subsets += ["unobservable", "unobservable_excited_later"]
         for sub in subsets:
             st = e[sub]
+            ci = st.get("detection_ci95")
+            ci_s = "-" if not ci else f"{ci[0] * 100:.1f}-{ci[1] * 100:.1f}%"
             lines.append(
-                f"{typ:7} {sub:34} {st['drives']:6d} {_pc(st['detection_rate']):>8} "
+                f"{typ:7} {sub:34} {st['drives']:6d} {_pc(st['detection_rate']):>8} {ci_s:>13} "
                 f"{_f(st['latency_p50_s']):>7} {_f(st['latency_p95_s']):>7} "
                 f"{_pc(st['wrong_wheel_rate']):>11} {st['early_alarm_drives']:12d} "
                 f"{st['masked_drives']:6d}  "
@@ -1012,7 +1247,10 @@ def format_report(rep: dict[str, Any]) -> str:
     lines.append("")
     lines.append(f"false alarms: {fa['alarms']} in {fa['fault_free_hours']:.2f} fault-free h "
                  f"({fa['drives_with_alarm']} of {fa['drives']} drives) = "
-                 f"{_f(fa['per_1000h'])} per 1000 h")
+                 f"{_f(fa['per_1000h'])} per 1000 h"
+                 + ("" if not fa.get("per_1000h_ci95") else
+                    f" (95 % CI {_f(fa['per_1000h_ci95'][0])}-{_f(fa['per_1000h_ci95'][1])})")
+                 + f"; rule 1 judged {fa.get('rule1_judged_s', 0):g} s of them")
     for ex in fa["examples"]:
         lines.append(f"  drive none-{ex['index']} ({ex['style']}, {ex['road']}): "
                      + ", ".join(f"{a['wheel']} {a['rule']} at {a['t']:.2f} s"
