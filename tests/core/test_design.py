@@ -18,6 +18,7 @@ from tfdaemon.core.model import (
     PAPER_L,
     PAPER_MINUS_Q,
     PAPER_P,
+    PAPER_P_PRINTED,
     StateSpace,
     paper_printed,
     state_space,
@@ -89,6 +90,34 @@ def test_paper_gains_reproduce_section4() -> None:
     assert bd.dbar == pytest.approx(0.062, rel=0.01)
     assert bd.residual_threshold == pytest.approx(0.495, rel=0.01)
     assert bd.dbar == pytest.approx(_dbar_printed(chk.eig_P, chk.eig_Q, 1.0), rel=1e-12)
+
+
+def test_printed_half_units_are_half_the_last_printed_digit() -> None:
+    np.testing.assert_allclose(
+        design.printed_half_units([["1.0", "-0.3872", "5"], ["0.1", "12", "-1e-3"]]),
+        [[0.05, 0.00005, 0.5], [0.05, 0.5, 0.0005]])
+
+
+def test_the_paper_p_fits_18_to_its_printed_digits_with_its_parameters_b() -> None:
+    """Issue 18: `design --paper` printed FAIL for (18). P is printed to four decimals
+    (its 1.0 and 0.1 to one), which allows P B to be off gamma2 C^T by at most
+    sum_j h_kj |B_j| in component k: [3.45, 3.45, 0.0067] with the printed B. The third
+    component, [-0.3872, -0.8552, 0.8342] . B, is off by 0.085: no rounding of P's
+    digits explains that. The printed B3 = -64.21 does: with the B the paper's own
+    parameters give (B3 = -alpha sigma1 = -64.3125, and its printed A has alpha sigma1
+    = 12.86 x 5 = 64.3) P B - gamma2 C^T is [0.0018, 0.00005, -0.0007], within."""
+    h = design.printed_half_units(PAPER_P_PRINTED)
+    np.testing.assert_allclose(PAPER_P, [[float(x) for x in row] for row in PAPER_P_PRINTED])
+    printed = design.pb_to_printed_precision(paper_printed(), PAPER_P, 1.0, h)
+    np.testing.assert_allclose(printed.residual, [-0.0379, -0.0876, 0.0848], atol=1e-4)
+    np.testing.assert_allclose(printed.allowed, [3.453, 3.453, 0.00666], atol=1e-3)
+    assert not printed.holds and printed.worst == pytest.approx(0.0848 / 0.00666, rel=1e-2)
+    own = design.pb_to_printed_precision(state_space(PAPER_SECTION4), PAPER_P, 1.0, h)
+    np.testing.assert_allclose(own.residual, [0.0018, 0.00005, -0.0006875], atol=1e-6)
+    assert own.holds and own.worst < 0.6
+    # a genuine failure is one: gamma2 = 1.5
+    assert not design.pb_to_printed_precision(state_space(PAPER_SECTION4), PAPER_P, 1.5,
+                                              h).holds
 
 
 def test_paper_gains_fail_on_plus_g_model() -> None:
@@ -291,6 +320,35 @@ def test_cli_paper_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert REPORT_KEYS <= set(out["design"])
     assert out["design"]["ok"] is True and out["design"]["designed"] is True
     assert out["design"]["dbar"] < out["dbar"]
+
+
+def test_cli_paper_says_18_holds_to_the_printed_precision_and_why(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """Issue 18: it printed "verified", then "FAIL: P B != gamma2 C^T (0.0231)"."""
+    pytest.importorskip("cvxpy")
+    assert main(["design", "--paper"]) == 0
+    text = capsys.readouterr().out
+    paper = text.split("Fresh LMI design")[0]
+    assert "FAIL" not in paper and "verified" not in paper, paper
+    assert "(17)     : holds" in paper, paper
+    flat = " ".join(paper.split())
+    assert ("(18) : P B = gamma2 C^T holds to the printed precision of P with the B of the "
+            "paper's parameters, [-20, -49, -64.3125]") in flat, flat
+    assert "The printed B3 = -64.21 is a misprint" in flat, flat
+    assert "P B - gamma2 C^T = [-0.0379, -0.0876, 0.0848]" in flat, flat
+    assert "rounding P's printed digits allows up to [3.45, 3.45, 0.00666]" in flat, flat
+    # a genuine failure still says so
+    assert main(["design", "--paper", "--gamma2", "1.5"]) == 0
+    paper = capsys.readouterr().out.split("Fresh LMI design")[0]
+    assert "(18)     : FAIL: P B != gamma2 C^T beyond the printed precision of P" in paper
+    # and the JSON carries the check (the strict 1e-6 one unchanged)
+    assert main(["design", "--paper", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["pb_ok"] is False and out["ok"] is False
+    pp = out["pb_printed_precision"]
+    assert pp["printed_B"]["holds"] is False and pp["parameters_B"]["holds"] is True
+    assert pp["parameters_B"]["B"] == [-20.0, -49.0, -64.3125]
 
 
 @pytest.mark.parametrize("name", ["passenger-car", "paper-section4"])

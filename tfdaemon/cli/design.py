@@ -1,8 +1,10 @@
 """``tfdaemon design``: observer gains from Theorem 1 (LMI design and the paper's check).
 
 * ``tfdaemon design --paper [--json]``: the paper's printed Section 4 matrices with
-  the paper's own L and P, verified (not redesigned), plus under ``"design"`` a
-  fresh LMI design for the same matrices.
+  the paper's own L and P, checked (not redesigned), plus under ``"design"`` a
+  fresh LMI design for the same matrices. (18) is judged to the precision P is
+  printed with (four decimals): it holds so with the B of the paper's parameters,
+  not with its printed B3 = -64.21 (for -alpha sigma1 = -64.31, a misprint).
 * ``tfdaemon design --model passenger-car|paper-section4|paper-printed [--json]``:
   an LMI design for a named parameter set.
 * ``tfdaemon design -c CONFIG``: the design the daemon uses for that configuration
@@ -97,8 +99,13 @@ def _design_kwargs(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def paper_report(args: argparse.Namespace) -> dict[str, Any]:
-    """The ``--paper`` object: the paper's L, P verified, and a fresh design under "design"."""
-    from tfdaemon.core import design, model
+    """The ``--paper`` object: the paper's L, P checked, and a fresh design under "design".
+
+    ``pb_printed_precision`` judges (18) against the rounding of P's printed digits
+    (``design.pb_to_printed_precision``), with the printed B and with the B of the
+    paper's own parameters; ``ok``, ``pb_ok`` and ``reasons`` stay the strict check.
+    """
+    from tfdaemon.core import design, model, params
 
     ss = model.paper_printed()
     band = _band(args)
@@ -110,8 +117,29 @@ def paper_report(args: argparse.Namespace) -> dict[str, Any]:
     out["gamma2_least_squares"] = fit.gamma2
     out["pb_residual_least_squares"] = fit.pb_residual
     out["Q_printed"] = (-model.PAPER_MINUS_Q).tolist()
+    # (18) to the precision P is printed with: with the printed B, and with the B of the
+    # paper's own parameters (B3 = -alpha sigma1 = -64.3125; printed: -64.21)
+    h = design.printed_half_units(model.PAPER_P_PRINTED)
+    out["pb_printed_precision"] = {
+        "half_units_P": h.tolist(),
+        **{
+            key: _rounding(design.pb_to_printed_precision(m, model.PAPER_P, args.gamma2, h))
+            for key, m in (("printed_B", ss),
+                           ("parameters_B", model.state_space(params.PAPER_SECTION4)))
+        },
+    }
     out["design"] = design.design_report(ss, band, args.gamma1, **_design_kwargs(args))
     return out
+
+
+def _rounding(chk: Any) -> dict[str, Any]:
+    return {
+        "B": chk.B.tolist(),
+        "residual": chk.residual.tolist(),
+        "allowed": chk.allowed.tolist(),
+        "holds": chk.holds,
+        "worst": chk.worst if math.isfinite(chk.worst) else None,
+    }
 
 
 def model_report(args: argparse.Namespace) -> dict[str, Any]:
@@ -132,7 +160,10 @@ def _fmt(x: Any) -> str:
     return str(x)
 
 
-def _summary(rep: dict[str, Any], title: str, emit: Callable[[str], None]) -> None:
+def _summary(rep: dict[str, Any], title: str, emit: Callable[[str], None],
+             printed: dict[str, Any] | None = None) -> None:
+    """The readable report; ``printed``: (18) judged to the printed precision of P
+    (``--paper``), which then gets a line of its own."""
     emit(f"{title}: model {rep['model']}")
     emit(f"  L        = {_fmt(rep['L'])}")
     for i, row in enumerate(rep["P"]):
@@ -159,9 +190,52 @@ def _summary(rep: dict[str, Any], title: str, emit: Callable[[str], None]) -> No
             f"  solved   : {rep['objective']} objective, {rep['solver']}, {rep['n_solves']} LMI "
             f"solves in {rep['solve_time_s']:.2f} s"
         )
-    emit("  (17)-(18): " + ("hold" if rep["ok"] else "FAIL: " + "; ".join(rep["reasons"])))
+    if printed is None or rep["pb_ok"]:
+        emit("  (17)-(18): " + ("hold" if rep["ok"] else "FAIL: " + "; ".join(rep["reasons"])))
+    else:
+        others = [r for r in rep["reasons"] if not r.startswith("P B != gamma2 C^T")]
+        emit("  (17)     : " + ("FAIL: " + "; ".join(others) if others else
+                                "holds (P > 0, Q > 0, gamma2 > 0)"))
+        for line in _wrap(_printed_18(printed, rep["gamma2"]), "  (18)     : "):
+            emit(line)
     for note in rep["notes"]:
         emit(f"  note: {note}")
+
+
+def _printed_18(pp: dict[str, Any], gamma2: float) -> str:
+    """(18) to the printed precision of the paper's P, in words."""
+    pr, own = pp["printed_B"], pp["parameters_B"]
+
+    def res(c: dict[str, Any]) -> str:
+        return f"P B - gamma2 C^T = {_fmt3(c['residual'])}"
+
+    allows = f"rounding P's printed digits allows up to {_fmt3(pr['allowed'])}"
+    if pr["holds"]:
+        return (f"P B = gamma2 C^T holds to the printed precision of P: {res(pr)}; {allows} "
+                f"(gamma2 = {_fmt(gamma2)})")
+    if own["holds"]:
+        b3, b3p = own["B"][2], pr["B"][2]
+        return (
+            f"P B = gamma2 C^T holds to the printed precision of P with the B of the "
+            f"paper's parameters, {_fmt(own['B'])} (B3 = -alpha sigma1): {res(own)}; "
+            f"{allows}. The printed B3 = {_fmt(b3p)} is a misprint ({abs(b3 - b3p):.2g} "
+            f"off): with it {res(pr)}, {pr['worst']:.3g}x the rounding in its worst "
+            f"component"
+        )
+    return (f"FAIL: P B != gamma2 C^T beyond the printed precision of P: {res(pr)} "
+            f"(printed B), {res(own)} (the B of the paper's parameters); {allows}")
+
+
+def _fmt3(v: list[float]) -> str:
+    return "[" + ", ".join(f"{x:.3g}" for x in v) + "]"
+
+
+def _wrap(text: str, head: str, width: int = 88) -> list[str]:
+    import textwrap
+
+    return textwrap.wrap(text, width=width, initial_indent=head,
+                         subsequent_indent=" " * len(head), break_long_words=False,
+                         break_on_hyphens=False)
 
 
 def config_report(args: argparse.Namespace) -> dict[str, Any]:
@@ -211,7 +285,8 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(rep, allow_nan=False))
         return 0
     if args.paper:
-        _summary(rep, "Paper's L and P (verified, not redesigned)", print)
+        _summary(rep, "Paper's L and P (checked, not redesigned)", print,
+                 printed=rep["pb_printed_precision"])
         print()
         _summary(rep["design"], "Fresh LMI design", print)
     else:

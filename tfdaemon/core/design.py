@@ -203,6 +203,62 @@ def verify_gains(
     )
 
 
+def printed_half_units(printed: Sequence[Sequence[str]]) -> FloatArray:
+    """Half a unit of the last digit of each printed number: how far the printed
+    value may be from the one it was rounded from ("-0.3872" 0.00005, "1.0" 0.05,
+    "5" 0.5; an exponent counts: "1e-3" 0.0005)."""
+
+    def half(text: str) -> float:
+        t = text.strip().lower()
+        mant, _, exp = t.partition("e")
+        decimals = len(mant.partition(".")[2])
+        return 0.5 * 10.0 ** (-decimals + (int(exp) if exp else 0))
+
+    return np.array([[half(x) for x in row] for row in printed], dtype=float)
+
+
+@dataclass(frozen=True, eq=False)
+class RoundingCheck:
+    """(18) judged against the precision a P is printed with (:func:`pb_to_printed_precision`).
+
+    Attributes:
+        B: the B used.
+        residual: ``P B - gamma2 C^T`` (3,).
+        allowed: per component, the most that rounding P's entries (by ``half_units``)
+            can move ``P B``: ``sum_j half_units[k, j] |B_j|``.
+        holds: every ``|residual_k| <= allowed_k``.
+        worst: ``max_k |residual_k| / allowed_k``.
+    """
+
+    B: FloatArray
+    residual: FloatArray
+    allowed: FloatArray
+    holds: bool
+    worst: float
+
+
+def pb_to_printed_precision(
+    ss: StateSpace, P: npt.ArrayLike, gamma2: float, half_units: npt.ArrayLike
+) -> RoundingCheck:
+    """Whether ``P B = gamma2 C^T`` (18) holds as far as the printed digits of P can
+    tell: a P printed to a few digits meets (18) only to their rounding. If the exact
+    P met it, the printed one is off it by ``-(dP B)`` with ``|dP_kj| <= half_units[k,
+    j]``, so component k by at most ``sum_j half_units[k, j] |B_j|`` (B and C taken
+    as given). A residual beyond that is no rounding."""
+    Pm = _mat3(P, "P")
+    B = _vec3(ss.B, "B")
+    C = _vec3(ss.C, "C")
+    h = _mat3(half_units, "half_units")
+    residual = 0.5 * (Pm + Pm.T) @ B - float(gamma2) * C
+    allowed = np.abs(h) @ np.abs(B)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(allowed > 0, np.abs(residual) / allowed,
+                         np.where(residual == 0, 0.0, np.inf))
+    worst = float(np.max(ratio))
+    return RoundingCheck(B=B, residual=residual, allowed=allowed, holds=bool(worst <= 1.0),
+                         worst=worst)
+
+
 # --------------------------------------------------------------------------
 # Theorem 1's bound
 # --------------------------------------------------------------------------
@@ -925,13 +981,16 @@ __all__: Sequence[str] = (
     "Bound",
     "Design",
     "GainCheck",
+    "RoundingCheck",
     "closed_loop",
     "dbar_floor",
     "design_gains",
     "design_report",
     "evaluate_gains",
     "invariant_zeros",
+    "pb_to_printed_precision",
     "precheck",
+    "printed_half_units",
     "theorem1_bound",
     "verify_gains",
 )

@@ -23,7 +23,8 @@ brakes, negative drives); see ``paper-notes.md`` for the derivation of the sign.
     E = \begin{bmatrix} 0 \\ 0 \\ 1 \end{bmatrix}
 
 ``A[1, 0] = +g`` is what eq. (7) gives; the paper's printed A has ``-9.8`` there.
-The printed matrices are kept verbatim in :data:`PAPER_PRINTED` for the reproduction.
+The printed matrices are kept verbatim (:data:`PAPER_P_PRINTED`, :func:`paper_printed`) for
+the reproduction.
 """
 
 from __future__ import annotations
@@ -134,9 +135,13 @@ def state_space(params: ModelParams) -> StateSpace:
 PAPER_A = np.array([[0.0, 0.0, -20.0], [-9.8, -4.9, -50.96], [12.86, -4.9, -66.88]])
 PAPER_B = np.array([-20.0, -49.0, -64.21])
 PAPER_C = np.array([0.0, 4.0, -4.0])
-PAPER_P = np.array(
-    [[1.0, 0.1, -0.3872], [0.1, 1.0, -0.8552], [-0.3872, -0.8552, 0.8342]]
+#: The paper's P as printed (its digits say how far each entry may be rounded).
+PAPER_P_PRINTED: tuple[tuple[str, ...], ...] = (
+    ("1.0", "0.1", "-0.3872"),
+    ("0.1", "1.0", "-0.8552"),
+    ("-0.3872", "-0.8552", "0.8342"),
 )
+PAPER_P = np.array([[float(x) for x in row] for row in PAPER_P_PRINTED])
 PAPER_L = np.array([5.0, 0.0, 5.0])
 #: The printed "Q" is in fact (A+LC)^T P + P (A+LC) = -Q (negative diagonal).
 PAPER_MINUS_Q = np.array(
