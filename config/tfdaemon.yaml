@@ -91,7 +91,7 @@ band:
   theta_e_max: 0.2              # bound on the estimation error used by Theorem 1
 
 # Adaptive observer (11)-(13). The defaults are tuned for the passenger car on the
-# simulator (see README "Tuning"): the paper's gamma1 = 20000 and k = max 2 theta_max |phi|
+# simulator (docs/theory.md, "What the paper's observer needed on a real car"): the paper's gamma1 = 20000 and k = max 2 theta_max |phi|
 # belong to its 5 kg example and make theta_hat bang between its bounds on a car.
 observer:
   gamma1: 200.0                 # adaptation gain of eq. (12)
@@ -123,7 +123,7 @@ observer:
 rules:
   residual_threshold_rad_s: 5.0 # rule 1 threshold [rad/s]: a number (calibrated on fault-
   #                             # free drives: `tfdaemon calibrate`), or "theory" for Theorem
-  #                             # 1's (2/r) dbar (about 8 rad/s for this car: see README)
+  #                             # 1's (2/r) dbar (48.7 rad/s for this car: `tfdaemon design`)
   jump_trigger_samples: 3       # consecutive rule-1 violations that raise JUMP_FAULT
   shift_trigger_samples: 10     # consecutive rule-2 violations that raise SHIFT_FAULT
   clear_samples: 100            # consecutive clean samples that clear a fault
@@ -139,7 +139,7 @@ rules:
   #                             # another wheel slipped first; rule 1 judges its samples then
   differential_residual: true   # rule 1 on the residual against the axle mate's
   arm_learning_s: 0.3           # rule 1 armed after this much excited (learning) time [s];
-  #                             # 0: at once (faster detection, more false alarms: README)
+  #                             # 0: at once (faster detection, more false alarms: docs/history.md)
   breakaway_dtheta_min: 0.75    # rule 1 judges a lone slip only if the theta it broke away
   #                             # at (mu_s / max |x1_meas|) is this much above theta_hat: a
   #                             # loss of grip, not the wheel at its limit (not in the paper;
@@ -156,7 +156,7 @@ rules:
   #                             # (and of the mate's reading) at once; 0: never
   breakaway_step_at_once_lone: true  # ... or one step read while the wheel slips alone
   #                             # (any step at once: only of a slip the way the torque
-  #                             # pushes the wheel; README, eighth change)
+  #                             # pushes the wheel; docs/history.md, eighth change)
   breakaway_theta_max: 12.0     # a reading above this (peak friction below mu_s/12) is
   #                             # no grip reading: an ABS release, no torque signal
   breakaway_band_readings: 2    # this many readings in a row breakaway_dtheta_min above

@@ -77,7 +77,7 @@ def test_defaults_are_the_passenger_car() -> None:
     assert cfg.bus.bitrate is None
     assert cfg.dbc_strict is True and cfg.queue_size == 4096
     o = cfg.observer
-    # car-tuned defaults (README "Tuning"), the same as config/tfdaemon.yaml
+    # car-tuned defaults (docs/theory.md), the same as config/tfdaemon.yaml
     assert (o.gamma1, o.k_sgn, o.boundary_layer_rad_s) == (200.0, 0.05, 0.1)
     assert (o.speed_ref_gain_per_s, o.adapt_bandwidth_per_s) == (30.0, 300.0)
     assert o.design_objective == "printed"

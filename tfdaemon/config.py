@@ -271,8 +271,9 @@ class ObserverConfig:
         max_substep_s: largest integration sub-step [s].
         gains: ``"design"`` (designed at start-up from Theorem 1) or :class:`GivenGains`.
         adapt_min_slip_m_s: excitation dead-zone of the adaptation law [m/s].
-        design_objective: with ``gains: design``, "margin" (largest lambda_min(Q), real
-            output injection; the default) or "printed"/"lemma" (smallest dbar).
+        design_objective: with ``gains: design``, "printed" (the default) or "lemma"
+            (smallest Theorem 1 dbar), or "margin" (largest lambda_min(Q), real output
+            injection).
         speed_ref_gain_per_s: vehicle-speed injection gain (see ObserverGains) [1/s].
         adapt_bandwidth_per_s: normalised-adaptation bandwidth (see ObserverGains) [1/s].
         slip_substep_s: largest sub-step while the wheel slips (see ObserverGains) [s].

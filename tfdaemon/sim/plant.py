@@ -60,7 +60,7 @@ Why not a fixed 0.1 ms step: an hour is 36e6 such steps, and numpy's per-call
 overhead (~0.3 us per operation, ~100 operations per step) makes that hours of CPU.
 The adaptive scheme takes small steps only in transients. Two engines run the same
 numerics: ``python`` (plain floats, one vehicle: about 5x faster than numpy there)
-and ``numpy`` (vectorised over a batch of vehicles). ``tests/core/test_plant.py``
+and ``numpy`` (vectorised over a batch of vehicles). ``tests/sim/test_plant.py``
 checks the result against ``scipy.integrate.solve_ivp`` (LSODA, rtol 1e-9) with a
 documented tolerance, and the two engines against each other.
 
