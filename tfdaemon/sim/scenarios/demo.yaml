@@ -8,7 +8,7 @@ description: >
   a brake pulse on FL alone (1-1.7 s, as in paper-jump): the healthy tire slips alone
   under ABS, theta_hat learns the road and rule 1 is armed, with no alarm. At 20 s theta of FL jumps from 1 to 3: its
   friction limit mu_s/theta = 0.3 falls below the demand (|mu| about 0.38), FL slides
-  under ABS while the other wheels stay stuck, and rule 1 raises JUMP_FAULT on FL.
+  under ABS while the other wheels stay stuck, and the breakaway step raises JUMP_FAULT on FL.
 duration_s: 30
 seed: 7
 vehicle: passenger-car
