@@ -74,6 +74,15 @@ def test_the_hot_path_runs_compiled() -> None:
     assert not flags["tfdaemon.config"]  # the edges stay plain Python
 
 
+def test_build_status_checks_every_compiled_module() -> None:
+    """``tfdaemon --version`` and ``tfdaemon_build_info`` judge the build on the modules
+    setup.py compiles, all of them: a stale build of any shows as ``mixed``."""
+    from tfdaemon._pure import HOT_PATH
+
+    names = [".".join(src.relative_to(REPO).with_suffix("").parts) for src in compiled_sources()]
+    assert sorted(HOT_PATH) == sorted(names)
+
+
 def test_tfdaemon_pure_loads_every_module_from_source() -> None:
     code = (
         "import tfdaemon.replay, tfdaemon.daemon\n"

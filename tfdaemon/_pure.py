@@ -78,19 +78,22 @@ def interpreted_module(name: str) -> ModuleType:
     return copy
 
 
-def build_status() -> str:
-    """``compiled`` when every loaded module of the hot path runs compiled,
-    ``interpreted`` when none does, else ``mixed`` (a partial or stale build)."""
-    from tfdaemon import core  # noqa: F401  (the package is loaded; modules below)
+#: The modules setup.py compiles (its ``COMPILED``; tests/test_build.py checks the two
+#: lists agree).
+HOT_PATH: tuple[str, ...] = (
+    "tfdaemon.core.observer", "tfdaemon.core.rules", "tfdaemon.core.engine",
+    "tfdaemon.core.types", "tfdaemon.canio.checksums", "tfdaemon.canio.codec",
+    "tfdaemon.logio.frame", "tfdaemon.logio.candump", "tfdaemon.pipeline", "tfdaemon.replay",
+)
 
-    hot = [
-        "tfdaemon.core.observer", "tfdaemon.core.rules", "tfdaemon.core.engine",
-        "tfdaemon.canio.codec", "tfdaemon.pipeline",
-    ]
-    for name in hot:
+
+def build_status() -> str:
+    """``compiled`` when every module of the hot path (:data:`HOT_PATH`) runs compiled,
+    ``interpreted`` when none does, else ``mixed`` (a partial or stale build)."""
+    for name in HOT_PATH:
         importlib.import_module(name)
     flags = compiled_modules()
-    states = {flags[n] for n in hot}
+    states = {flags[n] for n in HOT_PATH}
     if states == {True}:
         return "compiled"
     return "interpreted" if states == {False} else "mixed"
