@@ -16,15 +16,15 @@ from typing import Any
 from tfdaemon.cli._common import default_config_path
 
 #: Matrix sizes by --profile. ``full`` gives the targets their sample sizes (issue 19).
-#: Measured on tuning seed 1: 40 % of first-slip, 17 % of at-limit and 3 % of randomly
-#: placed jumps were identifiable with |dtheta| >= 1.5 (the lumped LuGre wheel holds its
-#: bristle force at zero slip, so a jump under a steady demand often makes its wheel slip
-#: only seconds later, or never).
+#: Measured on seed 20261219: 358 of 1050 jumps were identifiable with |dtheta| >= 1.5
+#: (most of them first-slip ones; the lumped LuGre wheel holds its bristle force at zero
+#: slip, so a jump under a steady demand often makes its wheel slip only seconds later,
+#: or never), and 33 of 149 shifts observable: hence 500 shift drives.
 PROFILES: dict[str, dict[str, Any]] = {
     "default": {"jump_drives": 150, "limit_jump_drives": 60, "first_slip_jump_drives": 0,
                 "shift_drives": 60, "hours": 2.0, "batch": 4, "abs_variety": False},
     "full": {"jump_drives": 150, "limit_jump_drives": 200, "first_slip_jump_drives": 700,
-             "shift_drives": 150, "hours": 200.0, "batch": 8, "abs_variety": True},
+             "shift_drives": 500, "hours": 200.0, "batch": 8, "abs_variety": True},
 }
 
 
