@@ -198,7 +198,7 @@ class Daemon:
         self._steps_published = [0] * len(WHEELS)
         self._bands_published = [0] * len(WHEELS)
         self._dirty = [False] * len(WHEELS)
-        self._synced = [0, 0, 0]  # frames, used, unmapped already in the counters
+        self._synced = [0, 0, 0, 0]  # frames, used, unmapped, held already in the counters
         self._socket_drops_seen = 0  # the open socket's kernel drop count, counted
         self._drops_unlogged = 0  # socket drops counted but not yet logged
         self._drops_log_at = -math.inf  # the next time a socket-drop warning may go out
@@ -492,6 +492,10 @@ class Daemon:
         if unmapped != synced[2]:
             self.metrics.frames_unmapped.inc(unmapped - synced[2])
             synced[2] = unmapped
+        held = int(getattr(self.codec, "held", 0))
+        if held != synced[3]:
+            self.metrics.frames_held.inc(held - synced[3])
+            synced[3] = held
         for i, dirty in enumerate(self._dirty):
             if dirty:
                 self._dirty[i] = False

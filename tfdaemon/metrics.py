@@ -151,7 +151,8 @@ class Metrics:
         )
         self.values_rejected = Counter(
             "tfdaemon_values_rejected_total",
-            "Signal values rejected (sna, out_of_range, decode_error) in frames used otherwise.",
+            "Signal values rejected (sna, out_of_range, decode_error), in frames used for "
+            "their other values and in frames rejected whole alike.",
             ["reason"],
             registry=r,
         )
@@ -169,6 +170,12 @@ class Metrics:
         self.frames_unmapped = Counter(
             "tfdaemon_frames_unmapped_total",
             "CAN frames for IDs the mapping does not use (normally dropped by kernel filters).",
+            registry=r,
+        )
+        self.frames_held = Counter(
+            "tfdaemon_frames_held_total",
+            "CAN frames accepted whose only content, a part of a torque summed over several "
+            "messages, waits for the other parts (used when they arrive).",
             registry=r,
         )
         self.bus_errors = Counter(

@@ -167,6 +167,7 @@ class Replayer:
             "frames_used": c.used,
             "frames_rejected": rejected,
             "frames_unmapped": int(getattr(codec, "unmapped", 0)),
+            "frames_held": int(getattr(codec, "held", 0)),
             "values_rejected": {
                 k: v for k, v in getattr(codec, "value_rejections", {}).items() if v
             },
@@ -201,8 +202,8 @@ class Replayer:
             out["lines_skipped_first"] = dict(stats.first_skip)
             if stats.dropped_frames:
                 out["recorder_dropped_frames"] = stats.dropped_frames
-        # Every frame is accounted for: used + rejected + unmapped + other channel
-        # (+ frames whose only content was a torque part, counted used by the codec).
+        # Every frame is accounted for: read = used + rejected + unmapped + held + other
+        # channel (held: a torque part waiting for the wheel's other torque messages).
         return out
 
 

@@ -327,10 +327,12 @@ def test_torque_summed_across_messages(tmp_path: Path) -> None:
     engine = (100).to_bytes(2, "little", signed=True) + bytes(6)  # 100 N m -> -200 each
     assert codec.decode(256, brake, 0.0) is None  # FL waits for the engine part
     assert sum(codec.rejections.values()) == 0  # waiting is not a rejection
+    assert codec.held == 1 and codec.unmapped == 0  # but the frame is accounted for
     out = codec.decode(257, engine, 0.01)
     assert out is not None and out.torque_nm == (800.0, -200.0, None, None)
     out = codec.decode(256, (0).to_bytes(2, "little") + bytes(6), 0.02)
     assert out is not None and out.torque_nm == (-200.0, None, None, None)
+    assert codec.held == 1 and codec.accepted == 2  # read 3 = used 2 + held 1
 
 
 # --------------------------------------------------------------------------

@@ -55,7 +55,8 @@ def test_every_frame_is_accounted_for(jump_logs, cfg, gains) -> None:
     s = res.summary
     rejected = sum(s["frames_rejected"].values())
     assert s["frames_read"] == (
-        s["frames_used"] + rejected + s["frames_unmapped"] + s["frames_other_channel"]
+        s["frames_used"] + rejected + s["frames_unmapped"] + s["frames_held"]
+        + s["frames_other_channel"]
     )
     assert s["frames_used"] > 0.99 * s["frames_read"]
     # the drop-free sensor frames all decode (the scenario drops 0.1 % of speed frames

@@ -360,11 +360,14 @@ class Codec:
         self.rejections: collections.Counter[str] = collections.Counter(
             dict.fromkeys(REJECTION_REASONS, 0)
         )
-        #: per-value rejections (sna, out_of_range, decode_error) of frames that were
-        #: still used for their other values; a frame is in ``rejections`` only when
-        #: nothing in it was usable, so frames read = used + rejected + unmapped.
+        #: per-value rejections (sna, out_of_range, decode_error), of every frame decoded
+        #: (also of frames rejected whole); a frame is in ``rejections`` only when
+        #: nothing in it was usable, so frames read = used + rejected + unmapped + held.
         self.value_rejections: collections.Counter[str] = collections.Counter()
         self.unmapped = 0
+        #: frames accepted whose only content, a part of a torque summed over several
+        #: messages, waits for the other parts (it is used when they arrive)
+        self.held = 0
         self.accepted = 0
         self.wheel_radius_m = wheel_radius_m
         self._plans: dict[int, _Plan] = {}
@@ -578,6 +581,8 @@ class Codec:
         if not got:
             if first_bad is not None:
                 self.rejections[first_bad] += 1
+            else:
+                self.held += 1  # a torque part, stored until the wheel's other parts come
             return None
         self.accepted += 1
         return WheelInputs(
