@@ -241,6 +241,7 @@ def _total(summaries: list[dict[str, Any]]) -> dict[str, Any]:
         "frames_read",
         "frames_used",
         "frames_unmapped",
+        "frames_held",
         "frames_other_channel",
         "duration_s",
         "wall_s",
