@@ -560,3 +560,31 @@ def test_float_inf_config_values() -> None:
     probs = problems_of(MINIMAL + "observer: {gamma1: .inf}\n")
     assert probs == ["observer.gamma1 (line 7): must be finite, got inf"]
     assert math.isinf(float("inf"))
+
+
+def test_the_suv_config_is_the_shipped_defaults_but_its_vehicle() -> None:
+    """config/suv.yaml (the evaluation's second vehicle) gives only what differs: its
+    vehicle; every other section is what config/tfdaemon.yaml states for the car, and
+    the observer gains are designed for the SUV (Theorem 1 holds for its model)."""
+    from tfdaemon.app import model_state_space, resolve_gains
+
+    car = load_config(REPO / "config" / "tfdaemon.yaml")
+    suv = load_config(REPO / "config" / "suv.yaml")
+    v = suv.vehicle
+    assert (v.mass_kg, v.wheel_radius_m, v.wheel_inertia_kg_m2) == (2400.0, 0.37, 1.8)
+    for section in ("tire", "band", "observer", "rules", "signals", "alarm", "bus"):
+        assert getattr(suv, section) == getattr(car, section), section
+    from tfdaemon.core.design import evaluate_gains
+
+    gains = resolve_gains(suv)
+    assert gains.source.startswith("design")
+    # designed for the SUV's own model: (17)-(18) hold there, and not with the car's
+    # gains (alpha = g (1 + m r^2 / 4J) is 1.58 times the car's)
+    ob = suv.observer
+    mine = evaluate_gains(model_state_space(suv), suv.band, ob.gamma1, gains.L, gains.P,
+                          gains.gamma2)
+    assert mine.check.ok
+    car_gains = resolve_gains(car)
+    other = evaluate_gains(model_state_space(suv), suv.band, ob.gamma1, car_gains.L,
+                           car_gains.P, car_gains.gamma2)
+    assert not other.check.ok
