@@ -588,3 +588,94 @@ def test_the_suv_config_is_the_shipped_defaults_but_its_vehicle() -> None:
     other = evaluate_gains(model_state_space(suv), suv.band, ob.gamma1, car_gains.L,
                            car_gains.P, car_gains.gamma2)
     assert not other.check.ok
+
+
+# --------------------------------------------------------------------------
+# Issue 20: a mapping that works the first time
+# --------------------------------------------------------------------------
+
+FD_DBC = """VERSION ""
+NS_ :
+BS_:
+BU_: ABS
+BO_ 1069 WheelSpeed: 8 ABS
+ SG_ WhlFl_W_Meas : 7|16@0+ (0.01,0) [0|600] "rad/s" ABS
+BO_ 1070 LongFd: 16 ABS
+ SG_ Whl_W : 7|16@0+ (0.01,0) [0|600] "rad/s" ABS
+BA_DEF_ BO_ "VFrameFormat" ENUM "StandardCAN","ExtendedCAN","reserved","reserved","reserved",\
+"reserved","reserved","reserved","reserved","reserved","reserved","reserved","reserved",\
+"reserved","StandardCAN_FD","ExtendedCAN_FD";
+BA_DEF_DEF_ "VFrameFormat" "StandardCAN";
+BA_ "VFrameFormat" BO_ 1069 14;
+BA_ "VFrameFormat" BO_ 1070 14;
+"""
+
+
+def test_an_fd_flagged_8_byte_message_is_a_warning_not_a_call_for_bus_fd(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    (tmp_path / "ford.dbc").write_text(FD_DBC)
+    cfg_file = tmp_path / "ford.yaml"
+    cfg_file.write_text(
+        "dbc: ford.dbc\nalarm: {enabled: false}\nsignals:\n"
+        "  speed:\n    FL: {message: WheelSpeed, signal: WhlFl_W_Meas}\n"
+        "    FR: {message: WheelSpeed, signal: WhlFl_W_Meas}\n  torque: none\n"
+    )
+    assert main(["check-config", "-c", str(cfg_file)]) == 0
+    out, err = capsys.readouterr()
+    assert "config OK" in out
+    assert "bus.fd is false" not in err
+    # one warning for the message, at its first use, not one per wheel
+    (line,) = [ln for ln in err.splitlines() if "WheelSpeed" in ln]
+    assert (
+        "signals.speed.FL.message (line 5): the DBC flags WheelSpeed CAN FD, but it is 8 bytes "
+        "long: classic frames of it are decoded" in line
+    ), line
+    assert "Set bus.fd: true only if the bus carries CAN FD frames" in line, line
+    assert "signals.integrity.WheelSpeed.frame_format: classic" in line, line
+
+
+def test_frame_format_errors(tmp_path: Path) -> None:
+    (tmp_path / "ford.dbc").write_text(FD_DBC)
+    head = "dbc: ford.dbc\nalarm: {enabled: false}\n"
+    probs = problems_of(
+        head + "signals:\n  speed: {FL: {message: LongFd, signal: Whl_W}}\n  torque: none\n",
+        base=tmp_path,
+    )
+    assert probs == [
+        "signals.speed.FL.message (line 4): LongFd is a CAN FD message of 16 bytes (a classic "
+        "frame holds at most 8) but bus.fd is false"
+    ]
+    probs = problems_of(
+        head + "signals:\n  speed: {FL: {message: LongFd, signal: Whl_W}}\n  torque: none\n"
+        "  integrity: {LongFd: {frame_format: classic}}\n",
+        base=tmp_path,
+    )
+    assert probs == [
+        "signals.integrity.LongFd.frame_format (line 6): classic, but LongFd is 16 bytes long "
+        "in the DBC: a classic frame holds at most 8"
+    ]
+    probs = problems_of(
+        head + "signals:\n  speed: {FL: {message: WheelSpeed, signal: WhlFl_W_Meas}}\n"
+        "  torque: none\n  integrity: {WheelSpeed: {frame_format: fd}}\n",
+        base=tmp_path,
+    )
+    assert probs == [
+        "signals.integrity.WheelSpeed.frame_format (line 6): fd, but bus.fd is false: no CAN "
+        "FD frame of WheelSpeed is received"
+    ]
+    probs = problems_of(
+        head + "signals:\n  speed: {FL: {message: WheelSpeed, signal: WhlFl_W_Meas}}\n"
+        "  torque: none\n  integrity: {WheelSpeed: {frame_format: clasic}}\n",
+        base=tmp_path,
+    )
+    assert probs == [
+        "signals.integrity.WheelSpeed.frame_format (line 6): 'clasic' is not one of auto, "
+        "classic, fd; did you mean classic?"
+    ]
+    cfg = parse_config(
+        head + "bus: {fd: true}\nsignals:\n  speed: {FL: {message: LongFd, signal: Whl_W}}\n"
+        "  torque: none\n",
+        base_dir=tmp_path,
+    )
+    assert not cfg.warnings or not any("LongFd" in w for w in cfg.warnings)

@@ -90,6 +90,12 @@ def layout_problems(
     return out
 
 
+#: Values of ``signals.integrity.<msg>.frame_format`` (see :class:`IntegrityConfig`).
+FRAME_FORMATS: tuple[str, ...] = ("auto", "classic", "fd")
+
+#: The most data bytes a classic CAN frame carries.
+CLASSIC_MAX_BYTES = 8
+
 #: Speed units tfdaemon converts to rad/s (see :mod:`tfdaemon.canio.codec`).
 SPEED_UNITS: tuple[str, ...] = ("rad/s", "rpm", "km/h", "m/s")
 
@@ -187,6 +193,9 @@ class IntegrityConfig:
         timeout_periods: the message times out after this many periods without a frame.
         period_s: the message period [s] (``period_s`` of the config, else the DBC's
             GenMsgCycleTime), or None when neither is known.
+        frame_format: which frames of the message are decoded: ``"classic"``, ``"fd"``,
+            or ``"auto"`` (the DBC's flag; a message the DBC flags CAN FD that fits a
+            classic frame, 8 bytes or less, is also decoded from classic frames).
     """
 
     message: str
@@ -194,6 +203,7 @@ class IntegrityConfig:
     checksum: ChecksumConfig | None = None
     timeout_periods: float | None = None
     period_s: float | None = None
+    frame_format: str = "auto"
 
     @property
     def timeout_s(self) -> float | None:
@@ -787,7 +797,7 @@ def _bus(ck: _Checker, raw: Any) -> BusConfig | None:
     return BusConfig(interface, channel, fd, own, bitrate)
 
 
-def _speed(ck: _Checker, raw: Any, db: Any, bus_fd: bool | None) -> tuple[SpeedSignal, ...]:
+def _speed(ck: _Checker, raw: Any, db: Any, uses: _Uses) -> tuple[SpeedSignal, ...]:
     path: KeyPath = ("signals", "speed")
     m = ck.mapping(raw, path, WHEELS, none_ok=False)
     if m is None:
@@ -825,7 +835,8 @@ def _speed(ck: _Checker, raw: Any, db: Any, bus_fd: bool | None) -> tuple[SpeedS
                     unit = dbc_unit
             elif _ok(unit) and dbc_unit is not None and dbc_unit != unit:
                 ck.warn((*wp, "unit"), f"{unit} given, but the DBC says {sig.unit!r}")
-            _check_fd(ck, msg, bus_fd, (*wp, "message"))
+            if msg is not None:  # (a signal was found in it)
+                uses.setdefault(msg.name, (msg, (*wp, "message")))
         if msg is not None and sig is not None and _ok(unit):
             out.append(SpeedSignal(wheel, msg.name, sig.name, unit))
     if out and len(out) < len(WHEELS):
@@ -834,20 +845,58 @@ def _speed(ck: _Checker, raw: Any, db: Any, bus_fd: bool | None) -> tuple[SpeedS
     return tuple(out)
 
 
-def _check_fd(ck: _Checker, msg: Any, bus_fd: bool | None, path: KeyPath) -> None:
-    if msg is not None and msg.is_fd and bus_fd is False:
-        ck.error(path, f"{msg.name} is a CAN FD message but bus.fd is false")
+#: Mapped messages by name: the cantools message and the key path of its first use.
+_Uses = dict[str, tuple[Any, KeyPath]]
+
+
+def _check_frame_format(
+    ck: _Checker, msg: Any, path: KeyPath, bus_fd: bool | None, integ: IntegrityConfig | None
+) -> None:
+    """The frames the codec will decode for ``msg`` can arrive on the bus (see
+    :class:`IntegrityConfig`.frame_format); ``path`` is the message's first use."""
+    name, n = msg.name, msg.length
+    ff = integ.frame_format if integ is not None else "auto"
+    fpath: KeyPath = ("signals", "integrity", name, "frame_format")
+    if ff == "classic":
+        if n > CLASSIC_MAX_BYTES:
+            ck.error(
+                fpath,
+                f"classic, but {name} is {n} bytes long in the DBC: a classic frame holds "
+                f"at most {CLASSIC_MAX_BYTES}",
+            )
+        return
+    if ff == "fd":
+        if bus_fd is False:
+            ck.error(fpath, f"fd, but bus.fd is false: no CAN FD frame of {name} is received")
+        return
+    if not msg.is_fd or bus_fd is not False:
+        return
+    if n > CLASSIC_MAX_BYTES:
+        ck.error(
+            path,
+            f"{name} is a CAN FD message of {n} bytes (a classic frame holds at most "
+            f"{CLASSIC_MAX_BYTES}) but bus.fd is false",
+        )
+        return
+    ck.warn(
+        path,
+        f"the DBC flags {name} CAN FD, but it is {n} bytes long: classic frames of it are "
+        "decoded (a warning is logged when the first arrives). Set bus.fd: true only if the "
+        f"bus carries CAN FD frames; signals.integrity.{name}.frame_format: classic (or fd) "
+        "says which and silences this",
+    )
 
 
 def _torque_signal(
-    ck: _Checker, db: Any, e: Mapping[Any, Any], path: KeyPath, bus_fd: bool | None
+    ck: _Checker, db: Any, e: Mapping[Any, Any], path: KeyPath, uses: _Uses
 ) -> tuple[Any, Any]:
     msg_ref = ck.get(e, "message", path, _MISSING)
     sig_name = ck.string(e, "signal", path)
     msg = _find_message(ck, db, msg_ref, (*path, "message")) if msg_ref is not _MISSING else None
     sig = _find_signal(ck, msg, sig_name, (*path, "signal")) if _ok(sig_name) else None
     if sig is not None:
-        _check_fd(ck, msg, bus_fd, (*path, "message"))
+        if msg is not None:  # (a signal was found in it)
+            uses.setdefault(msg.name, (msg, (*path, "message")))
         unit = (sig.unit or "").lower().replace(" ", "")
         if unit not in TORQUE_UNITS:
             ck.warn(
@@ -858,7 +907,7 @@ def _torque_signal(
 
 
 def _torque(
-    ck: _Checker, raw: Any, db: Any, bus_fd: bool | None, present: bool
+    ck: _Checker, raw: Any, db: Any, uses: _Uses, present: bool
 ) -> tuple[tuple[TorqueSource, ...], bool]:
     path: KeyPath = ("signals", "torque")
     if raw is None or raw == "none":
@@ -889,7 +938,7 @@ def _torque(
                 e = ck.mapping(ent, ep, ("message", "signal", "scale", "sign"), none_ok=False)
                 if e is None:
                     continue
-                msg, sig = _torque_signal(ck, db, e, ep, bus_fd)
+                msg, sig = _torque_signal(ck, db, e, ep, uses)
                 scale = ck.number(e, "scale", ep, 1.0)
                 if _ok(scale) and scale == 0:
                     ck.error((*ep, "scale"), "must not be 0")
@@ -911,7 +960,7 @@ def _torque(
             e = ck.mapping(ent, ep, ("message", "signal", "gain", "wheels"), none_ok=False)
             if e is None:
                 continue
-            msg, sig = _torque_signal(ck, db, e, ep, bus_fd)
+            msg, sig = _torque_signal(ck, db, e, ep, uses)
             gain = ck.number(e, "gain", ep)
             if _ok(gain) and gain == 0:
                 ck.error((*ep, "gain"), "must not be 0")
@@ -951,7 +1000,10 @@ def _integrity(ck: _Checker, raw: Any, db: Any, mapped: set[str]) -> tuple[Integ
     for name, ent in raw.items():
         ip = (*path, name)
         e = ck.mapping(
-            ent, ip, ("counter", "checksum", "timeout_periods", "period_s"), none_ok=False
+            ent,
+            ip,
+            ("counter", "checksum", "timeout_periods", "period_s", "frame_format"),
+            none_ok=False,
         )
         if e is None:
             continue
@@ -1012,8 +1064,15 @@ def _integrity(ck: _Checker, raw: Any, db: Any, mapped: set[str]) -> tuple[Integ
                 f"{msg.name} has no GenMsgCycleTime in the DBC: give period_s",
             )
             periods = _MISSING
-        if msg is not None and _ok(counter, checksum, periods, period):
-            out.append(IntegrityConfig(msg.name, counter, checksum, periods, period))
+        ff = ck.string(e, "frame_format", ip, "auto")
+        if _ok(ff) and ff not in FRAME_FORMATS:
+            ck.error(
+                (*ip, "frame_format"),
+                f"{ff!r} is not one of {', '.join(FRAME_FORMATS)}" + _suggest(ff, FRAME_FORMATS),
+            )
+            ff = _MISSING
+        if msg is not None and _ok(counter, checksum, periods, period, ff):
+            out.append(IntegrityConfig(msg.name, counter, checksum, periods, period, ff))
     return tuple(out)
 
 
@@ -1023,15 +1082,19 @@ def _signals(ck: _Checker, raw: Any, db: Any, bus_fd: bool | None) -> SignalsCon
     if m is None:
         return None
     speed: tuple[SpeedSignal, ...] = ()
+    uses: _Uses = {}
     if "speed" in m:
-        speed = _speed(ck, m["speed"], db, bus_fd)
+        speed = _speed(ck, m["speed"], db, uses)
     else:
         ck.error((*path, "speed"), "missing required key")
-    torque, none = _torque(ck, m.get("torque"), db, bus_fd, "torque" in m)
+    torque, none = _torque(ck, m.get("torque"), db, uses, "torque" in m)
     mapped = {s.message for s in speed} | {t.message for t in torque}
     integrity = _integrity(ck, m.get("integrity"), db, mapped)
     if db is None:
         return None
+    by_msg = {i.message: i for i in integrity}
+    for name, (msg, first) in uses.items():
+        _check_frame_format(ck, msg, first, bus_fd, by_msg.get(name))
     # one source per (message, signal) and wheel
     seen: dict[tuple[str, str, str], int] = {}
     for t in torque:

@@ -171,6 +171,8 @@ class Replayer:
             "values_rejected": {
                 k: v for k, v in getattr(codec, "value_rejections", {}).items() if v
             },
+            # classic frames decoded of messages the DBC flags CAN FD, per message
+            "frames_fd_as_classic": dict(getattr(codec, "fd_as_classic", {})),
             "frames_other_channel": self.other_channel,
             "wheel_samples": {w: self.engine.samples[i] for i, w in enumerate(WHEELS)},
             "time_anomalies": dict(self.engine.anomalies),

@@ -450,3 +450,89 @@ def test_any_payload_real_dbcs(request, which, data) -> None:
     fid = data.draw(st.sampled_from(sorted(codec.mapped_ids)))
     payload = data.draw(st.binary(min_size=8, max_size=8))
     _check_any_payload(cfg, fid, payload, 0.0, codec)
+
+
+# --------------------------------------------------------------------------
+# Issue 20: a message the DBC flags CAN FD whose frames arrive as classic frames
+# --------------------------------------------------------------------------
+
+#: opendbc's Ford DBCs flag every message CAN FD (VFrameFormat 14, StandardCAN_FD), also
+#: 8-byte ones whose frames are classic on the car's bus.
+FD_FLAGGED_DBC = """VERSION ""
+NS_ :
+BS_:
+BU_: ABS
+BO_ 1069 WheelSpeed: 8 ABS
+ SG_ WhlFl_W_Meas : 7|16@0+ (0.01,0) [0|600] "rad/s" ABS
+ SG_ WhlFr_W_Meas : 23|16@0+ (0.01,0) [0|600] "rad/s" ABS
+ SG_ WhlRl_W_Meas : 39|16@0+ (0.01,0) [0|600] "rad/s" ABS
+ SG_ WhlRr_W_Meas : 55|16@0+ (0.01,0) [0|600] "rad/s" ABS
+BO_ 1070 LongFd: 16 ABS
+ SG_ Whl_W : 7|16@0+ (0.01,0) [0|600] "rad/s" ABS
+BA_DEF_ BO_ "VFrameFormat" ENUM "StandardCAN","ExtendedCAN","reserved","reserved","reserved",\
+"reserved","reserved","reserved","reserved","reserved","reserved","reserved","reserved",\
+"reserved","StandardCAN_FD","ExtendedCAN_FD";
+BA_DEF_DEF_ "VFrameFormat" "StandardCAN";
+BA_ "VFrameFormat" BO_ 1069 14;
+BA_ "VFrameFormat" BO_ 1070 14;
+"""
+
+FD_FLAGGED_SPEEDS = """  speed:
+    FL: {message: WheelSpeed, signal: WhlFl_W_Meas}
+    FR: {message: WheelSpeed, signal: WhlFr_W_Meas}
+    RL: {message: WheelSpeed, signal: WhlRl_W_Meas}
+    RR: {message: WheelSpeed, signal: WhlRr_W_Meas}
+  torque: none
+"""
+
+
+def _fd_flagged(tmp_path: Path, extra: str = "", top: str = "") -> Config:
+    (tmp_path / "ford.dbc").write_text(FD_FLAGGED_DBC)
+    text = f"dbc: ford.dbc\nalarm: {{enabled: false}}\n{top}signals:\n{FD_FLAGGED_SPEEDS}{extra}"
+    return parse_config(text, base_dir=tmp_path)
+
+
+def test_fd_flagged_message_is_decoded_from_classic_frames_with_one_warning(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    cfg = _fd_flagged(tmp_path)  # bus.fd false: not an error
+    assert cfg.db.get_message_by_name("WheelSpeed").is_fd
+    assert any("the DBC flags WheelSpeed CAN FD, but it is 8 bytes long" in w
+               for w in cfg.warnings), cfg.warnings
+    codec = Codec.from_config(cfg)
+    data = bytes.fromhex("03E8 07D0 0BB8 0FA0".replace(" ", ""))  # 10, 20, 30, 40 rad/s
+    with caplog.at_level("WARNING", logger="tfdaemon.canio.codec"):
+        outs = [codec.decode(0x42D, data, 0.01 * k) for k in range(5)]  # classic frames
+    assert all(o is not None and o.omega_rad_s == pytest.approx((10.0, 20.0, 30.0, 40.0))
+               for o in outs), outs
+    assert rejected(codec) == {}
+    assert codec.fd_as_classic == {"WheelSpeed": 5}
+    warned = [r for r in caplog.records if "flagged CAN FD in the DBC" in r.getMessage()]
+    assert len(warned) == 1, [r.getMessage() for r in caplog.records]
+    assert "WheelSpeed" in warned[0].getMessage()
+    # real FD frames of it are decoded too (and are not counted as classic)
+    assert codec.decode(0x42D, data, 1.0, is_fd=True) is not None
+    assert codec.fd_as_classic == {"WheelSpeed": 5}
+
+
+def test_frame_format_says_which_frames_are_decoded(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    data = bytes.fromhex("03E8 07D0 0BB8 0FA0".replace(" ", ""))
+    cfg = _fd_flagged(tmp_path, "  integrity:\n    WheelSpeed: {frame_format: classic}\n")
+    assert not any("WheelSpeed" in w for w in cfg.warnings), cfg.warnings
+    codec = Codec.from_config(cfg)
+    with caplog.at_level("WARNING", logger="tfdaemon.canio.codec"):
+        assert codec.decode(0x42D, data, 0.0) is not None
+    assert not [r for r in caplog.records if "flagged CAN FD" in r.getMessage()]
+    assert codec.fd_as_classic == {}
+    assert codec.decode(0x42D, data, 0.01, is_fd=True) is None
+    assert rejected(codec) == {"fd_mismatch": 1}
+
+    cfg = _fd_flagged(
+        tmp_path, "  integrity:\n    WheelSpeed: {frame_format: fd}\n", top="bus: {fd: true}\n"
+    )
+    codec = Codec.from_config(cfg)
+    assert codec.decode(0x42D, data, 0.0, is_fd=True) is not None
+    assert codec.decode(0x42D, data, 0.01) is None
+    assert rejected(codec) == {"fd_mismatch": 1}

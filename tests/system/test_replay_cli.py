@@ -142,3 +142,40 @@ def test_the_readable_events_name_what_raised_an_alarm(jump_log: Path, capsys) -
     assert {"t", "t_rel", "wheel", "state", "old", "theta_hat", "residual", "rule"} <= set(ev)
     assert ev["rule"] == "jump" and ev["raised_by"] == "breakaway_step"
     assert ev["value"] >= ev["threshold"] > 0
+
+
+def test_classic_frames_of_an_fd_flagged_message_are_used_and_said_so(
+    tmp_path: Path, capsys
+) -> None:
+    """Issue 20: opendbc flags every Ford message CAN FD; the car's frames are classic.
+    Replay uses them (it rejected all as fd_mismatch) and says once that it did."""
+    import json
+
+    (tmp_path / "ford.dbc").write_text(
+        'VERSION ""\nNS_ :\nBS_:\nBU_: ABS\nBO_ 1069 WheelSpeed: 8 ABS\n'
+        + "".join(f' SG_ W_{w} : {7 + 16 * i}|16@0+ (0.01,0) [0|600] "rad/s" ABS\n'
+                  for i, w in enumerate(("FL", "FR", "RL", "RR")))
+        + 'BA_DEF_ BO_ "VFrameFormat" ENUM "StandardCAN","ExtendedCAN"'
+        + ',"reserved"' * 12 + ',"StandardCAN_FD","ExtendedCAN_FD";\n'
+        'BA_DEF_DEF_ "VFrameFormat" "StandardCAN";\nBA_ "VFrameFormat" BO_ 1069 14;\n'
+    )
+    cfg = tmp_path / "ford.yaml"
+    cfg.write_text(
+        "dbc: ford.dbc\nalarm: {enabled: false}\nsignals:\n  torque: none\n  speed:\n"
+        + "".join(f"    {w}: {{message: WheelSpeed, signal: W_{w}}}\n"
+                  for w in ("FL", "FR", "RL", "RR"))
+    )
+    log = tmp_path / "ford.log"
+    log.write_text("".join(f"({1 + k * 0.01:.2f}) can0 42D#03E807D00BB80FA0\n"
+                           for k in range(200)))
+    code, out, err = _cli(capsys, "replay", str(log), "-c", str(cfg))
+    assert code == 0, err
+    assert "frames read 200, used 200, rejected none" in out, out
+    assert ("note: WheelSpeed is flagged CAN FD in the DBC; 200 classic frames of it were "
+            "decoded") in out, out
+    code, out, err = _cli(capsys, "replay", str(log), "-c", str(cfg), "--json")
+    assert code == 0, err
+    summary = json.loads(out.strip().splitlines()[-1])
+    summary = summary.get("summary", summary)
+    assert summary["frames_fd_as_classic"] == {"WheelSpeed": 200}, summary
+    assert summary["frames_rejected"] == {}

@@ -20,7 +20,12 @@ What is rejected, and counted in ``codec.rejections`` by reason:
 ``error_frame``, ``remote_frame``
     error or remote frames for any ID.
 ``fd_mismatch``
-    a CAN FD frame for a classical message or the reverse.
+    a CAN FD frame for a classical message or the reverse. A message the DBC flags CAN FD
+    that fits a classic frame (8 bytes or less) is also decoded from classic frames (many
+    DBCs, opendbc's Ford ones for instance, flag every message FD): those frames are
+    counted per message in ``codec.fd_as_classic`` and a warning is logged at the first.
+    ``signals.integrity.<msg>.frame_format`` (``classic``, ``fd``, ``auto``) fixes which
+    frames are decoded.
 ``bad_dlc``
     fewer data bytes than the DBC message length (more are ignored).
 ``decode_error``
@@ -65,6 +70,8 @@ log = logging.getLogger(__name__)
 CAN_EFF_FLAG: Final = 0x80000000
 CAN_SFF_MASK: Final = 0x7FF
 CAN_EFF_MASK: Final = 0x1FFFFFFF
+#: The most data bytes a classic CAN frame carries.
+CLASSIC_MAX_BYTES: Final = 8
 
 REJECTION_REASONS: tuple[str, ...] = (
     "error_frame",
@@ -276,7 +283,10 @@ class _Plan:
     """Everything needed to decode one mapped message, plus its receive state."""
 
     __slots__ = (
+        "accept_classic",
+        "accept_fd",
         "checksum",
+        "classic_of_fd",
         "counter",
         "counter_mod",
         "extended",
@@ -297,12 +307,22 @@ class _Plan:
         "values",
     )
 
-    def __init__(self, msg: Any) -> None:
+    def __init__(self, msg: Any, frame_format: str = "auto") -> None:
         self.name: str = msg.name
         self.frame_id: int = msg.frame_id
         self.extended: bool = bool(msg.is_extended_frame)
         self.fd: bool = bool(msg.is_fd)
         self.length: int = msg.length
+        # which frame formats are decoded (see the module docstring, ``fd_mismatch``)
+        if frame_format == "classic":
+            self.accept_classic, self.accept_fd = True, False
+        elif frame_format == "fd":
+            self.accept_classic, self.accept_fd = False, True
+        else:
+            self.accept_classic = not self.fd or self.length <= CLASSIC_MAX_BYTES
+            self.accept_fd = self.fd
+        #: classic frames of it are counted in ``Codec.fd_as_classic`` (and logged once)
+        self.classic_of_fd: bool = frame_format == "auto" and self.fd and self.accept_classic
         self.layout = MessageLayout(msg)
         # (wheel index, field, factor to rad/s, factor to m/s)
         self.speeds: list[tuple[int, Field, float, float]] = []
@@ -369,6 +389,9 @@ class Codec:
         #: messages, waits for the other parts (it is used when they arrive)
         self.held = 0
         self.accepted = 0
+        #: per message the DBC flags CAN FD, its classic frames decoded (frame_format
+        #: auto); a warning is logged at the first of each message
+        self.fd_as_classic: dict[str, int] = {}
         self.wheel_radius_m = wheel_radius_m
         self._plans: dict[int, _Plan] = {}
         self._first_check_s: float | None = None
@@ -378,7 +401,8 @@ class Codec:
             msg = by_name[name]
             key = msg.frame_id | (CAN_EFF_FLAG if msg.is_extended_frame else 0)
             if key not in self._plans:
-                self._plans[key] = _Plan(msg)
+                integ = signals.integrity_for(name)
+                self._plans[key] = _Plan(msg, integ.frame_format if integ else "auto")
             return self._plans[key]
 
         for s in signals.speed:
@@ -491,7 +515,7 @@ class Codec:
         if p is None:
             self.unmapped += 1
             return None
-        if is_fd != p.fd:
+        if not (p.accept_fd if is_fd else p.accept_classic):
             rej["fd_mismatch"] += 1
             return None
         n = p.length
@@ -503,6 +527,8 @@ class Codec:
         except (TypeError, ValueError):
             rej["decode_error"] += 1
             return None
+        if p.classic_of_fd and not is_fd:
+            self._classic_of_fd(p)
         if p.checksum is not None:
             idx, fn = p.checksum
             if fn(p.frame_id, d, idx) != d[idx]:
@@ -590,6 +616,20 @@ class Codec:
             (omega[0], omega[1], omega[2], omega[3]),
             (torque[0], torque[1], torque[2], torque[3]),
         )
+
+    def _classic_of_fd(self, p: _Plan) -> None:
+        """Count a classic frame of a message the DBC flags CAN FD; warn at the first."""
+        k = self.fd_as_classic.get(p.name, 0)
+        if k == 0:
+            log.warning(
+                "%s is flagged CAN FD in the DBC but arrives as classic frames: they are "
+                "decoded (%d bytes fit a classic frame); set "
+                "signals.integrity.%s.frame_format: classic to say so",
+                p.name,
+                p.length,
+                p.name,
+            )
+        self.fd_as_classic[p.name] = k + 1
 
     def _torque(self, p: _Plan, phys: list[float | None], out: list[float | None]) -> bool:
         """Sum this message's torque contributions per wheel; combine with the latest

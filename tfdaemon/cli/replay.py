@@ -292,6 +292,11 @@ def _print_table(res: Any, out: Any) -> None:
             f"lines skipped {sum(skipped.values())} ({_by_reason(skipped)})"
             + (f"; {first}" if first else "") + "\n"
         )
+    for name, n in s.get("frames_fd_as_classic", {}).items():
+        out.write(
+            f"note: {name} is flagged CAN FD in the DBC; {n} classic frames of it were "
+            f"decoded (signals.integrity.{name}.frame_format: classic says so)\n"
+        )
     if "warning" in s:
         out.write(f"warning: {s['warning']}\n")
 
