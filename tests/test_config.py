@@ -679,3 +679,64 @@ def test_frame_format_errors(tmp_path: Path) -> None:
         base_dir=tmp_path,
     )
     assert not cfg.warnings or not any("LongFd" in w for w in cfg.warnings)
+
+
+_SEVEN_SIGNALS = """signals:
+  speed:
+    FL: {message: WHEEL_SPEEDS, signal: WHEEL_SPEED_FL}
+    FR: {message: WHEEL_SPEEDS, signal: WHEEL_SPEED_FR}
+    RL: {message: WHEEL_SPEEDS, signal: WHEEL_SPEED_RL}
+    RR: {message: WHEEL_SPEEDS, signal: WHEEL_SPEED_RR}
+  torque:
+    sources:
+      - {message: POWERTRAIN_DATA, signal: ENGINE_TORQUE, gain: 1.0, wheels: [FL, FR]}
+  integrity:
+    WHEEL_SPEEDS: {counter: COUNTER}
+"""
+
+
+def test_a_dbc_without_messages_is_one_error_naming_the_file(tmp_path: Path) -> None:
+    dbc = tmp_path / "header_only.dbc"
+    dbc.write_text('VERSION ""\n\nNS_ :\n\nBS_:\n\nBU_: EON\n')
+    probs = problems_of(f"dbc: header_only.dbc\n{_SEVEN_SIGNALS}", base=tmp_path)
+    assert probs == [
+        f"dbc (line 1): {dbc.resolve()} loads but defines no messages (no BO_ entry): is it "
+        "a template that must be generated first (as opendbc's dbc/generator/ files are), or "
+        "a fragment of the vehicle's DBC?"
+    ]
+
+
+def test_an_ungenerated_opendbc_template_is_named_as_such(tmp_path: Path) -> None:
+    dbc = tmp_path / "honda_civic_ex_2022_can.dbc"  # opendbc's generator input: imports only
+    dbc.write_text('CM_ "IMPORT _honda_common.dbc";\nCM_ "IMPORT _bosch_2018.dbc";\n')
+    probs = problems_of(f"dbc: {dbc.name}\n{_SEVEN_SIGNALS}", base=tmp_path)
+    assert probs == [
+        f"dbc (line 1): {dbc.resolve()} loads but defines no messages (no BO_ entry); it "
+        'imports _honda_common.dbc, _bosch_2018.dbc (CM_ "IMPORT ..."), which cantools does '
+        "not follow: it looks like an opendbc generator template, use the generated DBC "
+        "(opendbc/dbc/*_generated.dbc)"
+    ]
+    # a template with messages of its own loads; the missing ones are explained once
+    dbc.write_text(
+        dbc.read_text() + 'BO_ 401 GEARBOX: 8 PCM\n SG_ GEAR : 39|8@0+ (1,0) [0|255] "" EON\n'
+    )
+    probs = problems_of(
+        f"dbc: {dbc.name}\nalarm: {{enabled: false}}\n{_SEVEN_SIGNALS}", base=tmp_path
+    )
+    assert len(probs) == 6, probs  # 4 wheels, the torque source, the integrity entry
+    for p in probs:
+        assert "no message 'WHEEL_SPEEDS' in the DBC" in p or "POWERTRAIN_DATA" in p, p
+        assert p.endswith(
+            "(honda_civic_ex_2022_can.dbc imports _honda_common.dbc, _bosch_2018.dbc "
+            '(CM_ "IMPORT ..."), which cantools does not follow: the messages defined there '
+            "are missing (opendbc's generated DBC has them))"
+        ), p
+    text = (
+        f"dbc: {dbc.name}\nalarm: {{enabled: false}}\n"
+        "signals: {speed: {FL: {message: GEARBOX, signal: GEAR, unit: km/h}}, torque: none}\n"
+    )
+    cfg = parse_config(text, base_dir=tmp_path)
+    (w,) = [w for w in cfg.warnings if "IMPORT" in w]
+    assert w.startswith(f"dbc (line 1): {dbc.name} imports _honda_common.dbc, "
+                        "_bosch_2018.dbc"), w
+    assert "the messages defined there are missing" in w, w

@@ -541,6 +541,9 @@ class _Checker:
         self.overridden = overridden
         self.problems: list[str] = []
         self.warnings: list[str] = []
+        #: per loaded database (by id) that imports others (opendbc's CM_ "IMPORT"):
+        #: what to add to a "no message" problem
+        self.import_hints: dict[int, str] = {}
 
     def where(self, path: KeyPath) -> str:
         for i in range(len(path), -1, -1):
@@ -686,7 +689,43 @@ def _load_dbc(ck: _Checker, path: KeyPath, file: Path, strict: bool) -> Any:
     if not hasattr(db, "messages"):
         ck.error(path, f"{file} is not a CAN database")
         return None
+    imports = _dbc_imports(file)
+    them = ", ".join(imports[:3]) + (", ..." if len(imports) > 3 else "")
+    if not db.messages:
+        # one problem, not one "no message X" per mapped signal (the callers skip those)
+        if imports:
+            why = (
+                f"; it imports {them} (CM_ \"IMPORT ...\"), which cantools does not "
+                "follow: it looks like an opendbc generator template, use the generated "
+                "DBC (opendbc/dbc/*_generated.dbc)"
+            )
+        else:
+            why = (
+                ": is it a template that must be generated first (as opendbc's "
+                "dbc/generator/ files are), or a fragment of the vehicle's DBC?"
+            )
+        ck.error(path, f"{file} loads but defines no messages (no BO_ entry){why}")
+        return None
+    if imports:
+        what = (
+            f"{file.name} imports {them} (CM_ \"IMPORT ...\"), which cantools does not "
+            "follow: the messages defined there are missing (opendbc's generated DBC has them)"
+        )
+        ck.warn(path, what)
+        ck.import_hints[id(db)] = what
     return db
+
+
+def _dbc_imports(file: Path) -> list[str]:
+    """The files a DBC imports with opendbc's ``CM_ "IMPORT name";`` lines (which cantools
+    reads as comments), in order; [] for any other file."""
+    import re
+
+    try:
+        text = file.read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        return []
+    return re.findall(r'^\s*CM_\s+"IMPORT\s+([^"]+?)\s*"\s*;', text, flags=re.MULTILINE)
 
 
 def _find_message(ck: _Checker, db: Any, ref: Any, path: KeyPath) -> Any:
@@ -697,12 +736,16 @@ def _find_message(ck: _Checker, db: Any, ref: Any, path: KeyPath) -> Any:
         for m in db.messages:
             if m.frame_id == ref:
                 return m
-        ck.error(path, f"no message with frame ID 0x{ref:X} in the DBC")
+        hint = f" ({ck.import_hints[id(db)]})" if id(db) in ck.import_hints else ""
+        ck.error(path, f"no message with frame ID 0x{ref:X} in the DBC{hint}")
         return None
     for m in db.messages:
         if m.name == ref:
             return m
-    ck.error(path, f"no message {ref!r} in the DBC" + _suggest(ref, (m.name for m in db.messages)))
+    hint = _suggest(ref, (m.name for m in db.messages))
+    if id(db) in ck.import_hints:
+        hint += f" ({ck.import_hints[id(db)]})"
+    ck.error(path, f"no message {ref!r} in the DBC{hint}")
     return None
 
 
