@@ -740,3 +740,73 @@ def test_an_ungenerated_opendbc_template_is_named_as_such(tmp_path: Path) -> Non
     assert w.startswith(f"dbc (line 1): {dbc.name} imports _honda_common.dbc, "
                         "_bosch_2018.dbc"), w
     assert "the messages defined there are missing" in w, w
+
+
+UNFLAGGED_EXT_DBC = """VERSION ""
+NS_ :
+BS_:
+BU_: ECU
+BO_ 419358016 KINEMATICS: 8 ECU
+ SG_ W_FL : 7|16@0+ (0.01,0) [0|600] "rad/s" ECU
+ SG_ W_FR : 23|16@0+ (0.01,0) [0|600] "rad/s" ECU
+BO_ 1024 OTHER: 8 ECU
+ SG_ X : 0|8@1+ (1,0) [0|255] "" ECU
+BA_DEF_ BO_ "GenMsgCycleTime" INT 0 65535;
+CM_ SG_ 419358016 W_FL "front left";
+BA_ "GenMsgCycleTime" BO_ 419358016 20;
+VAL_ 1024 X 1 "one";
+"""
+
+
+def test_a_29_bit_id_without_the_extended_flag_is_taken_as_extended(tmp_path: Path) -> None:
+    """cantools refuses the whole DBC (strict or not: "Standard frame id 0x18fee540 is
+    more than 11 bits"), as for two IDs of opendbc's Honda DBCs; an 11-bit ID cannot be
+    that large, so the ID is read as 29-bit, with a warning, and its frames are used."""
+    import cantools
+
+    from tfdaemon.canio.codec import Codec
+
+    (tmp_path / "honda.dbc").write_text(UNFLAGGED_EXT_DBC)
+    for strict in (True, False):
+        with pytest.raises(Exception, match="is more than 11 bits in message KINEMATICS"):
+            cantools.database.load_file(str(tmp_path / "honda.dbc"), strict=strict)
+    text = (
+        "dbc: honda.dbc\nalarm: {enabled: false}\nsignals:\n  torque: none\n"
+        "  speed: {FL: {message: KINEMATICS, signal: W_FL}, FR: {message: KINEMATICS, "
+        "signal: W_FR}}\n  integrity: {KINEMATICS: {timeout_periods: 5}}\n"
+    )
+    cfg = parse_config(text, base_dir=tmp_path)
+    assert cfg.warnings[0] == (
+        "dbc (line 1): KINEMATICS has the frame ID 0x18FEE540, more than 11 bits, but "
+        "honda.dbc does not mark it extended (a DBC writes a 29-bit ID with bit 31 set, "
+        "BO_ 2566841664): it is taken as a 29-bit ID"
+    ), cfg.warnings
+    msg = cfg.db.get_message_by_name("KINEMATICS")
+    assert (msg.frame_id, msg.is_extended_frame, msg.cycle_time) == (0x18FEE540, True, 20)
+    assert msg.get_signal_by_name("W_FL").comment == "front left"  # references follow
+    assert cfg.db.get_message_by_name("OTHER").is_extended_frame is False
+    codec = Codec.from_config(cfg)
+    assert codec.can_filters() == [{"can_id": 0x18FEE540, "can_mask": 0x1FFFFFFF,
+                                    "extended": True}]
+    data = bytes.fromhex("03E807D000000000")
+    out = codec.decode(0x18FEE540, data, 0.0, is_extended=True)  # the bus's frame
+    assert out is not None and out.omega_rad_s[:2] == pytest.approx((10.0, 20.0))
+
+
+def test_an_unflagged_29_bit_id_and_another_problem_reports_the_other(tmp_path: Path) -> None:
+    (tmp_path / "ovl.dbc").write_text(
+        UNFLAGGED_EXT_DBC + 'BO_ 12 FOO: 8 ECU\n SG_ A : 0|16@1+ (1,0) [0|0] "km/h" ECU\n'
+        ' SG_ B : 8|8@1+ (1,0) [0|0] "" ECU\n'
+    )
+    text = (
+        "dbc: ovl.dbc\nsignals: {speed: {FL: {message: KINEMATICS, signal: W_FL}}, "
+        "torque: none}\n"
+    )
+    (p,) = problems_of(text, base=tmp_path)
+    assert p.startswith(f"dbc (line 1): cannot load DBC {tmp_path.resolve()}/ovl.dbc: "), p
+    assert "overlapping" in p and p.endswith("(it loads with dbc_strict: false)"), p
+    cfg = parse_config(
+        text + "dbc_strict: false\nalarm: {enabled: false}\n", base_dir=tmp_path
+    )
+    assert cfg.db.get_message_by_name("KINEMATICS").is_extended_frame
+    assert any("KINEMATICS has the frame ID 0x18FEE540" in w for w in cfg.warnings)

@@ -669,23 +669,28 @@ def _ok(*values: Any) -> bool:
 
 def _load_dbc(ck: _Checker, path: KeyPath, file: Path, strict: bool) -> Any:
     """Load a DBC (or any cantools format) or report why not; returns None on failure."""
-    import cantools
-
     if not file.is_file():
         ck.error(path, f"DBC file not found: {file}")
         return None
     try:
-        db = cantools.database.load_file(str(file), strict=strict)
+        db, unflagged = _cantools_load(file, strict)
     except Exception as err:  # cantools raises many types; report its message
         hint = ""
         if strict:
             try:
-                cantools.database.load_file(str(file), strict=False)
+                _cantools_load(file, False)
                 hint = " (it loads with dbc_strict: false)"
             except Exception:
                 pass
         ck.error(path, f"cannot load DBC {file}: {err}{hint}")
         return None
+    for m in unflagged:
+        ck.warn(
+            path,
+            f"{m.name} has the frame ID 0x{m.frame_id:X}, more than 11 bits, but {file.name} "
+            "does not mark it extended (a DBC writes a 29-bit ID with bit 31 set, "
+            f"BO_ {m.frame_id | 0x80000000}): it is taken as a 29-bit ID",
+        )
     if not hasattr(db, "messages"):
         ck.error(path, f"{file} is not a CAN database")
         return None
@@ -714,6 +719,50 @@ def _load_dbc(ck: _Checker, path: KeyPath, file: Path, strict: bool) -> Any:
         ck.warn(path, what)
         ck.import_hints[id(db)] = what
     return db
+
+
+#: Where a DBC names a message by its ID: ``BO_ 123``, ``CM_ BO_ 123``, ``CM_ SG_ 123``,
+#: ``BA_ "x" BO_ 123``, ``VAL_ 123``, ...
+_DBC_ID_REF = r"\b(BO_|SG_|VAL_|SIG_VALTYPE_|BO_TX_BU_|SG_MUL_VAL_|SIG_GROUP_)(\s+)(\d+)\b"
+
+
+def _cantools_load(file: Path, strict: bool) -> tuple[Any, list[Any]]:
+    """cantools' database of ``file``, and the messages of it whose ID the DBC writes as
+    more than 11 bits without the extended flag (bit 31 of the ``BO_`` ID).
+
+    cantools refuses such a DBC whole, strict or not ("Standard frame id ... is more
+    than 11 bits"); opendbc's Honda DBCs have some. An 11-bit ID cannot exceed 0x7FF,
+    so those IDs are read as the 29-bit IDs they are (the flag is set wherever the DBC
+    names the message by ID) and the DBC loaded again.
+
+    Raises:
+        Exception: what cantools raises for the file (with those IDs read as 29-bit).
+    """
+    import re
+
+    import cantools
+
+    try:
+        return cantools.database.load_file(str(file), strict=strict), []
+    except Exception as err:
+        if "is more than 11 bits" not in str(err) or file.suffix.lower() != ".dbc":
+            raise
+        try:
+            text = file.read_text(encoding="cp1252", errors="replace")
+        except OSError:
+            raise err from None
+        ids = {int(n) for n in re.findall(r"^\s*BO_\s+(\d+)\s", text, flags=re.MULTILINE)}
+        bad = {n for n in ids if 0x7FF < n < 0x80000000}
+
+        def flag(m: re.Match[str]) -> str:
+            n = int(m.group(3))
+            return m.group(0) if n not in bad else f"{m.group(1)}{m.group(2)}{n | 0x80000000}"
+
+        # (the same lines: a problem that remains is reported at its line)
+        db: Any = cantools.database.load_string(
+            re.sub(_DBC_ID_REF, flag, text), database_format="dbc", strict=strict
+        )
+        return db, [m for m in db.messages if m.is_extended_frame and m.frame_id in bad]
 
 
 def _dbc_imports(file: Path) -> list[str]:
