@@ -594,21 +594,8 @@ def test_the_suv_config_is_the_shipped_defaults_but_its_vehicle() -> None:
 # Issue 20: a mapping that works the first time
 # --------------------------------------------------------------------------
 
-FD_DBC = """VERSION ""
-NS_ :
-BS_:
-BU_: ABS
-BO_ 1069 WheelSpeed: 8 ABS
- SG_ WhlFl_W_Meas : 7|16@0+ (0.01,0) [0|600] "rad/s" ABS
-BO_ 1070 LongFd: 16 ABS
- SG_ Whl_W : 7|16@0+ (0.01,0) [0|600] "rad/s" ABS
-BA_DEF_ BO_ "VFrameFormat" ENUM "StandardCAN","ExtendedCAN","reserved","reserved","reserved",\
-"reserved","reserved","reserved","reserved","reserved","reserved","reserved","reserved",\
-"reserved","StandardCAN_FD","ExtendedCAN_FD";
-BA_DEF_DEF_ "VFrameFormat" "StandardCAN";
-BA_ "VFrameFormat" BO_ 1069 14;
-BA_ "VFrameFormat" BO_ 1070 14;
-"""
+#: the same fixture as tests/canio/test_codec.py's (a 16-byte message besides)
+FD_DBC = (REPO / "tests" / "files" / "dbc" / "ford-fd-flagged-8-byte.dbc").read_text()
 
 
 def test_an_fd_flagged_8_byte_message_is_a_warning_not_a_call_for_bus_fd(

@@ -458,24 +458,8 @@ def test_any_payload_real_dbcs(request, which, data) -> None:
 
 #: opendbc's Ford DBCs flag every message CAN FD (VFrameFormat 14, StandardCAN_FD), also
 #: 8-byte ones whose frames are classic on the car's bus.
-FD_FLAGGED_DBC = """VERSION ""
-NS_ :
-BS_:
-BU_: ABS
-BO_ 1069 WheelSpeed: 8 ABS
- SG_ WhlFl_W_Meas : 7|16@0+ (0.01,0) [0|600] "rad/s" ABS
- SG_ WhlFr_W_Meas : 23|16@0+ (0.01,0) [0|600] "rad/s" ABS
- SG_ WhlRl_W_Meas : 39|16@0+ (0.01,0) [0|600] "rad/s" ABS
- SG_ WhlRr_W_Meas : 55|16@0+ (0.01,0) [0|600] "rad/s" ABS
-BO_ 1070 LongFd: 16 ABS
- SG_ Whl_W : 7|16@0+ (0.01,0) [0|600] "rad/s" ABS
-BA_DEF_ BO_ "VFrameFormat" ENUM "StandardCAN","ExtendedCAN","reserved","reserved","reserved",\
-"reserved","reserved","reserved","reserved","reserved","reserved","reserved","reserved",\
-"reserved","StandardCAN_FD","ExtendedCAN_FD";
-BA_DEF_DEF_ "VFrameFormat" "StandardCAN";
-BA_ "VFrameFormat" BO_ 1069 14;
-BA_ "VFrameFormat" BO_ 1070 14;
-"""
+FD_FLAGGED_DBC = (Path(__file__).resolve().parents[1] / "files" / "dbc"
+                  / "ford-fd-flagged-8-byte.dbc").read_text()
 
 FD_FLAGGED_SPEEDS = """  speed:
     FL: {message: WheelSpeed, signal: WhlFl_W_Meas}
