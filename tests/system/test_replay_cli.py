@@ -151,18 +151,13 @@ def test_classic_frames_of_an_fd_flagged_message_are_used_and_said_so(
     Replay uses them (it rejected all as fd_mismatch) and says once that it did."""
     import json
 
+    # WheelSpeed: 8 bytes, FD-flagged, four 16-bit big-endian speeds at 7 + 16 i
     (tmp_path / "ford.dbc").write_text(
-        'VERSION ""\nNS_ :\nBS_:\nBU_: ABS\nBO_ 1069 WheelSpeed: 8 ABS\n'
-        + "".join(f' SG_ W_{w} : {7 + 16 * i}|16@0+ (0.01,0) [0|600] "rad/s" ABS\n'
-                  for i, w in enumerate(("FL", "FR", "RL", "RR")))
-        + 'BA_DEF_ BO_ "VFrameFormat" ENUM "StandardCAN","ExtendedCAN"'
-        + ',"reserved"' * 12 + ',"StandardCAN_FD","ExtendedCAN_FD";\n'
-        'BA_DEF_DEF_ "VFrameFormat" "StandardCAN";\nBA_ "VFrameFormat" BO_ 1069 14;\n'
-    )
+        (REPO / "tests" / "files" / "dbc" / "ford-fd-flagged-8-byte.dbc").read_text())
     cfg = tmp_path / "ford.yaml"
     cfg.write_text(
         "dbc: ford.dbc\nalarm: {enabled: false}\nsignals:\n  torque: none\n  speed:\n"
-        + "".join(f"    {w}: {{message: WheelSpeed, signal: W_{w}}}\n"
+        + "".join(f"    {w}: {{message: WheelSpeed, signal: Whl{w.title()}_W_Meas}}\n"
                   for w in ("FL", "FR", "RL", "RR"))
     )
     log = tmp_path / "ford.log"
