@@ -497,6 +497,11 @@ def test_fd_flagged_message_is_decoded_from_classic_frames_with_one_warning(
     # real FD frames of it are decoded too (and are not counted as classic)
     assert codec.decode(0x42D, data, 1.0, is_fd=True) is not None
     assert codec.fd_as_classic == {"WheelSpeed": 5}
+    # a classic frame rejected whole (every speed all ones: not available) was not
+    # decoded: it is a rejection, not one more classic frame decoded
+    assert codec.decode(0x42D, b"\xff" * 8, 1.01) is None
+    assert rejected(codec) == {"sna": 1}
+    assert codec.fd_as_classic == {"WheelSpeed": 5}
 
 
 def test_frame_format_says_which_frames_are_decoded(

@@ -527,8 +527,6 @@ class Codec:
         except (TypeError, ValueError):
             rej["decode_error"] += 1
             return None
-        if p.classic_of_fd and not is_fd:
-            self._classic_of_fd(p)
         if p.checksum is not None:
             idx, fn = p.checksum
             if fn(p.frame_id, d, idx) != d[idx]:
@@ -604,11 +602,13 @@ class Codec:
             for wi in self._zero_torque:
                 if omega[wi] is not None:
                     torque[wi] = 0.0
+        if not got and first_bad is not None:
+            self.rejections[first_bad] += 1
+            return None
+        if p.classic_of_fd and not is_fd:
+            self._classic_of_fd(p)  # counted once accepted: used now, or held below
         if not got:
-            if first_bad is not None:
-                self.rejections[first_bad] += 1
-            else:
-                self.held += 1  # a torque part, stored until the wheel's other parts come
+            self.held += 1  # a torque part, stored until the wheel's other parts come
             return None
         self.accepted += 1
         return WheelInputs(
