@@ -360,6 +360,21 @@ def _sensor(rng: np.random.Generator) -> tuple[dict[str, float], SensorSpec]:
     return d, spec
 
 
+def _loaded_wheel(rng: np.random.Generator, braking: bool, axle: str, f_brake: float
+                  ) -> tuple[int, float]:
+    """A wheel that carries load in a manoeuvre, and its share of the total force:
+    braking, a front wheel three times in four (``f_brake / 2``), else a rear one
+    (``(1 - f_brake) / 2``); driving, a wheel of the driven axle (0.5, or 0.25 with
+    all-wheel drive)."""
+    if braking:
+        front = rng.random() < 0.75
+        wheel = int(rng.integers(2)) + (0 if front else 2)
+        return wheel, f_brake / 2 if front else (1 - f_brake) / 2
+    driven = {"front": (0, 1), "rear": (2, 3), "all": (0, 1, 2, 3)}[axle]
+    wheel = int(driven[int(rng.integers(len(driven)))])
+    return wheel, 0.25 if axle == "all" else 0.5
+
+
 def _jump_at_limit(
     rng: np.random.Generator, params: ModelParams, base: pr.PiecewiseLinear,
     variation: pr.RoadVariation, man: Sequence[tuple[float, float]], acc: Sequence[float],
@@ -384,14 +399,7 @@ def _jump_at_limit(
     else:
         a, t_on = 0.0, float(rng.uniform(8.0, duration - 8.0))
     t_on = min(t_on, duration - 6.0)
-    if a < 0:
-        front = rng.random() < 0.75
-        wheel = int(rng.integers(2)) + (0 if front else 2)
-        share = f_brake / 2 if front else (1 - f_brake) / 2
-    else:
-        driven = {"front": (0, 1), "rear": (2, 3), "all": (0, 1, 2, 3)}[axle]
-        wheel = int(driven[int(rng.integers(len(driven)))])
-        share = 0.25 if axle == "all" else 0.5
+    wheel, share = _loaded_wheel(rng, a < 0, axle, f_brake)
     demand = abs(a) * share * 4.0 / GRAVITY_M_S2
     theta_now = float(base(t_on))
     need = params.tire.mu_s / (0.8 * demand) - theta_now if demand > 0 else 99.0
@@ -422,15 +430,8 @@ def _first_slip_trip(
     mu_s = params.tire.mu_s
     brake_man = rng.random() < 2 / 3
     after_stop = rng.random() < 1 / 3
-    if brake_man:
-        front = rng.random() < 0.75
-        wheel = int(rng.integers(2)) + (0 if front else 2)
-        share = f_brake / 2 if front else (1 - f_brake) / 2
-        top_share = max(f_brake, 1 - f_brake) / 2
-    else:
-        driven = {"front": (0, 1), "rear": (2, 3), "all": (0, 1, 2, 3)}[axle]
-        wheel = int(driven[int(rng.integers(len(driven)))])
-        share = top_share = 0.25 if axle == "all" else 0.5
+    wheel, share = _loaded_wheel(rng, brake_man, axle, f_brake)
+    top_share = max(f_brake, 1 - f_brake) / 2 if brake_man else share
     grip_old = mu_s / theta_old
     # the most loaded wheel carries U(0.55, 0.85) of its grip
     a = float(rng.uniform(0.55, 0.85)) * grip_old * g / (4.0 * top_share)
