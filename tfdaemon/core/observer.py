@@ -388,8 +388,8 @@ class WheelObserver:
     """
 
     __slots__ = (
-        "_u_prev", "_y_prev", "grip_bounds", "m", "residual_rad_s", "theta_hat", "x1",
-        "x1_meas", "x2_m_s", "x3_m_s",
+        "_u_prev", "_y_prev", "grip_bounds", "m", "mu_meas", "residual_rad_s", "theta_hat",
+        "x1", "x1_meas", "x2_m_s", "x3_m_s",
     )
 
     def __init__(self, model: ObserverModel, theta0: float, omega0_rad_s: float = 0.0) -> None:
@@ -400,6 +400,7 @@ class WheelObserver:
         self.x3_m_s = 0.0
         self.residual_rad_s = 0.0
         self.x1_meas = 0.0
+        self.mu_meas = 0.0
         self.grip_bounds = 0
         self._y_prev: float | None = None
         self._u_prev: float | None = None
@@ -411,6 +412,7 @@ class WheelObserver:
         self.x3_m_s = 0.0
         self.residual_rad_s = 0.0
         self.x1_meas = 0.0
+        self.mu_meas = 0.0
         self._y_prev = self._u_prev = None
 
     def step(
@@ -479,6 +481,7 @@ class WheelObserver:
         a = 1.0 - math.exp(-dt_s / m.grip_tau_s)
         x1 = self.x1_meas + a * (mu - self.x1_meas)
         self.x1_meas = x1
+        self.mu_meas = mu
         lim = abs(x1)
         if rolling and m.grip_bound_on and th * lim * (1.0 + m.grip_trigger) > m.mu_s:
             th = max(m.mu_s / (lim * (1.0 + m.grip_margin)), m.theta_min)  # with headroom
