@@ -163,6 +163,9 @@ rules:
   #                             # the band raise SHIFT_FAULT (not in the paper); 0: off
   breakaway_gain_readings: 1    # this many steps of more grip in a row (against an axle
   #                             # mate that reads less) raise JUMP_FAULT; 0: off
+  slide_error: 0.1              # the slide test: a lone slip whose sliding friction reads
+  #                             # theta (1 + this) above the rolling bound raises JUMP_FAULT
+  #                             # (the reading's relative error; docs/detection.md); 0: off
   excitation_hold_s: 0.5        # rule 2 judges theta_hat this long after excitation [s]
   stale_timeout_s: 0.1          # no speed sample for this long: the wheel is STALE [s]
 

@@ -346,6 +346,7 @@ class RulesConfig:
     breakaway_theta_max: float = _RULE_DEFAULTS["breakaway_theta_max"]
     breakaway_band_readings: int = _RULE_DEFAULTS["breakaway_band_readings"]
     breakaway_gain_readings: int = _RULE_DEFAULTS["breakaway_gain_readings"]
+    slide_error: float = _RULE_DEFAULTS["slide_error"]
 
     def to_rule_params(self, theory_threshold_rad_s: float | None = None) -> RuleParams:
         """The core :class:`RuleParams`, with ``"theory"`` replaced by the given value.
@@ -1396,7 +1397,8 @@ def _rules(ck: _Checker, raw: Any) -> RulesConfig | None:
         for n in ("excitation_min_slip_m_s", "excitation_hold_s", "stale_timeout_s",
                   "min_speed_m_s", "arm_learning_s", "common_mode_hold_s", "lone_slip_min_s",
                   "breakaway_dtheta_min", "breakaway_drift_per_s",
-                  "breakaway_step_at_once_dtheta", "breakaway_step_at_once_ratio")
+                  "breakaway_step_at_once_dtheta", "breakaway_step_at_once_ratio",
+                  "slide_error")
     ]
     if _ok(floats[2]) and floats[2] == 0:
         ck.error((*path, "stale_timeout_s"), "must be > 0")
@@ -1437,6 +1439,7 @@ def _rules(ck: _Checker, raw: Any) -> RulesConfig | None:
         breakaway_theta_max=reading_max,
         breakaway_band_readings=band_n,
         breakaway_gain_readings=gain_n,
+        slide_error=floats[11],
     )
 
 

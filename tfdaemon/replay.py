@@ -188,6 +188,11 @@ class Replayer:
             # of the shift alarms, those the breakaway band raised (not rule 2's theta_hat)
             "breakaway_band_alarms": {w: self.engine.band_alarms[i]
                                       for i, w in enumerate(WHEELS)},
+            # of the jump alarms, those the slide test raised at a lone slip
+            "slide_alarms": {w: self.engine.slide_alarms[i] for i, w in enumerate(WHEELS)},
+            # the largest sliding reading over the rolling bound outside vehicle events
+            "slide_ratio_max": {w: round(self.engine.slide_ratio_max[i], 4)
+                                for i, w in enumerate(WHEELS)},
             "final_states": {w: s.name for w, s in zip(WHEELS, self.engine.states, strict=False)},
             "final_theta_hat": {
                 w: _finite(self.engine.snapshot(i).theta_hat) for i, w in enumerate(WHEELS)

@@ -232,20 +232,26 @@ def test_the_breakaway_reading_looks_back_one_window(gains: Gains) -> None:
 
 def test_a_slip_at_the_grip_theta_hat_promised_is_not_judged(gains: Gains) -> None:
     """theta_hat 0.1 short of the threshold below the breakaway theta: the wheel only
-    reached its own limit; 0.1 beyond: a loss of grip, judged as before."""
+    reached its own limit; 0.1 beyond: a loss of grip, judged as before (the slide
+    test off). With it on, the wheel's first slip has the rolling bound to go by: it
+    carried 0.3 and slides carrying 0.3, no loss, so theta_hat's error is not judged."""
     mu_s = load_config(CONFIG).tire.mu_s
     d = load_config(CONFIG).rules.breakaway_dtheta_min
     theta_brk = mu_s / 0.3
-    near = engine_theta0(gains, theta_brk - d + 0.1)
+    near = engine_theta0(gains, theta_brk - d + 0.1, slide_error=0.0)
     assert not judged_times(run_braking(near), 0)
     assert near.lone_slips["grip_consistent"] == 1 and near.lone_slips["confirmed"] == 1
-    far = engine_theta0(gains, theta_brk - d - 0.1)
+    far = engine_theta0(gains, theta_brk - d - 0.1, slide_error=0.0)
     times = judged_times(run_braking(far), 0)
     assert times and times[0] == pytest.approx(2.05, abs=0.011)  # from the slip's start
     assert far.lone_slips["grip_consistent"] == 0
     # 0 switches the test off: the same slip as `near` is judged
-    off = engine_theta0(gains, theta_brk - d + 0.1, breakaway_dtheta_min=0.0)
+    off = engine_theta0(gains, theta_brk - d + 0.1, breakaway_dtheta_min=0.0, slide_error=0.0)
     assert judged_times(run_braking(off), 0) == times
+    bound = engine_theta0(gains, theta_brk - d - 0.1)
+    assert not judged_times(run_braking(bound), 0)
+    assert bound.lone_slips["grip_consistent"] == 1
+    assert bound.roll_bound_theta[0] == pytest.approx(theta_brk, rel=0.02)
 
 
 def test_a_vehicle_event_ends_rule_2s_hold(gains: Gains) -> None:
@@ -462,9 +468,12 @@ def test_one_step_read_in_a_lone_slip_raises_at_once(gains: Gains) -> None:
     assert raised[0].t_s == pytest.approx(eng.breakaway_t_s[0], abs=0.011)
     assert eng.breakaway_t_s[0] == pytest.approx(3.05 + cfg.rules.lone_slip_min_s, abs=0.011)
     assert eng.step_alarms == [1, 0, 0, 0]
-    eng, raised = lone_steps(gains, 0.23, breakaway_step_at_once_lone=False)
+    # (the slide test off: it judges this slip at once too, see the slide tests below)
+    eng, raised = lone_steps(gains, 0.23, breakaway_step_at_once_lone=False, slide_error=0.0)
     assert raised == [] and eng.step_alarms == [0, 0, 0, 0]
-    eng, raised = lone_steps(gains, 0.24)
+    eng, raised = lone_steps(gains, 0.23, breakaway_step_at_once_lone=False)
+    assert [e.raised_by for e in raised] == ["slide"] and eng.step_alarms == [0, 0, 0, 0]
+    eng, raised = lone_steps(gains, 0.24, slide_error=0.0)
     assert raised == [] and eng.step_alarms == [0, 0, 0, 0]
     assert eng._grip_ref[0] == eng.breakaway_theta[0]  # no step: the reference now
 
@@ -729,3 +738,123 @@ def test_describe_raise_names_the_rule_and_its_comparison() -> None:
     assert describe_raise("restored", math.nan, math.nan) == (
         "restored from the state file (latched)")
     assert describe_raise("", math.nan, math.nan) == "unknown"
+
+
+# -- the slide test (engine module doc, "The first slip") ----------------------------
+
+
+def g_of(slip_m_s: float) -> float:
+    """The Stribeck curve g(v) of config/tfdaemon.yaml's tire, eq. (1)."""
+    tire = load_config(CONFIG).tire
+    return tire.mu_c + (tire.mu_s - tire.mu_c) * math.exp(
+        -math.sqrt(abs(slip_m_s) / tire.vs_m_s))
+
+
+def ratio_range(carried: float, sliding: float, age_s: float) -> tuple[float, float]:
+    """What the slide test should read of a ``braking`` slip: theta_s / U from the
+    steady slide (SLIP_M_S, friction ``sliding``) to the worst of the 0.1 s ramp up
+    to it, where the wheel decelerates by SLIP_M_S / 0.1 s more than the vehicle with
+    the same torque, so the wheel equation carries ``J SLIP_M_S / (0.1 r^2 Fn)`` less
+    friction, at the threshold's slip; U = mu_s / carried + tau age_s."""
+    cfg = load_config(CONFIG)
+    veh = cfg.vehicle
+    drop = veh.wheel_inertia_kg_m2 * SLIP_M_S / (0.1 * veh.wheel_radius_m ** 2
+                                                 * veh.normal_force_n)
+    u = cfg.tire.mu_s / carried + cfg.band.tau_per_s * age_s
+    steady = g_of(SLIP_M_S) / sliding / u
+    ramp = g_of(cfg.rules.excitation_min_slip_m_s) / (sliding - drop) / u
+    return steady, ramp
+
+
+def first_slip(gains: Gains, carried: float, sliding: float, *, fr_slips: bool = False,
+               **rules: float) -> tuple[Engine, list]:
+    """FL rolls carrying ``carried`` until 2.9 s and ``sliding`` from then, and slips
+    at 3.0 s for 0.3 s (its first slip: no reading before it); returns the engine and
+    its JUMP_FAULT events."""
+    eng = engine_theta0(gains, 2.5, **rules)
+    events: list = []
+    for inp in braking([(0.0, carried), (2.9, sliding)], [(3.0, 3.3)], 3.8, v0_m_s=40.0,
+                       fr_slips=fr_slips):
+        events += eng.on_inputs(inp)
+    return eng, [e for e in events if e.new == WheelState.JUMP_FAULT]
+
+
+def test_a_wheel_that_slides_below_what_it_carried_raises_at_its_first_slip(
+        gains: Gains) -> None:
+    """FL carried 0.3 rolling (theta <= mu_s / 0.3 = 3.0) until 0.1 s before it slips
+    carrying 0.2 (a jump under a steady demand): theta_s = g(1 m/s) / 0.2 = 4.0, 1.33
+    times the bound aged by tau: the slide test raises at the slip's confirmation,
+    lone_slip_min_s after it began, with the ratio it read (x1_meas lags the friction
+    by sigma1 / sigma0 = 0.12 s, so by then it reads at least 0.95 of the steady
+    slide's ratio). The breakaway reading of that slip is the friction carried
+    (mu_s / 0.3 = 3.0) and the 0.1 s since: no step (in the lumped LuGre plant it is
+    the carried friction itself), and with the test off
+    nothing is raised at that slip."""
+    cfg = load_config(CONFIG)
+    eng, raised = first_slip(gains, 0.3, 0.2)
+    steady, ramp = ratio_range(0.3, 0.2, 0.1)
+    assert 1.3 < steady < ramp < 1.7
+    assert [(e.wheel, e.raised_by) for e in raised] == [(0, "slide")]
+    assert steady * 0.95 <= raised[0].value <= ramp * 1.02
+    assert raised[0].threshold == pytest.approx(1.0 + cfg.rules.slide_error)
+    # the slip crosses the threshold half-way up its 0.1 s ramp, and is confirmed
+    # lone_slip_min_s later
+    assert raised[0].t_s == pytest.approx(3.05 + cfg.rules.lone_slip_min_s, abs=0.021)
+    assert eng.slide_alarms == [1, 0, 0, 0] and eng.step_alarms == [0, 0, 0, 0]
+    assert eng.roll_bound_theta[0] == pytest.approx(cfg.tire.mu_s / 0.3, rel=0.01)
+    # the breakaway reading sees mostly what was carried: less than a step above it
+    assert 0 < eng.breakaway_theta[0] - cfg.tire.mu_s / 0.3 < cfg.rules.breakaway_dtheta_min
+    eng, raised = first_slip(gains, 0.3, 0.2, slide_error=0.0)
+    assert raised == [] and eng.slide_alarms == [0, 0, 0, 0]
+
+
+def test_a_wheel_that_slips_at_its_own_limit_raises_nothing(gains: Gains) -> None:
+    """FL carries 0.3 and slides carrying 0.3: theta_s / U is g(1 m/s) / mu_s = 0.89
+    in the steady slide (the Stribeck drop of a healthy wheel at its limit), up to
+    1.01 in the ramp, where this synthetic slip carries 0.03 less. The engine's
+    largest ratio lies there; nothing is raised."""
+    eng, raised = first_slip(gains, 0.3, 0.3)
+    assert raised == [] and eng.slide_alarms == [0, 0, 0, 0]
+    steady, ramp = ratio_range(0.3, 0.3, 0.1)
+    assert steady * 0.98 <= eng.slide_ratio_max[0] <= ramp * 1.02 < 1.1
+
+
+def test_the_slide_test_judges_no_slip_in_a_vehicle_event(gains: Gains) -> None:
+    """The same loss with FR slipping at once (two wheels: the road, or an ABS stop)
+    is no lone slip: the slide test judges nothing (healthy wheels in ABS stops on snow
+    read up to 1.23 times their bound on the tuning drives)."""
+    eng, raised = first_slip(gains, 0.3, 0.2, fr_slips=True)
+    assert all(e.raised_by != "slide" for e in raised) and eng.slide_alarms == [0, 0, 0, 0]
+    assert eng.slide_ratio_max == [0.0, 0.0, 0.0, 0.0]
+
+
+@pytest.mark.parametrize("slip_at_s", [3.0, 12.0])
+def test_the_rolling_bound_ages_by_tau(gains: Gains, slip_at_s: float) -> None:
+    """FL carries 0.3 from 0 to 0.5 s only, then 0.22, and slides carrying 0.22: the
+    bound 3.0 allows tau (0.1/s) of drift per second since. At 3.0 s it reads theta_s
+    = 3.6 against 3.25 (1.12 steady) and raises. By 12.0 s the old bound has aged past
+    what carrying 0.22 proves (mu_s / 0.22 = 4.09, tighter from 10.9 s on), and the
+    slip is a healthy wheel at its limit: nothing."""
+    cfg = load_config(CONFIG)
+    eng = engine_theta0(gains, 2.5)
+    events: list = []
+    bounds = []
+    for inp in braking([(0.0, 0.3), (0.5, 0.22)], [(slip_at_s, slip_at_s + 0.3)],
+                       slip_at_s + 0.8, v0_m_s=40.0):
+        events += eng.on_inputs(inp)
+        if inp.t_s == slip_at_s:
+            bounds.append((eng.roll_bound_theta[0], eng.roll_bound_t_s[0]))
+    raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
+    (theta_roll, t_roll), = bounds
+    if slip_at_s < 5:
+        # (x1_meas rises to 0.3 with its 0.12 s lag from 0 at start-up: 98 % by 0.5 s)
+        assert 0.4 <= t_roll <= 0.51 and theta_roll == pytest.approx(
+            cfg.tire.mu_s / 0.3, rel=0.03)
+        steady, ramp = ratio_range(0.3, 0.22, slip_at_s + 0.05 - t_roll)
+        assert steady > 1.0 + cfg.rules.slide_error
+        assert [e.raised_by for e in raised] == ["slide"]
+        assert steady * 0.98 <= raised[0].value <= ramp * 1.02
+    else:
+        assert t_roll > 10.8 and theta_roll == pytest.approx(cfg.tire.mu_s / 0.22, rel=0.01)
+        steady, ramp = ratio_range(0.22, 0.22, 0.0)
+        assert raised == [] and eng.slide_ratio_max[0] <= ramp * 1.02

@@ -146,3 +146,41 @@ def test_a_last_reading_above_the_ceiling_is_restored_but_no_reference_is(gains:
     assert eng.breakaway_theta[0] == high and eng.breakaway_t_s[0] == 5.0
     assert eng._grip_ref[0] == math.inf
 
+
+
+def test_the_rolling_bound_survives_a_restart(gains: Gains) -> None:
+    """The slide test alone (the breakaway step off): FL carried 0.3 rolling until
+    2.6 s, so its slip at 4.0 s carrying 0.2 slides below what it carried (theta_s =
+    g / 0.2 = 4.0 against 3.0 + 0.14 of drift) and raises. Restarted at 3.0 s, the
+    state file keeps the bound and its wall-clock time: the same alarm. Without it
+    the new process knows only the 0.2 it saw carried since (mu_s / 0.2 = 4.5), and
+    that slip is no loss."""
+    mu_s = load_config(CONFIG).tire.mu_s
+    rules = {"breakaway_step_readings": 0}
+    straight = engine_theta0(gains, 2.8, **rules)
+    feed(straight, frames())
+    assert straight.slide_alarms == [1, 0, 0, 0]
+    # about mu_s / 0.3 (the abrupt end of the synthetic slip at 2.3 s overshoots the
+    # measured friction by a few per cent: the bound is that much tighter)
+    assert 0.9 * mu_s / 0.3 <= straight.roll_bound_theta[0] <= mu_s / 0.3
+
+    drive = frames()
+    for restore_grip in (True, False):
+        first = engine_theta0(gains, 2.8, **rules)
+        feed(first, [f for f in drive if f.t_s < RESTART_S])
+        state = json.loads(json.dumps(first.export_state(wall_offset_s=WALL_OFFSET_S),
+                                      allow_nan=False))
+        g = state["wheels"]["FL"]["grip"]
+        assert g["roll_theta"] == pytest.approx(first.roll_bound_theta[0])
+        assert g["roll_t_wall_s"] - WALL_OFFSET_S == pytest.approx(first.roll_bound_t_s[0])
+        assert first.roll_bound_t_s[0] <= 2.61
+        second = engine_theta0(gains, 2.8, **rules)
+        if restore_grip:
+            assert second.restore_state(state, wall_offset_s=WALL_OFFSET_S - NEW_BASE_S,
+                                        now_s=RESTART_S + NEW_BASE_S) == []
+            assert second.roll_bound_t_s[0] - NEW_BASE_S == pytest.approx(
+                first.roll_bound_t_s[0])
+        else:
+            assert second.restore_state(state) == []
+        feed(second, [f for f in drive if f.t_s >= RESTART_S], NEW_BASE_S)
+        assert second.slide_alarms == ([1, 0, 0, 0] if restore_grip else [0, 0, 0, 0])

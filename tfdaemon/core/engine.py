@@ -111,10 +111,50 @@ explain, as a bias in ``vr_hat`` and the residual. So:
 * a reading above ``breakaway_theta_max`` (12, a peak friction below mu_s / 12) is no
   grip reading: an ABS release, or no torque signal. It is not the projection bound
   ``theta_max``: a tire that loses grip on snow reads 5.5-6.5;
+* the slide test (not in the paper; "The first slip" below) judges a lone slip at
+  that slip, against what the wheel carried while it rolled;
 * while a wheel slips its observer integrates with ``slip_substep_s`` steps;
 * rule 1 uses the residual against the axle mate's (``differential_residual``),
   so a bias both wheels of an axle share cancels;
 * below ``min_speed_m_s`` nothing is judged.
+
+The first slip
+--------------
+What each sample proves about a wheel's theta, from the LuGre bristle (eq. 1) and the
+friction ``x1_meas`` the observer measures through the wheel equation:
+
+* **rolling** (``|s| < excitation_min_slip_m_s``, ``s = r (omega_ref - omega)``): the
+  bristle bound ``|x1| <= mu_s / theta`` is invariant, so ``theta <= mu_s / |x1_meas|``.
+  The tightest such bound, ``theta_roll`` carried at ``t_roll``, ages with the paper's
+  disturbance bound ``|theta_dot| <= tau``:
+
+      theta(t) <= U(t) = theta_roll + tau (t - t_roll)
+
+* **sliding** (``|s|`` at least the threshold, the friction opposing the slip,
+  ``s x1_meas < 0``): the bristle settles within ``g / (theta sigma0 |vr|)``
+  (10-40 ms at 0.5 m/s for the car) to ``|x1| = g(vr) / theta``, so the slip reads
+
+      theta_s = g(|s|) / |x1_meas|,   g(v) = mu_c + (mu_s - mu_c) exp(-sqrt(|v| / v_s))
+
+  (the reference speed stands in for the vehicle's, so ``|s|`` is ``|vr|``; g moves
+  by 7 % between 0.5 and 3 m/s, so that error is small). The exact inversion of eq. (1)
+  with the measured ``zdot`` gave the same decisions on the tuning drives, so the
+  steady-state reading is used.
+
+A healthy wheel that slips has reached its own limit: it carried ``mu_s / theta`` just
+before, so ``theta_s <= U`` within the reading's error. A wheel whose grip dropped
+slides below the friction it carried moments before: ``theta_s > U``. The **slide
+test**: ``jump_trigger_samples`` sliding readings in a row, outside vehicle events,
+above ``(1 + slide_error) U`` mark the lone slip, and a marked lone slip raises
+JUMP_FAULT when it is confirmed (``lone_slip_min_s``; no other wheel slipped within
+``common_mode_hold_s``: the road under an axle makes both of its wheels slip). The
+bristle holds its force at ``vr = 0`` (``zdot = vr - ...``), so the breakaway reading
+``mu_s / max |x1|`` of a jump under a steady demand equals the rolling bound, and the
+loss shows only in the sliding friction: without this test such a jump is caught at
+the wheel's second slip. Measured on tuning seed 1 (120 first-slip drives, ABS
+variety): the first lone slips of the identifiable jumps read ``theta_s / U`` of
+1.1-2.7, healthy lone slips at most 0.95; in vehicle events healthy slips read up to
+1.23 (ABS on snow), so the test judges lone slips only.
 
 A tire fault shows exactly as one wheel slipping against the others. Cornering
 makes inner and outer wheels differ by about track/radius: the slip threshold
@@ -354,6 +394,28 @@ class Engine:
         self.band_alarms = [0] * len(WHEELS)
         #: per wheel, the lone slips rule 1 did not judge (the breakaway test)
         self.grip_consistent = [0] * len(WHEELS)
+        # The slide test (module doc, "The first slip"): the rolling bound, the tightest
+        # mu_s / |x1_meas| of the wheel's rolling samples (theta <= it then) and when,
+        # aged by the paper's tau; the sliding readings' window, the last
+        # jump_trigger_samples - 1 ratios of g(|s|) / |x1_meas| to the aged bound
+        self._tau_per_s = float(band.tau_per_s)
+        e = float(rules.slide_error)
+        self._slide_limit = 1.0 + e if e > 0.0 else math.inf  # 0: off
+        self._slide_n = max(1, int(rules.jump_trigger_samples))
+        #: per wheel, the rolling bound on theta (inf: none) and when it was carried
+        self.roll_bound_theta = [math.inf] * len(WHEELS)
+        self.roll_bound_t_s = [-math.inf] * len(WHEELS)
+        self._slide_win: list[list[float]] = [[] for _ in WHEELS]
+        self._slide_hit = [False] * len(WHEELS)  # the test passed in this lone slip
+        self._slide_hit_ratio = [0.0] * len(WHEELS)
+        #: per wheel, the latest sliding reading g(|s|) / |x1_meas| (inf: none yet)
+        self.slide_theta = [math.inf] * len(WHEELS)
+        #: per wheel, the largest ratio of jump_trigger_samples sliding readings in a
+        #: row to the aged rolling bound, in slips outside vehicle events (the healthy
+        #: spread of the reading on fault-free drives; tfdaemon evaluate reports it)
+        self.slide_ratio_max = [0.0] * len(WHEELS)
+        #: per wheel, the jump alarms raised by the slide test (not rule 1)
+        self.slide_alarms = [0] * len(WHEELS)
         # per wheel and rule (indexed by Rule), what raised its alarm last (a RAISERS
         # name), the quantity it compared and its threshold (see raised_by())
         self._raised_by: list[list[str]] = [["", "", ""] for _ in WHEELS]
@@ -536,6 +598,7 @@ class Engine:
         elif excited and start is None:
             self._alone_since[i] = start = t
             self._episode_confirmed[i] = False
+            self._slide_hit[i] = False
             self._episode_judged[i] = True
             self.slip_theta_hat[i] = obs.theta_hat if obs is not None else self.theta0
         confirmed = False
@@ -579,6 +642,8 @@ class Engine:
             self._x1_bucket_t[i] = t
         if x1a > self._x1_peak[i]:
             self._x1_peak[i] = x1a
+        if n_live >= 3 and moving:
+            self._slide_test(i, t, meas, obs.x1_meas, rolling, excited)
         self.t_last[i] = t
         self.samples[i] += 1
         judged = residual
@@ -609,6 +674,81 @@ class Engine:
         if upd.state == self._state[i]:
             return None
         return self._transition(i, t, upd.state)
+
+    def _slide_test(self, i: int, t: float, s_m_s: float, x1: float, rolling: bool,
+                    alone: bool) -> None:
+        """The rolling bound and the slide test of wheel ``i`` at ``t`` (module doc).
+
+        ``s_m_s`` is the measured slip ``r (omega_ref - omega)``, ``x1`` the measured
+        bristle friction, ``rolling``/``alone`` whether the wheel rolls, or slips
+        outside a vehicle event. A rolling sample tightens the bound
+        ``theta <= mu_s / |x1|``; a sliding one, with the friction opposing the slip,
+        reads ``theta_s = g(|s|) / |x1|``; ``jump_trigger_samples`` readings in a row
+        above ``(1 + slide_error)`` times the bound aged by ``tau`` mark the lone
+        slip, and a marked lone slip raises JUMP_FAULT once it is confirmed."""
+        self._slide_read(i, t, s_m_s, x1, rolling, alone)
+        if self._slide_hit[i] and self._episode_confirmed[i]:
+            self._slide_hit[i] = False
+            if self.rules[i].raise_jump():
+                self.alarms[(i, Rule.JUMP)] += 1
+                self.slide_alarms[i] += 1
+                self._note_raise(i, Rule.JUMP, "slide", self._slide_hit_ratio[i],
+                                 self._slide_limit)
+
+    def _roll_bound(self, i: int, t: float) -> float:
+        """Wheel ``i``'s rolling bound on theta aged to ``t``: ``theta_roll + tau (t -
+        t_roll)``; inf without one."""
+        rt = self.roll_bound_t_s[i]
+        if rt == -math.inf or rt > t:
+            return math.inf
+        return self.roll_bound_theta[i] + self._tau_per_s * (t - rt)
+
+    def _slide_read(self, i: int, t: float, s_m_s: float, x1: float, rolling: bool,
+                    alone: bool) -> None:
+        """The reading half of :meth:`_slide_test`: the bound, the window, the mark."""
+        m = self.model
+        x1a = abs(x1)
+        win = self._slide_win[i]
+        tau = self._tau_per_s
+        rt = self.roll_bound_t_s[i]
+        if rt > t:  # the time base went backwards: the bound is from another time
+            self.roll_bound_theta[i] = math.inf
+            self.roll_bound_t_s[i] = rt = -math.inf
+        if rolling:
+            win.clear()
+            if x1a > 0.0:
+                b = m.mu_s / x1a
+                if rt == -math.inf or b < self.roll_bound_theta[i] + tau * (t - rt):
+                    self.roll_bound_theta[i] = b
+                    self.roll_bound_t_s[i] = t
+            return
+        if not (alone and s_m_s * x1 < 0.0):  # (sliding: the friction opposes the slip)
+            win.clear()
+            return
+        g = m.mu_c + m.dmu * math.exp(-math.sqrt(abs(s_m_s) * m.inv_vs))
+        theta_s = g / x1a
+        self.slide_theta[i] = theta_s
+        if rt == -math.inf or theta_s > self._reading_max:
+            win.clear()
+            return
+        ratio = theta_s / (self.roll_bound_theta[i] + tau * (t - rt))
+        n = self._slide_n
+        full = len(win) >= n - 1
+        low = ratio
+        for v in win:
+            if v < low:
+                low = v
+        win.append(ratio)
+        if len(win) > n - 1:
+            del win[0]
+        if not full:
+            return
+        if low > self.slide_ratio_max[i]:
+            self.slide_ratio_max[i] = low
+        if low > self._slide_limit and self._alone_since[i] is not None:
+            if not self._slide_hit[i] or low > self._slide_hit_ratio[i]:
+                self._slide_hit_ratio[i] = low
+            self._slide_hit[i] = True
 
     def _grip_reading(self, i: int) -> float:
         """``mu_s / max |x1_meas|`` of wheel ``i`` over the last breakaway window."""
@@ -802,11 +942,24 @@ class Engine:
           new theta, the next slips are judged against the old grip, not against the
           first reading of the new one.
 
+        The first reading of a wheel has no reference: it counts as a loss only if
+        the slide test marked the slip, when the wheel has a rolling bound (it carried
+        at least ``mu_s / breakaway_theta_max`` while it rolled; with the slide test
+        on): otherwise rule 1 would judge theta_hat's error on a road the wheel has not
+        slipped on yet (measured on the fault-free ``limit`` drives of tuning seed 1:
+        3 rule-1 alarms in 60 drives on snow without this).
         A slip that fails either is ``grip_consistent``: its held samples are dropped.
         No friction measured (no torque signal): judged. Either way the reading is kept
         (``breakaway_theta``, ``breakaway_t_s``).
         """
+        first = self._grip_ref[i] == math.inf  # no reading to judge this one against
         loss = self._read_grip(i, t, True)  # the reference now, unless it was a step
+        if (first and loss and self._slide_limit < math.inf and not self._slide_hit[i]
+                and self._roll_bound(i, t) <= self._reading_max):
+            # but the wheel carried friction while it rolled, and the slide test found no
+            # loss against it: the wheel reached its own limit (rule 1 would judge
+            # theta_hat's error on a road it has not learnt yet)
+            loss = False
         d = self._breakaway_dtheta
         lost = d <= 0.0 or (loss and self.breakaway_theta[i] - self.slip_theta_hat[i] >= d)
         if not lost:
@@ -917,6 +1070,7 @@ class Engine:
                 self._step_run[i] = 0
                 self._band_run[i] = 0
                 self._gain_run[i] = 0
+                self._slide_hit[i] = False
 
     # -- persistence (plain data; the edge writes it atomically) ---------------
 
@@ -942,9 +1096,11 @@ class Engine:
     def _grip_state(self, i: int, wall_offset_s: float) -> dict[str, Any]:
         """Wheel ``i``'s grip readings for the state file: the reference of its next
         slip (``ref_theta`` read at ``ref_t_wall_s``), its last reading (``last_theta``
-        at ``last_t_wall_s``) and the readings in a row of the step, gain and band
-        tests. Times are wall-clock [s] (this time base plus ``wall_offset_s``): the
-        time base of the next process is another. None: no such reading."""
+        at ``last_t_wall_s``), its rolling bound (``roll_theta`` carried at
+        ``roll_t_wall_s``; the slide test ages it from then) and the readings in a row
+        of the step, gain and band tests. Times are wall-clock [s] (this time base plus
+        ``wall_offset_s``): the time base of the next process is another. None: no such
+        reading."""
 
         def reading(theta: float, t: float) -> tuple[float | None, float | None]:
             if math.isfinite(theta) and math.isfinite(t):
@@ -953,7 +1109,10 @@ class Engine:
 
         ref, ref_t = reading(self._grip_ref[i], self._grip_ref_t[i])
         last, last_t = reading(self.breakaway_theta[i], self.breakaway_t_s[i])
+        roll, roll_t = reading(self.roll_bound_theta[i], self.roll_bound_t_s[i])
         return {
+            "roll_theta": roll,
+            "roll_t_wall_s": roll_t,
             "ref_theta": ref,
             "ref_t_wall_s": ref_t,
             "last_theta": last,
@@ -1058,6 +1217,9 @@ class Engine:
         last = reading("last", math.inf)  # a reading above the ceiling is shown too
         if last is not None:
             self.breakaway_theta[i], self.breakaway_t_s[i] = last
+        roll = reading("roll", math.inf)  # the rolling bound (the slide test)
+        if roll is not None:
+            self.roll_bound_theta[i], self.roll_bound_t_s[i] = roll
         for key, row in (("step_run", self._step_run), ("gain_run", self._gain_run),
                          ("band_run", self._band_run)):
             n = g.get(key, 0)

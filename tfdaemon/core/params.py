@@ -399,6 +399,12 @@ class RuleParams:
             wheel's reference, that was no gain of its own and shows ``g`` less grip
             (a jump down in theta); ``g`` is ``breakaway_step_at_once_dtheta``, at
             least ``breakaway_dtheta_min``; 0: off.
+        slide_error: the slide test (not in the paper; see :mod:`tfdaemon.core.engine`,
+            "The first slip"): the relative error of the sliding reading
+            ``g(|s|) / |x1_meas|`` against the wheel's rolling bound ``mu_s /
+            |x1_meas|`` aged by ``tau`` [-]. ``jump_trigger_samples`` readings in a row
+            above ``1 + slide_error`` times the bound in a confirmed lone slip raise
+            JUMP_FAULT; 0: off.
     """
 
     residual_threshold_rad_s: float
@@ -425,6 +431,7 @@ class RuleParams:
     breakaway_theta_max: float = 12.0
     breakaway_band_readings: int = 2
     breakaway_gain_readings: int = 1
+    slide_error: float = 0.1
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.residual_threshold_rad_s) and self.residual_threshold_rad_s > 0):
@@ -457,6 +464,7 @@ class RuleParams:
             "breakaway_drift_per_s",
             "breakaway_step_at_once_dtheta",
             "breakaway_step_at_once_ratio",
+            "slide_error",
         ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):

@@ -13,14 +13,16 @@ from typing import Final
 #: grip reading less the wheel's reference against ``breakaway_dtheta_min`` plus the
 #: drift allowed since the reference; ``breakaway_gain``: the step the other way (the
 #: reference less the reading); ``breakaway_band``: a reading against ``theta_bar +
-#: dtheta_max + breakaway_dtheta_min``; ``restored``: a latched alarm read back from
-#: the state file.
+#: dtheta_max + breakaway_dtheta_min``; ``slide``: the slide test, the sliding
+#: reading over the aged rolling bound against ``1 + rules.slide_error``;
+#: ``restored``: a latched alarm read back from the state file.
 RAISERS: Final[dict[str, tuple[str, str, str, str]]] = {
     "residual": ("rule 1 (residual)", "|residual|", ">", " rad/s"),
     "band": ("rule 2 (band)", "|theta_hat - theta_bar|", ">", ""),
     "breakaway_step": ("breakaway step", "theta read - reference", ">=", ""),
     "breakaway_gain": ("breakaway step (more grip)", "reference - theta read", ">=", ""),
     "breakaway_band": ("breakaway band", "theta read", ">=", ""),
+    "slide": ("slide test", "sliding theta / rolling bound", ">", ""),
     "restored": ("restored from the state file (latched)", "", "", ""),
 }
 
