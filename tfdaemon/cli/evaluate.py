@@ -22,9 +22,11 @@ from tfdaemon.cli._common import default_config_path
 #: or never), and 33 of 149 shifts observable: hence 500 shift drives.
 PROFILES: dict[str, dict[str, Any]] = {
     "default": {"jump_drives": 150, "limit_jump_drives": 60, "first_slip_jump_drives": 0,
-                "shift_drives": 60, "hours": 2.0, "batch": 4, "abs_variety": False},
+                "limit_free_drives": 0, "shift_drives": 60, "hours": 2.0, "batch": 4,
+                "abs_variety": False},
     "full": {"jump_drives": 150, "limit_jump_drives": 200, "first_slip_jump_drives": 700,
-             "shift_drives": 500, "hours": 200.0, "batch": 8, "abs_variety": True},
+             "limit_free_drives": 300, "shift_drives": 500, "hours": 200.0, "batch": 8,
+             "abs_variety": True},
 }
 
 
@@ -55,6 +57,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--first-slip-jumps", type=int, default=None,
                    help="jump drives at the wheel's first slip after a stretch of high "
                    "demand (default 0; full: 700)")
+    p.add_argument("--limit-free", type=int, default=None,
+                   help="fault-free drives in which one weaker tire is driven past its "
+                   "grip and slips alone (default 0; full: 300)")
     p.add_argument("--shifts", type=int, default=None, help="shift-fault drives (default 60)")
     p.add_argument("--hours", type=float, default=None,
                    help="simulated fault-free hours (default 2; the target needs 200)")
@@ -83,7 +88,8 @@ def run(args: argparse.Namespace) -> int:
     if args.jobs < 1:
         raise TfdError(f"-j must be >= 1, got {args.jobs}")
     given = {"jump_drives": args.jumps, "limit_jump_drives": args.limit_jumps,
-             "first_slip_jump_drives": args.first_slip_jumps, "shift_drives": args.shifts,
+             "first_slip_jump_drives": args.first_slip_jumps,
+             "limit_free_drives": args.limit_free, "shift_drives": args.shifts,
              "hours": args.hours, "batch": args.batch, "abs_variety": args.abs_variety}
     sizes = {**PROFILES[args.profile], **{k: v for k, v in given.items() if v is not None}}
     try:

@@ -86,7 +86,7 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Final, Literal
 
 import numpy as np
 
@@ -108,10 +108,12 @@ from tfdaemon.sim.plant import (
 )
 from tfdaemon.sim.stats import clopper_pearson, poisson_rate, quantile_ci
 
-Kind = Literal["jump", "jump-limit", "jump-first", "shift", "none"]
+Kind = Literal["jump", "jump-limit", "jump-first", "shift", "none", "limit"]
 STYLES: tuple[str, ...] = ("highway", "city", "braking")
 SURFACES: tuple[str, ...] = ("dry", "wet", "snow")
-_KIND_CODE = {"none": 0, "jump": 1, "shift": 2, "jump-limit": 3, "jump-first": 4}
+_KIND_CODE = {"none": 0, "jump": 1, "shift": 2, "jump-limit": 3, "jump-first": 4, "limit": 5}
+#: the fault-free kinds: their alarms are false alarms, their hours fault-free hours
+FREE_KINDS: Final = ("none", "limit")
 
 #: The plant's relative tolerance here (its default is 1e-5): ABS/TCS cycling on snow
 #: costs the integrator 5x more steps at 1e-5, and 1e-4 keeps the wheel speeds well
@@ -155,6 +157,10 @@ class MatrixSpec:
         limit_jump_drives: jump drives placed to make their wheel slip (at the limit).
         first_slip_jump_drives: jump drives at the wheel's first slip of the drive after
             a stretch of high demand (a third of them 1-2 s after an ABS stop instead).
+        limit_free_drives: fault-free drives of ``fault_drive_s`` at the healthy limit:
+            the trip of a first-slip jump without the jump, in which one wheel, whose
+            tire has less grip than the others from the start, is driven past its grip
+            and slips alone (the slide test's healthy case).
         fault_drive_s: duration of a fault drive [s].
         hours: simulated fault-free hours (split into drives of ``free_drive_s``).
         free_drive_s: duration of one fault-free drive [s].
@@ -169,6 +175,7 @@ class MatrixSpec:
     limit_jump_drives: int = 60
     shift_drives: int = 60
     first_slip_jump_drives: int = 0
+    limit_free_drives: int = 0
     fault_drive_s: float = 40.0
     hours: float = 2.0
     free_drive_s: float = 600.0
@@ -180,7 +187,7 @@ class MatrixSpec:
 
     def __post_init__(self) -> None:
         for name in ("jump_drives", "limit_jump_drives", "shift_drives",
-                     "first_slip_jump_drives", "batch"):
+                     "first_slip_jump_drives", "limit_free_drives", "batch"):
             if getattr(self, name) < 0 or (name == "batch" and self.batch < 1):
                 raise ValueError(f"{name} must be >= {1 if name == 'batch' else 0}")
         for name in ("fault_drive_s", "free_drive_s", "jump_window_s", "shift_window_s",
@@ -411,15 +418,16 @@ def _jump_at_limit(
 
 def _first_slip_trip(
     rng: np.random.Generator, params: ModelParams, theta_old: float, axle: str, f_brake: float,
-    duration: float,
+    duration: float, carry: tuple[float, float] = (0.55, 0.85),
 ) -> tuple[float, list[tuple[float, float]], list[tuple[float, float]], list[float],
            FaultTruth, bool]:
     """A trip whose jump comes at the wheel's first slip after a stretch of high demand.
 
     Cruise at ``v0`` until ``t_m`` (8-14 s), then one manoeuvre (braking two times in
     three, else pulling away on the driven axle) whose target acceleration makes the
-    most loaded wheel carry ``U(0.55, 0.85)`` of its grip ``mu_s / theta`` (the healthy
-    tires do not slip). ``U(0.6, 2.8)`` s into it the loaded wheel's theta jumps by the
+    most loaded wheel carry ``U(*carry)``, ``U(0.55, 0.85)``, of its grip ``mu_s /
+    theta`` (the healthy tires do not slip; the fault-free ``limit`` drives pass more
+    than 1 and ignore the jump). ``U(0.6, 2.8)`` s into it the loaded wheel's theta jumps by the
     larger of ``U(1.5, 3)`` and what brings its grip to ``1 / 1.15`` of the demand
     (capped at theta 5.8): it carried 1.15 times its new grip for that long, so its
     next slip reads the loss against what it carried. With probability 1/3 an ABS stop
@@ -434,7 +442,7 @@ def _first_slip_trip(
     top_share = max(f_brake, 1 - f_brake) / 2 if brake_man else share
     grip_old = mu_s / theta_old
     # the most loaded wheel carries U(0.55, 0.85) of its grip
-    a = float(rng.uniform(0.55, 0.85)) * grip_old * g / (4.0 * top_share)
+    a = float(rng.uniform(*carry)) * grip_old * g / (4.0 * top_share)
     a = min(a, 3.0) if not brake_man else a
     demand = a * share * 4.0 / g
     v0 = float(rng.uniform(20.0, 30.0))
@@ -499,15 +507,15 @@ def draw_drive(spec: MatrixSpec, params: ModelParams, band_low: float, band_high
     rng = np.random.default_rng([spec.seed, _KIND_CODE[kind], index, vehicle])
     duration = spec.free_drive_s if kind == "none" else spec.fault_drive_s
     style = STYLES[index % len(STYLES)] if kind != "none" else str(trip.choice(STYLES))
-    if kind == "jump-first":
-        style = "first-slip"
+    if kind in ("jump-first", "limit"):
+        style = "first-slip" if kind == "jump-first" else "limit"
         s0 = str(trip.choice(SURFACES))
         road_name, base = s0, pr.PiecewiseLinear.constant(pr.SURFACE_THETA[s0])
     else:
         road_name, base = _road(trip, duration)
     grip = params.tire.mu_s / max(base.values) * GRAVITY_M_S2  # worst surface of the drive
     # the limits of the most loaded wheel: brakes up to 70 % front, one driven axle
-    if kind != "jump-first":
+    if kind not in ("jump-first", "limit"):
         v0, knots, man, dmax, acc = _speed_profile(style, duration, trip,
                                                    a_brake_lim=grip / 1.4,
                                                    a_drive_lim=grip / 2.0)
@@ -526,10 +534,25 @@ def draw_drive(spec: MatrixSpec, params: ModelParams, band_low: float, band_high
             style = "first-slip-after-stop"
         thetas[fault.wheel] = pr.ThetaSpec(base, variation,
                                            (pr.Jump(fault.onset_s, by=fault.magnitude),))
+    elif kind == "limit":
+        # one tire with 1/1.25-1/1.5 of the others' grip from the start (not a fault: it
+        # never changes, and stays 0.5 inside the normal band), driven to 1.02-1.15
+        # times its grip: it slips alone
+        ratio = float(rng.uniform(1.25, 1.5))
+        theta_weak = min(float(base.values[0]) * ratio, band_high - 0.5)
+        v0, knots, man, acc, trip_fault, after_stop = _first_slip_trip(
+            rng, params, theta_weak, axle, f_brake, duration, carry=(1.02, 1.15))
+        dmax = 12.0
+        if after_stop:
+            style = "limit-after-stop"
+        others = pr.PiecewiseLinear.constant(theta_weak / ratio)
+        thetas = [pr.ThetaSpec(others, variation) for _ in WHEELS]
+        thetas[trip_fault.wheel] = pr.ThetaSpec(pr.PiecewiseLinear.constant(theta_weak),
+                                                variation)
     elif kind == "jump-limit":
         fault, thetas = _jump_at_limit(rng, params, base, variation, man, acc, duration,
                                           axle, f_brake)
-    elif kind != "none":
+    elif kind not in FREE_KINDS:
         wheel = int(rng.integers(4))
         inside = [(a, b) for a, b in man if a >= 8.0 and a < duration - 8.0]
         if inside and rng.random() < 0.85:
@@ -735,7 +758,7 @@ def run_drives(ctx: EvalContext, drives: Sequence[DriveSpec]) -> list[dict[str, 
 
     cfg = ctx.cfg
     rp = cfg.rules
-    faulty = drives[0].kind != "none"
+    faulty = drives[0].kind not in FREE_KINDS
     opts = IntegratorOptions(truth_rate_hz=100.0 if faulty else 10.0, rtol=PLANT_RTOL)
     t0 = time.perf_counter()
     sims = simulate_batch([d.case for d in drives], opts)
@@ -747,7 +770,7 @@ def run_drives(ctx: EvalContext, drives: Sequence[DriveSpec]) -> list[dict[str, 
         t1 = time.perf_counter()
         name = f"<{d.kind}-{d.index}>"
         rec = ResidualRecorder(60.0, cfg.band.theta_bar)
-        if d.kind == "none":
+        if d.kind in FREE_KINDS:
             res = replay_probed(name, codec, engine, rec, channel=cfg.bus.channel,
                                 frames=drive_frames(drive, cfg))
         else:
@@ -772,13 +795,18 @@ def run_drives(ctx: EvalContext, drives: Sequence[DriveSpec]) -> list[dict[str, 
             "step_alarms": {w: n for w, n in res.summary["breakaway_step_alarms"].items() if n},
             # of the shift alarms, those raised by the breakaway band, per wheel
             "band_alarms": {w: n for w, n in res.summary["breakaway_band_alarms"].items() if n},
+            # of the jump alarms, those raised by the slide test, per wheel
+            "slide_alarms": {w: n for w, n in res.summary["slide_alarms"].items() if n},
             "states_s": state_shares(res.events, d.case.duration_s),
             "sim_wall_s": sim_wall / len(drives), "replay_wall_s": replay_wall,
         }
-        if d.kind == "none":
+        if d.kind in FREE_KINDS:
             row["residual_peaks"] = rec.peaks()
+            row["lone_slips_confirmed"] = res.summary["lone_slips"]["confirmed"]
             row["theta_dev_max"] = rec.theta_dev_max
             row["judged_samples"] = rec.judged
+            # the slide test's healthy spread: its largest ratio per wheel
+            row["slide_ratio_max"] = res.summary["slide_ratio_max"]
         else:
             f = d.fault
             assert f is not None
@@ -892,6 +920,8 @@ def _jobs(spec: MatrixSpec) -> list[tuple[Kind, int, int]]:
         jobs.append(("jump-limit", i, 1))
     for i in range(spec.first_slip_jump_drives):
         jobs.append(("jump-first", i, 1))
+    for i in range(spec.limit_free_drives):
+        jobs.append(("limit", i, 1))
     for i in range(spec.shift_drives):
         jobs.append(("shift", i, 1))
     n = spec.free_drives
@@ -984,8 +1014,8 @@ def build_report(rows: Sequence[dict[str, Any]], spec: MatrixSpec, cfg: Any, gai
                  wall: float, jobs: int) -> dict[str, Any]:
     from tfdaemon.calibrate import CalibrationError, fit_threshold
 
-    faults = [r for r in rows if r["kind"] != "none"]
-    free = [r for r in rows if r["kind"] == "none"]
+    faults = [r for r in rows if r["kind"] not in FREE_KINDS]
+    free = [r for r in rows if r["kind"] in FREE_KINDS]
     by_type: dict[str, Any] = {}
     for typ in ("jump", "shift"):
         fr = [r for r in faults if r["fault"]["type"] == typ
@@ -1110,9 +1140,10 @@ def build_report(rows: Sequence[dict[str, Any]], spec: MatrixSpec, cfg: Any, gai
             # raises nothing
             "rule1_judged_samples": judged,
             "rule1_judged_s": round(judged * 0.01, 2),
-            "examples": [{"index": r["index"], "style": r["style"], "road": r["road"],
-                          "alarms": r["alarms"]} for r in fa_drives[:10]],
+            "examples": [{"kind": r["kind"], "index": r["index"], "style": r["style"],
+                          "road": r["road"], "alarms": r["alarms"]} for r in fa_drives[:10]],
         },
+        "at_limit": _at_limit_stats(free),
         "wrong_wheel": {"fault_drives": len(faults), "drives_with_wrong_wheel": wrong_total},
         "unobservable_share": unobs_share,
         "thresholds": thresholds,
@@ -1122,11 +1153,33 @@ def build_report(rows: Sequence[dict[str, Any]], spec: MatrixSpec, cfg: Any, gai
     }
 
 
+def _at_limit_stats(free: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """The healthy wheels at their limit (the ``limit`` drives): how many lone slips were
+    confirmed, and the slide test's largest ratio (sliding reading over the aged
+    rolling bound) per drive, with its quantiles: the reading's measured healthy spread
+    that ``rules.slide_error`` must exceed. The other fault-free drives' ratios beside."""
+    out: dict[str, Any] = {}
+    for name, rows in (("limit", [r for r in free if r["kind"] == "limit"]),
+                       ("other_fault_free", [r for r in free if r["kind"] != "limit"])):
+        ratios = sorted(max(r.get("slide_ratio_max", {}).values(), default=0.0) for r in rows)
+        read = [x for x in ratios if x > 0.0]
+        out[name] = {
+            "drives": len(rows),
+            "alarms": sum(r["alarms_raised"] for r in rows),
+            "lone_slips_confirmed": sum(r.get("lone_slips_confirmed", 0) for r in rows),
+            "drives_read": len(read),
+            "slide_ratio_max": round(read[-1], 4) if read else None,
+            "slide_ratio_p50": _pct(read, 50),
+            "slide_ratio_p99": _pct(read, 99),
+        }
+    return out
+
+
 def rescore(rep: dict[str, Any], cfg: Any, gains: Any) -> dict[str, Any]:
     """The report again from the drive rows of an earlier report (scoring changes)."""
     rows = [dict(r) for r in rep["drives"]] + [dict(r) for r in rep["free_drives"]]
     for r in rows:
-        if r["kind"] != "none":
+        if r["kind"] not in FREE_KINDS:
             r["score"] = score_fault(r["fault"], r["alarms"])
     m = {k: v for k, v in rep["matrix"].items()
          if k not in ("free_drives", "fault_drives", "seed_role")}
@@ -1252,8 +1305,19 @@ def format_report(rep: dict[str, Any]) -> str:
                  + ("" if not fa.get("per_1000h_ci95") else
                     f" (95 % CI {_f(fa['per_1000h_ci95'][0])}-{_f(fa['per_1000h_ci95'][1])})")
                  + f"; rule 1 judged {fa.get('rule1_judged_s', 0):g} s of them")
+    al = rep.get("at_limit", {})
+    for name, label in (("limit", "healthy wheels at their limit (limit drives)"),
+                        ("other_fault_free", "other fault-free drives")):
+        st = al.get(name)
+        if st and st["drives"]:
+            lines.append(f"slide test, {label}: {st['lone_slips_confirmed']} lone slips "
+                         f"confirmed in {st['drives']} drives, {st['alarms']} alarms; "
+                         f"largest sliding reading / rolling bound per drive: max "
+                         f"{_f(st['slide_ratio_max'])}, p99 {_f(st['slide_ratio_p99'])}, "
+                         f"p50 {_f(st['slide_ratio_p50'])} ({st['drives_read']} drives read)")
     for ex in fa["examples"]:
-        lines.append(f"  drive none-{ex['index']} ({ex['style']}, {ex['road']}): "
+        lines.append(f"  drive {ex.get('kind', 'none')}-{ex['index']} "
+                     f"({ex['style']}, {ex['road']}): "
                      + ", ".join(f"{a['wheel']} {a['rule']} at {a['t']:.2f} s"
                                  for a in ex["alarms"]))
     lines.append("")
