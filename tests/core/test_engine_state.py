@@ -160,9 +160,11 @@ def test_the_rolling_bound_survives_a_restart(gains: Gains) -> None:
     straight = engine_theta0(gains, 2.8, **rules)
     feed(straight, frames())
     assert straight.slide_alarms == [1, 0, 0, 0]
-    # about mu_s / 0.3 (the abrupt end of the synthetic slip at 2.3 s overshoots the
-    # measured friction by a few per cent: the bound is that much tighter)
-    assert 0.9 * mu_s / 0.3 <= straight.roll_bound_theta[0] <= mu_s / 0.3
+    # carried before the first slip: the rolling samples within common_mode_hold_s
+    # after it (where the abrupt end of the synthetic slip at 2.3 s overshoots the
+    # measured friction by a few per cent) do not count
+    assert straight.roll_bound_theta[0] == pytest.approx(mu_s / 0.3, rel=0.01)
+    assert straight.roll_bound_t_s[0] < 2.05
 
     drive = frames()
     for restore_grip in (True, False):

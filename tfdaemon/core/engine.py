@@ -123,8 +123,13 @@ The first slip
 What each sample proves about a wheel's theta, from the LuGre bristle (eq. 1) and the
 friction ``x1_meas`` the observer measures through the wheel equation:
 
-* **rolling** (``|s| < excitation_min_slip_m_s``, ``s = r (omega_ref - omega)``): the
-  bristle bound ``|x1| <= mu_s / theta`` is invariant, so ``theta <= mu_s / |x1_meas|``.
+* **rolling** (``|s| < excitation_min_slip_m_s``, ``s = r (omega_ref - omega)``,
+  and no wheel slipped within ``common_mode_hold_s``): the bristle bound ``|x1| <=
+  mu_s / theta`` is invariant, so ``theta <= mu_s / |x1_meas|``. (Between slips ABS
+  and TCS modulate the torque at 10-40 kN m/s, so a torque sample a millisecond off
+  its speed sample moves ``x1_meas`` by several per cent: on tuning seed 2 a healthy
+  wheel's bound from between its own ABS cycles was 8 % below its true theta, and it
+  read 1.14 times it; those samples are not used.)
   The tightest such bound, ``theta_roll`` carried at ``t_roll``, ages with the paper's
   disturbance bound ``|theta_dot| <= tau``:
 
@@ -547,11 +552,13 @@ class Engine:
                 if t - lk <= hold:
                     n_recent += 1
             common = n_recent >= self._common_mode_wheels
+            quiet = n_recent == 0  # no wheel slipped within common_mode_hold_s
             vref: float | None = r * ref
         else:
             meas = 0.0
             excited = moving and obs is not None and abs(obs.x3_m_s) >= thr
             common = False
+            quiet = False
             vref = None
         self.common_mode = common
         if common:
@@ -643,7 +650,7 @@ class Engine:
         if x1a > self._x1_peak[i]:
             self._x1_peak[i] = x1a
         if n_live >= 3 and moving:
-            self._slide_test(i, t, meas, obs.x1_meas, rolling, excited)
+            self._slide_test(i, t, meas, obs.x1_meas, rolling and quiet, excited)
         self.t_last[i] = t
         self.samples[i] += 1
         judged = residual
@@ -680,8 +687,11 @@ class Engine:
         """The rolling bound and the slide test of wheel ``i`` at ``t`` (module doc).
 
         ``s_m_s`` is the measured slip ``r (omega_ref - omega)``, ``x1`` the measured
-        bristle friction, ``rolling``/``alone`` whether the wheel rolls, or slips
-        outside a vehicle event. A rolling sample tightens the bound
+        bristle friction, ``rolling`` whether the wheel rolls with no wheel slipping
+        within ``common_mode_hold_s`` (slip control modulates the torque at 10-40
+        kN m/s, which puts a frame's timing error into ``x1_meas``: bounds carried
+        then read up to 8 % tight), ``alone`` whether it slips outside a vehicle
+        event. A rolling sample tightens the bound
         ``theta <= mu_s / |x1|``; a sliding one, with the friction opposing the slip,
         reads ``theta_s = g(|s|) / |x1|``; ``jump_trigger_samples`` readings in a row
         above ``(1 + slide_error)`` times the bound aged by ``tau`` mark the lone
