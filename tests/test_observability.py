@@ -662,6 +662,19 @@ def test_demo_scrape_shows_the_breakaway_test(demo_scrape: Scrape) -> None:
     assert jumps["FL"] >= 1 and all(jumps[w] == 0 for w in ("FR", "RL", "RR")), jumps
 
 
+def test_demo_scrape_shows_what_was_judged(demo_scrape: Scrape) -> None:
+    """Coverage: the demo's FL slips alone (its brake pulse, then the fault), so the
+    rules judged it; FR, RL and RR roll throughout and were never looked at."""
+    judged: dict[str, float] = {}
+    for fam in text_string_to_metric_families(demo_scrape.texts[-1]):
+        for smp in fam.samples:
+            if smp.name == "tfdaemon_judged_seconds_total":
+                judged[smp.labels["wheel"]] = smp.value
+    assert set(judged) == {"FL", "FR", "RL", "RR"}
+    assert judged["FL"] > 0.5, judged
+    assert all(judged[w] == 0 for w in ("FR", "RL", "RR")), judged
+
+
 # ---------------------------------------------------------------- a real Prometheus server
 
 

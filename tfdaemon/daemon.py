@@ -107,7 +107,7 @@ class DaemonStats:
     events: list[FaultEvent] = field(default_factory=list)
 
 
-def _count_up(child: Any, published: list[int], i: int, total: int) -> None:
+def _count_up(child: Any, published: list[Any], i: int, total: float) -> None:
     """Advance a Prometheus counter to the engine's running ``total`` of wheel ``i``:
     increment by what was counted since ``published[i]``, the last value published."""
     if total > published[i]:
@@ -197,6 +197,7 @@ class Daemon:
         self._consistent_published = [0] * len(WHEELS)
         self._steps_published = [0] * len(WHEELS)
         self._bands_published = [0] * len(WHEELS)
+        self._judged_published = [0.0] * len(WHEELS)
         self._dirty = [False] * len(WHEELS)
         self._synced = [0, 0, 0, 0]  # frames, used, unmapped, held already in the counters
         self._socket_drops_seen = 0  # the open socket's kernel drop count, counted
@@ -511,6 +512,7 @@ class Daemon:
                   s.grip_consistent)
         _count_up(self.metrics.step_counter(i), self._steps_published, i, s.step_alarms)
         _count_up(self.metrics.band_counter(i), self._bands_published, i, s.band_alarms)
+        _count_up(self.metrics.judged_counter(i), self._judged_published, i, s.judged_s)
         if math.isfinite(s.breakaway_theta):
             self.metrics.set_breakaway(i, s.breakaway_theta)
 

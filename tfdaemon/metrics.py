@@ -117,6 +117,14 @@ class Metrics:
             ["wheel"],
             registry=r,
         )
+        self.judged = Counter(
+            "tfdaemon_judged_seconds_total",
+            "Seconds rules 1 and 2 could judge the wheel (slipping alone above"
+            " rules.min_speed_m_s, or within rules.excitation_hold_s after); a wheel that"
+            " stays at 0 was never looked at, which is not healthy.",
+            ["wheel"],
+            registry=r,
+        )
         self.band_alarms = Counter(
             "tfdaemon_breakaway_band_alarms_total",
             "Shift alarms raised by the breakaway band (rules.breakaway_band_readings), not"
@@ -233,6 +241,7 @@ class Metrics:
             self.grip_consistent.labels(w)
             self.step_alarms.labels(w)
             self.band_alarms.labels(w)
+            self.judged.labels(w)
             self.samples.labels(w)
             for rule in (Rule.JUMP, Rule.SHIFT):
                 self.alarms.labels(w, rule.name.lower())
@@ -262,6 +271,7 @@ class Metrics:
         self._consistent_children = [self.grip_consistent.labels(w) for w in WHEELS]
         self._step_children = [self.step_alarms.labels(w) for w in WHEELS]
         self._band_children = [self.band_alarms.labels(w) for w in WHEELS]
+        self._judged_children = [self.judged.labels(w) for w in WHEELS]
         self._breakaway_children = [self.breakaway_theta.labels(w) for w in WHEELS]
 
     def sample_counter(self, wheel: int) -> Any:
@@ -278,6 +288,9 @@ class Metrics:
 
     def band_counter(self, wheel: int) -> Any:
         return self._band_children[wheel]
+
+    def judged_counter(self, wheel: int) -> Any:
+        return self._judged_children[wheel]
 
     def set_breakaway(self, wheel: int, theta: float) -> None:
         self._breakaway_children[wheel].set(theta)

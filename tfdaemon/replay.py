@@ -180,6 +180,12 @@ class Replayer:
             # grip_consistent by the breakaway test) or a vehicle event (vetoed)
             "lone_slips": {k: self.engine.lone_slips[k]
                            for k in ("confirmed", "vetoed", "grip_consistent")},
+            # coverage: seconds each wheel slipped (excited), and seconds the rules could
+            # judge it (slipping alone, or within rule 2's hold after): a wheel with no
+            # judged time was never looked at, which is not "healthy"
+            "excited_s": {w: round(self.engine.excited_s[i], 3)
+                          for i, w in enumerate(WHEELS)},
+            "judged_s": {w: round(self.engine.judged_s[i], 3) for i, w in enumerate(WHEELS)},
             "duration_s": round(t1 - t0, 6),
             "alarms": alarms,
             # of the jump alarms, those the breakaway step raised (not rule 1's residual)

@@ -858,3 +858,19 @@ def test_the_rolling_bound_ages_by_tau(gains: Gains, slip_at_s: float) -> None:
         assert t_roll > 10.8 and theta_roll == pytest.approx(cfg.tire.mu_s / 0.22, rel=0.01)
         steady, ramp = ratio_range(0.22, 0.22, 0.0)
         assert raised == [] and eng.slide_ratio_max[0] <= ramp * 1.02
+
+
+def test_coverage_counts_the_time_a_wheel_could_be_judged(gains: Gains) -> None:
+    """FL slips alone for 0.3 s: 0.3 s excited, and judged 0.3 s plus rule 2's hold of
+    excitation_hold_s after; the others roll: nothing. With FR slipping 0.1 s before
+    it, FL's slip is a vehicle event: excited (alone again from 2.3 s), not judged."""
+    hold = load_config(CONFIG).rules.excitation_hold_s
+    eng = engine(gains)
+    run(eng, {0: [(2.0, 2.3)]})
+    assert eng.excited_s[0] == pytest.approx(0.3, abs=0.011)
+    assert eng.judged_s[0] == pytest.approx(0.3 + hold, abs=0.021)
+    assert eng.excited_s[1:] == [0.0, 0.0, 0.0] and eng.judged_s[1:] == [0.0, 0.0, 0.0]
+    assert eng.snapshot(0).judged_s == eng.judged_s[0]
+    both = engine(gains)
+    run(both, {0: [(2.1, 2.4)], 1: [(2.0, 2.3)]})
+    assert both.excited_s[0] >= 0.09 and both.judged_s[0] == 0.0

@@ -255,6 +255,10 @@ def _total(summaries: list[dict[str, Any]]) -> dict[str, Any]:
     return tot
 
 
+def _per_wheel(seconds: dict[str, float]) -> str:
+    return " ".join(f"{w} {v:.1f}" for w, v in seconds.items()) or "-"
+
+
 def _print_table(res: Any, out: Any) -> None:
     s = res.summary
     out.write(f"== {res.path}\n")
@@ -284,6 +288,10 @@ def _print_table(res: Any, out: Any) -> None:
         f"log {s['duration_s']:.1f} s in {s['wall_s']:.2f} s wall "
         f"({s['speed_x_realtime']}x real time); samples {s['wheel_samples']}\n"
         f"alarms {al}; final {s['final_states']}\n"
+        f"judged s {_per_wheel(s.get('judged_s', {}))}; "
+        f"excited s {_per_wheel(s.get('excited_s', {}))}"
+        + ("  (no wheel was judged: nothing here says healthy)"
+           if not any(s.get("judged_s", {}).values()) else "") + "\n"
     )
     skipped = s.get("lines_skipped", {})
     if skipped:

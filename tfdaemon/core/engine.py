@@ -258,9 +258,9 @@ class WheelSnapshot:
     """One wheel's view for metrics and displays (read-only)."""
 
     __slots__ = (
-        "band_alarms", "breakaway_theta", "grip_bounds", "grip_consistent", "last_sample_s",
-        "residual_rad_s", "rule", "samples", "slip_m_s", "state", "step_alarms", "theta_hat",
-        "x1_meas",
+        "band_alarms", "breakaway_theta", "grip_bounds", "grip_consistent", "judged_s",
+        "last_sample_s", "residual_rad_s", "rule", "samples", "slip_m_s", "state",
+        "step_alarms", "theta_hat", "x1_meas",
     )
 
     def __init__(
@@ -278,6 +278,7 @@ class WheelSnapshot:
         breakaway_theta: float = math.inf,
         step_alarms: int = 0,
         band_alarms: int = 0,
+        judged_s: float = 0.0,
     ) -> None:
         self.state: Final = state
         self.rule: Final = rule
@@ -292,6 +293,7 @@ class WheelSnapshot:
         self.breakaway_theta: Final = breakaway_theta  # last slip's reading (inf: none)
         self.step_alarms: Final = step_alarms  # jump alarms raised by the breakaway step
         self.band_alarms: Final = band_alarms  # shift alarms raised by the breakaway band
+        self.judged_s: Final = judged_s  # seconds the rules could judge the wheel
 
 
 class Engine:
@@ -326,6 +328,12 @@ class Engine:
         self.omega_last: list[float | None] = [None] * len(WHEELS)
         self.common_mode = False
         self.learned_s = [0.0] * len(WHEELS)
+        #: per wheel, coverage [s]: the time it slipped above rules.min_speed_m_s
+        #: (excited, lone or in a vehicle event), and the time rules 1 and 2 could judge
+        #: it (slipping alone, or within excitation_hold_s after): "healthy" is only
+        #: said of judged time. Intervals count up to 0.1 s each (a gap is no coverage).
+        self.excited_s = [0.0] * len(WHEELS)
+        self.judged_s = [0.0] * len(WHEELS)
         self.slip_measured_m_s = [0.0] * len(WHEELS)
         self.samples = [0] * len(WHEELS)
         self.alarms: Counter[tuple[int, Rule]] = Counter()
@@ -624,6 +632,11 @@ class Engine:
             self._read_grip(i, t)
         if adapt and obs is not None and not resync:
             self.learned_s[i] += min(dt, 0.1)
+        if dt > 0.0 and not resync:
+            if adapt:
+                self.excited_s[i] += min(dt, 0.1)
+            if excited or rules[i].observable(t):
+                self.judged_s[i] += min(dt, 0.1)
         self.slip_measured_m_s[i] = meas
 
         if obs is None:
@@ -1065,6 +1078,7 @@ class Engine:
             breakaway_theta=self.breakaway_theta[i],
             step_alarms=self.step_alarms[i],
             band_alarms=self.band_alarms[i],
+            judged_s=self.judged_s[i],
         )
 
     @property
