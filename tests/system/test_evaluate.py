@@ -322,6 +322,39 @@ def test_a_first_slip_drive_carries_more_than_the_new_grip_and_slips_only_after(
     assert seen >= 4
 
 
+def test_a_limit_drive_drives_one_weaker_healthy_tire_past_its_grip(cfg: Config) -> None:
+    """The fault-free ``limit`` kind keeps its promise, on the plant's truth: no fault;
+    one wheel's theta is constant, inside the band by 0.5, 1.25-1.5 times the others'
+    (a weaker tire from the start); in the drives without an ABS stop first it is the
+    first wheel to slip alone: a healthy wheel at its own limit."""
+    params = ModelParams(tire=cfg.tire, vehicle=cfg.vehicle, name="config")
+    rp = cfg.rules
+    band_high = cfg.band.theta_bar + cfg.band.dtheta_max
+    slipped = 0
+    for index in range(10):
+        d = draw_drive(MatrixSpec(seed=SEED), params, 0.5, band_high, "limit", index)
+        assert d.fault is None and d.style.startswith("limit")
+        drive = simulate(d.case, IntegratorOptions(truth_rate_hz=100.0, rtol=PLANT_RTOL))
+        th = np.asarray(drive.truth.theta)
+        base = th.mean(axis=0)
+        weak = int(np.argmax(base))
+        others = [w for w in range(4) if w != weak]
+        assert base[weak] <= band_high - 0.5 + 0.2 + 1e-9  # (+ the road variation)
+        assert 1.2 <= base[weak] / base[others].mean() <= 1.55
+        if d.style != "limit":
+            continue
+        alone = excited_alone(drive, rp.excitation_min_slip_m_s, rp.min_speed_m_s,
+                              rp.common_mode_wheels)
+        if not alone[:, weak].any():
+            continue  # (pulling away within 3 m/s^2 may not reach a dry road's grip)
+        slipped += 1
+        # the first wheel to slip alone is the weak one (its axle mate may follow, when
+        # the ABS/TCS cycles the weak wheel)
+        first = int(np.argmax(alone.any(axis=1)))
+        assert alone[first, weak] and not alone[first, others].any(), index
+    assert slipped >= 3
+
+
 def test_the_demo_jump_is_identifiable_and_the_coasting_one_is_not(
     cfg: Config, gains: Gains
 ) -> None:
@@ -379,11 +412,15 @@ def test_the_jump_target_needs_its_lower_bound(n: int, detected: int, result: st
 def test_profile_full_turns_on_the_new_drive_kinds(capsys: pytest.CaptureFixture[str]) -> None:
     rc = main(["evaluate", "-c", str(CONFIG), "--profile", "full", "--seed", str(SEED),
                "--jumps", "0", "--limit-jumps", "0", "--first-slip-jumps", "1",
-               "--shifts", "0", "--hours", "0", "-q", "--json"])
+               "--limit-free", "1", "--shifts", "0", "--hours", "0", "-q", "--json"])
     assert rc == 0
     rep = json.loads(capsys.readouterr().out)
     assert rep["matrix"]["abs_variety"] is True
     assert rep["matrix"]["first_slip_jump_drives"] == 1
+    assert rep["matrix"]["limit_free_drives"] == 1
+    (free,) = rep["free_drives"]
+    assert free["kind"] == "limit" and rep["at_limit"]["limit"]["drives"] == 1
+    assert rep["false_alarms"]["drives"] == 1  # its alarms would be false alarms
     (row,) = rep["drives"]
     assert row["kind"] == "jump-first" and row["fault"]["placement"] == "first-slip"
     assert set(row["fault"]) >= {"identifiable", "carried_ratio_before", "last_read_before_s"}
