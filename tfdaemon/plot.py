@@ -1,7 +1,8 @@
 """Figures (optional extra ``plot``: matplotlib).
 
 * :func:`plot_replay`: theta_hat and the residual per wheel of a replay, with
-  the band, the rule-1 threshold and the alarm intervals shaded.
+  the band, the rule-1 threshold and the alarm intervals shaded, each wheel's state
+  as a band under its traces (grey: never judged), and a legend for every line.
 * :func:`paper_figures`: the equivalents of the paper's Figs. 2-5 for the
   ``paper-jump`` and ``paper-shift`` scenarios: the residual y - y_hat against
   its threshold, and theta and theta_hat against time with the band.
@@ -42,8 +43,38 @@ def _shade_alarms(ax: Any, t: list[float], codes: list[float]) -> None:
         ax.axvspan(start, t[-1], color="tab:red", alpha=0.15, lw=0)
 
 
-def plot_replay(result: Any, cfg: Any, out: Path) -> Path:
-    """theta_hat and residual per wheel against log time, alarms shaded."""
+#: the colour of each state in the state bands of :func:`plot_replay`
+STATE_COLORS: dict[WheelState, str] = {
+    WheelState.INIT: "0.85",
+    WheelState.OK: "tab:green",
+    WheelState.UNOBSERVABLE: "0.6",
+    WheelState.STALE: "tab:orange",
+    WheelState.JUMP_FAULT: "tab:red",
+    WheelState.SHIFT_FAULT: "tab:purple",
+}
+
+
+def _state_band(ax: Any, t: list[float], codes: list[float]) -> None:
+    """The wheel's state as a coloured band along the bottom of ``ax``: green where it
+    was judged healthy, grey where it was never looked at (UNOBSERVABLE)."""
+    if not t:
+        return
+    start, cur = t[0], int(codes[0])
+    for tk, c in zip(t[1:], codes[1:], strict=False):
+        if int(c) != cur:
+            ax.axvspan(start, tk, ymin=0.0, ymax=0.07, color=STATE_COLORS[WheelState(cur)],
+                       lw=0)
+            start, cur = tk, int(c)
+    ax.axvspan(start, t[-1], ymin=0.0, ymax=0.07, color=STATE_COLORS[WheelState(cur)], lw=0)
+
+
+def replay_figure(result: Any, cfg: Any) -> Any:
+    """The figure of :func:`plot_replay` (returned for inspection; the caller closes
+    it): per wheel theta_hat with the band and the residual with the rule-1 threshold,
+    alarms shaded, the state as a band under each trace, one legend for every line."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
     plt = _pyplot()
     tr = result.trace
     if not tr or not tr["t"]:
@@ -51,7 +82,7 @@ def plot_replay(result: Any, cfg: Any, out: Path) -> Path:
     t0 = tr["t"][0]
     t = [x - t0 for x in tr["t"]]
     thr = cfg.rules.residual_threshold_rad_s
-    fig, axes = plt.subplots(4, 2, figsize=(13, 10), sharex=True)
+    fig, axes = plt.subplots(4, 2, figsize=(13, 10.5), sharex=True)
     for i, w in enumerate(WHEELS):
         a_th, a_res = axes[i]
         a_th.plot(t, tr[f"theta_{w}"], color="tab:blue", lw=1)
@@ -65,10 +96,32 @@ def plot_replay(result: Any, cfg: Any, out: Path) -> Path:
         a_res.set_ylabel(f"{w} y - y_hat [rad/s]")
         for ax in (a_th, a_res):
             _shade_alarms(ax, t, tr[f"state_{w}"])
+            _state_band(ax, t, tr[f"state_{w}"])
     axes[-1][0].set_xlabel("t since first frame [s]")
     axes[-1][1].set_xlabel("t since first frame [s]")
-    fig.suptitle(f"tfdaemon replay: {result.path} (alarms shaded)")
-    fig.tight_layout()
+    handles = [
+        Line2D([], [], color="tab:blue", lw=1, label="theta_hat"),
+        Line2D([], [], color="k", ls="--", lw=0.8,
+               label=f"theta band {cfg.band.low:g}..{cfg.band.high:g} (rule 2)"),
+        Line2D([], [], color="tab:green", lw=0.8, label="residual y - y_hat"),
+        Patch(color="tab:red", alpha=0.15, label="alarm raised"),
+    ]
+    if isinstance(thr, (int, float)):
+        handles.insert(3, Line2D([], [], color="tab:red", ls="--", lw=0.8,
+                                 label=f"rule-1 threshold +-{thr:g} rad/s"))
+    handles += [Patch(color=c, label=f"state {st.name}") for st, c in STATE_COLORS.items()]
+    fig.legend(handles=handles, loc="upper center", ncol=6, fontsize=8, frameon=False,
+               bbox_to_anchor=(0.5, 0.965))
+    fig.suptitle(f"tfdaemon replay: {result.path}")
+    fig.tight_layout(rect=(0, 0, 1, 0.93))
+    return fig
+
+
+def plot_replay(result: Any, cfg: Any, out: Path) -> Path:
+    """theta_hat and residual per wheel against log time, alarms shaded, states as
+    bands (:func:`replay_figure`), written to ``out``."""
+    plt = _pyplot()
+    fig = replay_figure(result, cfg)
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out

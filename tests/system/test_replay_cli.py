@@ -174,3 +174,62 @@ def test_classic_frames_of_an_fd_flagged_message_are_used_and_said_so(
     summary = summary.get("summary", summary)
     assert summary["frames_fd_as_classic"] == {"WheelSpeed": 200}, summary
     assert summary["frames_rejected"] == {}
+
+
+def test_the_table_and_the_plot_say_what_was_judged(jump_log: Path, capsys,
+                                                    tmp_path: Path) -> None:
+    """Issue 20, coverage: the summary gives each wheel's judged and excited seconds
+    (paper-jump: FL slips alone, the others roll and are never judged), the table
+    prints them, and the plot draws each wheel's state as a band under its traces
+    with a legend entry for every line and state."""
+    pytest.importorskip("matplotlib")
+    import json
+
+    from tfdaemon.config import load_config
+    from tfdaemon.core.types import WheelState
+    from tfdaemon.plot import STATE_COLORS, replay_figure
+
+    code, out, _ = _cli(capsys, "replay", str(jump_log), "--json")
+    assert code == 0
+    summary = json.loads(out.splitlines()[-1])["summary"]
+    assert summary["judged_s"]["FL"] > 0 and summary["excited_s"]["FL"] > 0
+    assert summary["judged_s"]["FL"] <= summary["duration_s"]
+    assert all(summary["judged_s"][w] == 0 for w in ("FR", "RL", "RR")), summary["judged_s"]
+    code, out, _ = _cli(capsys, "replay", str(jump_log))
+    (line,) = [ln for ln in out.splitlines() if ln.startswith("judged s ")]
+    assert f"FL {summary['judged_s']['FL']:.1f}" in line and "FR 0.0" in line
+
+    png = tmp_path / "replay.png"
+    code, out, _ = _cli(capsys, "replay", str(jump_log), "--plot", str(png))
+    assert code == 0 and png.stat().st_size > 10_000
+
+    import matplotlib.pyplot as plt
+
+    from tfdaemon.replay import replay_log
+
+    cfg = load_config(REPO / "config" / "tfdaemon.yaml")
+    from tfdaemon.app import build_engine
+    from tfdaemon.canio.codec import Codec
+
+    engine, _ = build_engine(cfg)
+    res = replay_log(jump_log, Codec.from_config(cfg), engine, channel=cfg.bus.channel,
+                     trace_every_s=0.02)
+    fig = replay_figure(res, cfg)
+    try:
+        (legend,) = fig.legends
+        labels = [tx.get_text() for tx in legend.get_texts()]
+        assert {"theta_hat", "residual y - y_hat", "alarm raised"} <= set(labels)
+        assert any(lb.startswith("rule-1 threshold") for lb in labels)
+        assert [f"state {st.name}" for st in STATE_COLORS] == labels[-len(STATE_COLORS):]
+        # FL's band shows the fault, FR's shows it was never judged
+        from matplotlib.colors import to_rgba
+
+        def band_colors(ax) -> set:
+            return {p.get_facecolor() for p in ax.patches}
+
+        fl, fr = fig.axes[0], fig.axes[2]
+        assert to_rgba(STATE_COLORS[WheelState.JUMP_FAULT]) in band_colors(fl)
+        assert to_rgba(STATE_COLORS[WheelState.UNOBSERVABLE]) in band_colors(fr)
+        assert to_rgba(STATE_COLORS[WheelState.JUMP_FAULT]) not in band_colors(fr)
+    finally:
+        plt.close(fig)
