@@ -26,10 +26,11 @@ REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / "config" / "tfdaemon.yaml"
 #: Hard braking under ABS is a vehicle event by default (rules.common_mode_hold_s,
 #: rules.lone_slip_min_s), and a lone slip at the wheel's own grip limit is not judged
-#: (rules.breakaway_dtheta_min), so on the braking drives below rule 1 would judge almost
-#: nothing; with all three off their lone slips give the judged samples these tests use.
+#: (rules.breakaway_dtheta_min, and at a wheel's first slip the slide test's rolling
+#: bound, rules.slide_error), so on the braking drives below rule 1 would judge almost
+#: nothing; with all four off their lone slips give the judged samples these tests use.
 HOLD0 = ("rules.common_mode_hold_s=0", "rules.lone_slip_min_s=0",
-         "rules.breakaway_dtheta_min=0")
+         "rules.breakaway_dtheta_min=0", "rules.slide_error=0")
 SET_HOLD0 = [arg for kv in HOLD0 for arg in ("--set", kv)]
 
 

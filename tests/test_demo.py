@@ -38,8 +38,8 @@ def test_the_alarm_line_says_when_in_the_drive(demo_output: str) -> None:
 
 def test_the_alarm_line_names_what_raised_it(demo_output: str) -> None:
     (line,) = [ln for ln in demo_output.splitlines() if "*** ALARM" in ln]
-    m = re.search(r"JUMP_FAULT raised by (rule 1 \(residual\)|breakaway step): .* >=? "
-                  r"\d+\.\d\d", line)
+    m = re.search(r"JUMP_FAULT raised by (rule 1 \(residual\)|breakaway step|slide test): "
+                  r".* >=? \d+\.\d\d", line)
     assert m, line
     assert "residual=" not in line  # the residual of the moment says nothing of why
 

@@ -13,7 +13,8 @@ matrix (seed 1), judged against the plant's truth.
   That slip reads the demand FL carried when its grip dropped below it (3.1), not the
   new theta, and no more than FL's reading before the onset (2.7, 14 s earlier) plus
   the drift allowance, so the test does not judge it; the next slip, 0.37 s later,
-  reads 5.8 and raises JUMP_FAULT 0.55 s after the onset.
+  reads 5.8 and raises JUMP_FAULT 0.55 s after the onset. With the slide test (the
+  default) the first slip raises it: FL slides below the friction it carried.
 """
 
 from __future__ import annotations
@@ -43,13 +44,16 @@ def _matrix_drive(cfg: Config, kind: str, index: int, vehicle: int) -> tuple[Dri
     return spec, drive
 
 
-def _replay(cfg: Config, gains: Gains, drive: Drive, dtheta_min: float):
+def _replay(cfg: Config, gains: Gains, drive: Drive, dtheta_min: float,
+            slide_error: float | None = None):
     """Replay through the DBC path; returns (engine, FL alarms (t, rule), FL breakaway
     readings (t, theta_brk, theta_hat at the slip's start))."""
     import dataclasses
 
-    cfg = dataclasses.replace(
-        cfg, rules=dataclasses.replace(cfg.rules, breakaway_dtheta_min=dtheta_min))
+    rules = dataclasses.replace(cfg.rules, breakaway_dtheta_min=dtheta_min)
+    if slide_error is not None:
+        rules = dataclasses.replace(rules, slide_error=slide_error)
+    cfg = dataclasses.replace(cfg, rules=rules)
     eng = build_engine(cfg, gains=gains)[0]
     readings: list[tuple[float, float, float]] = []
     last = [float("inf")]
@@ -98,9 +102,11 @@ def test_a_jump_at_the_limit_is_detected_at_the_slip_that_reads_it(
     spec, drive = _matrix_drive(cfg, "jump-limit", 23, 0)
     f = spec.fault
     assert f is not None and f.wheel == FL and f.magnitude >= 1.5
-    _, alarms0, _ = _replay(cfg, gains, drive, 0.0)
+    _, alarms0, _ = _replay(cfg, gains, drive, 0.0, slide_error=0.0)
     assert alarms0 and 0.0 < alarms0[0][0] - f.onset_s <= 0.5  # the paper's rule 1
-    eng, alarms, readings = _replay(cfg, gains, drive, cfg.rules.breakaway_dtheta_min)
+    # the breakaway layers alone (the slide test off)
+    eng, alarms, readings = _replay(cfg, gains, drive, cfg.rules.breakaway_dtheta_min,
+                                    slide_error=0.0)
     assert alarms and alarms[0][1] == "jump"
     tt = np.asarray(drive.truth.t_s)
     after = [r for r in readings if f.onset_s <= r[0] <= alarms[0][0] + 1e-9]
@@ -115,3 +121,9 @@ def test_a_jump_at_the_limit_is_detected_at_the_slip_that_reads_it(
     assert 0.95 * truth <= theta_brk <= 1.2 * truth
     assert theta_brk - after[-2][1] >= cfg.rules.breakaway_dtheta_min
     assert 0.0 < alarms[0][0] - f.onset_s <= 1.0
+    # with the slide test (the default), the first slip after the onset raises it: FL
+    # slid below the friction it carried while it rolled
+    eng, slid, readings = _replay(cfg, gains, drive, cfg.rules.breakaway_dtheta_min)
+    assert slid and slid[0][1] == "jump" and eng.slide_alarms[FL] == 1
+    assert 0.0 < slid[0][0] - f.onset_s < alarms[0][0] - f.onset_s
+    assert slid[0][0] <= after[0][0] + 0.011  # at the first slip's confirmation
