@@ -156,10 +156,11 @@ JUMP_FAULT when it is confirmed (``lone_slip_min_s``; no other wheel slipped wit
 bristle holds its force at ``vr = 0`` (``zdot = vr - ...``), so the breakaway reading
 ``mu_s / max |x1|`` of a jump under a steady demand equals the rolling bound, and the
 loss shows only in the sliding friction: without this test such a jump is caught at
-the wheel's second slip. Measured on tuning seed 1 (120 first-slip drives, ABS
-variety): the first lone slips of the identifiable jumps read ``theta_s / U`` of
-1.1-2.7, healthy lone slips at most 0.95; in vehicle events healthy slips read up to
-1.23 (ABS on snow), so the test judges lone slips only.
+the wheel's second slip. Measured on tuning seeds (ABS variety): the first lone slips
+of the identifiable jumps read ``theta_s / U`` of 1.1-2.7 (seed 1, 120 first-slip
+drives); healthy wheels driven past their grip alone at most 0.998 (seed 2, 300
+``limit`` drives, 2883 lone slips); in vehicle events healthy slips read up to 1.23
+(ABS on snow), so the test judges lone slips only.
 
 A tire fault shows exactly as one wheel slipping against the others. Cornering
 makes inner and outer wheels differ by about track/radius: the slip threshold
