@@ -59,6 +59,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Final
 
 from tfdaemon.canio.checksums import ChecksumFn, get_checksum
+from tfdaemon.config import CLASSIC_MAX_BYTES
 from tfdaemon.core.types import WHEELS, WheelInputs
 
 if TYPE_CHECKING:
@@ -70,8 +71,6 @@ log = logging.getLogger(__name__)
 CAN_EFF_FLAG: Final = 0x80000000
 CAN_SFF_MASK: Final = 0x7FF
 CAN_EFF_MASK: Final = 0x1FFFFFFF
-#: The most data bytes a classic CAN frame carries.
-CLASSIC_MAX_BYTES: Final = 8
 
 REJECTION_REASONS: tuple[str, ...] = (
     "error_frame",
