@@ -733,7 +733,6 @@ class Engine:
         m = self.model
         x1a = abs(x1)
         win = self._slide_win[i]
-        tau = self._tau_per_s
         rt = self.roll_bound_t_s[i]
         if rt > t:  # the time base went backwards: the bound is from another time
             self.roll_bound_theta[i] = math.inf
@@ -742,7 +741,7 @@ class Engine:
             win.clear()
             if x1a > 0.0:
                 b = m.mu_s / x1a
-                if rt == -math.inf or b < self.roll_bound_theta[i] + tau * (t - rt):
+                if rt == -math.inf or b < self._roll_bound(i, t):
                     self.roll_bound_theta[i] = b
                     self.roll_bound_t_s[i] = t
             return
@@ -755,7 +754,7 @@ class Engine:
         if rt == -math.inf or theta_s > self._reading_max:
             win.clear()
             return
-        ratio = theta_s / (self.roll_bound_theta[i] + tau * (t - rt))
+        ratio = theta_s / self._roll_bound(i, t)
         n = self._slide_n
         full = len(win) >= n - 1
         low = ratio
