@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -30,17 +31,23 @@ def _pyplot() -> Any:
     return plt
 
 
+def _runs(t: list[float], keys: list[Any]) -> Iterator[tuple[float, float, Any]]:
+    """(start, end, key) of each run of equal ``keys`` over the times ``t``: a run ends
+    at the first sample of the next, the last at ``t[-1]``."""
+    if not t:
+        return
+    start, cur = t[0], keys[0]
+    for tk, k in zip(t[1:], keys[1:], strict=False):
+        if k != cur:
+            yield start, tk, cur
+            start, cur = tk, k
+    yield start, t[-1], cur
+
+
 def _shade_alarms(ax: Any, t: list[float], codes: list[float]) -> None:
-    start = None
-    for tk, c in zip(t, codes, strict=False):
-        on = int(c) in FAULT_CODES
-        if on and start is None:
-            start = tk
-        elif not on and start is not None:
-            ax.axvspan(start, tk, color="tab:red", alpha=0.15, lw=0)
-            start = None
-    if start is not None and t:
-        ax.axvspan(start, t[-1], color="tab:red", alpha=0.15, lw=0)
+    for start, end, on in _runs(t, [int(c) in FAULT_CODES for c in codes]):
+        if on:
+            ax.axvspan(start, end, color="tab:red", alpha=0.15, lw=0)
 
 
 #: the colour of each state in the state bands of :func:`plot_replay`
@@ -57,15 +64,9 @@ STATE_COLORS: dict[WheelState, str] = {
 def _state_band(ax: Any, t: list[float], codes: list[float]) -> None:
     """The wheel's state as a coloured band along the bottom of ``ax``: green where it
     was judged healthy, grey where it was never looked at (UNOBSERVABLE)."""
-    if not t:
-        return
-    start, cur = t[0], int(codes[0])
-    for tk, c in zip(t[1:], codes[1:], strict=False):
-        if int(c) != cur:
-            ax.axvspan(start, tk, ymin=0.0, ymax=0.07, color=STATE_COLORS[WheelState(cur)],
-                       lw=0)
-            start, cur = tk, int(c)
-    ax.axvspan(start, t[-1], ymin=0.0, ymax=0.07, color=STATE_COLORS[WheelState(cur)], lw=0)
+    for start, end, code in _runs(t, [int(c) for c in codes]):
+        ax.axvspan(start, end, ymin=0.0, ymax=0.07, color=STATE_COLORS[WheelState(code)],
+                   lw=0)
 
 
 def replay_figure(result: Any, cfg: Any) -> Any:
