@@ -274,16 +274,16 @@ def test_a_vehicle_event_ends_rule_2s_hold(gains: Gains) -> None:
 
 
 def fl_slips(gains: Gains, starts: list[float], demand: list[tuple[float, float]],
-             theta0: float = 2.8, events: list | None = None,
+             theta0: float = 2.8, events: list | None = None, fr_slips: bool = False,
              **rules: float) -> tuple[Engine, list[list[float]]]:
-    """FL slips for 0.3 s from each of ``starts`` under the ``demand`` steps; returns
-    the engine and, per slip, the times rule 1 judged (the engine's events are added
-    to ``events`` if given)."""
+    """FL slips for 0.3 s from each of ``starts`` under the ``demand`` steps (FR with
+    it when ``fr_slips``); returns the engine and, per slip, the times rule 1 judged
+    (the engine's events are added to ``events`` if given)."""
     eng = engine_theta0(gains, theta0, **rules)
     sink: list[tuple[int, float, float]] = []
     eng.judged_sink = sink
     for inp in braking(demand, [(t0, t0 + 0.3) for t0 in starts], starts[-1] + 0.5,
-                       v0_m_s=40.0):
+                       v0_m_s=40.0, fr_slips=fr_slips):
         evs = eng.on_inputs(inp)
         if events is not None:
             events += evs
@@ -771,11 +771,9 @@ def first_slip(gains: Gains, carried: float, sliding: float, *, fr_slips: bool =
     """FL rolls carrying ``carried`` until 2.9 s and ``sliding`` from then, and slips
     at 3.0 s for 0.3 s (its first slip: no reading before it); returns the engine and
     its JUMP_FAULT events."""
-    eng = engine_theta0(gains, 2.5, **rules)
     events: list = []
-    for inp in braking([(0.0, carried), (2.9, sliding)], [(3.0, 3.3)], 3.8, v0_m_s=40.0,
-                       fr_slips=fr_slips):
-        events += eng.on_inputs(inp)
+    eng, _ = fl_slips(gains, [3.0], [(0.0, carried), (2.9, sliding)], theta0=2.5,
+                      events=events, fr_slips=fr_slips, **rules)
     return eng, [e for e in events if e.new == WheelState.JUMP_FAULT]
 
 
