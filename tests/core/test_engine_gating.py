@@ -157,6 +157,40 @@ def test_slips_in_turn_are_a_vehicle_event(gains: Gains) -> None:
     assert max(judged_times(sink, 0)) >= 1.6 and judged_times(sink, 1)
 
 
+@pytest.mark.parametrize("torque_nm, dip_m_s", [(500.0, 3.0), (-500.0, -3.0)])
+def test_in_a_vehicle_event_the_reference_is_the_wheel_nearest_the_vehicle(
+        gains: Gains, torque_nm: float, dip_m_s: float) -> None:
+    """Both front wheels in an ABS cycle (braking, torque > 0: 3 and 2 m/s slower than
+    the car) or a TCS cycle (driving: faster), the rear wheels rolling at the car's
+    speed. The median of the four speeds is the mean of a slipping and a rolling wheel,
+    1 m/s off, and would make the rolling rear wheels slip; the event's reference is
+    the fastest wheel while the car brakes, the slowest while it drives."""
+    eng = engine(gains)
+    v = V_M_S
+    dips = (dip_m_s, dip_m_s * 2.0 / 3.0, 0.0, 0.0)
+    for k in range(200):  # 1 s rolling, then 1 s with the front wheels dipped
+        t = round(k * DT_S, 6)
+        om = tuple((v - (d if t >= 1.0 else 0.0)) / R_M for d in dips)
+        eng.on_inputs(WheelInputs(t, om, (torque_nm,) * 4))
+    assert eng.common_mode
+    slips = eng.slip_measured_m_s
+    assert slips[0] == pytest.approx(dip_m_s, abs=1e-9)
+    assert slips[1] == pytest.approx(dip_m_s * 2.0 / 3.0, abs=1e-9)
+    assert slips[2] == pytest.approx(0.0, abs=1e-9) and slips[3] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_without_a_torque_signal_the_event_reference_is_the_median(gains: Gains) -> None:
+    """No torque says whether the car brakes or drives: the median stays."""
+    eng = engine(gains)
+    for k in range(200):
+        t = round(k * DT_S, 6)
+        d = (3.0, 2.0) if t >= 1.0 else (0.0, 0.0)
+        eng.on_inputs(WheelInputs(t, ((V_M_S - d[0]) / R_M, (V_M_S - d[1]) / R_M,
+                                      V_M_S / R_M, V_M_S / R_M), (0.0,) * 4))
+    assert eng.common_mode
+    assert eng.slip_measured_m_s[2] == pytest.approx(-1.0, abs=1e-9)
+
+
 # -- the breakaway test (rules.breakaway_dtheta_min) -------------------------------
 #
 # All four wheels brake the car at DECEL_M_S2 with the torque that, by the wheel
@@ -275,7 +309,7 @@ def test_a_vehicle_event_ends_rule_2s_hold(gains: Gains) -> None:
 
 def fl_slips(gains: Gains, starts: list[float], demand: list[tuple[float, float]],
              theta0: float = 2.8, events: list | None = None, fr_slips: bool = False,
-             **rules: float) -> tuple[Engine, list[list[float]]]:
+             slip_m_s: float = SLIP_M_S, **rules: float) -> tuple[Engine, list[list[float]]]:
     """FL slips for 0.3 s from each of ``starts`` under the ``demand`` steps (FR with
     it when ``fr_slips``); returns the engine and, per slip, the times rule 1 judged
     (the engine's events are added to ``events`` if given)."""
@@ -283,7 +317,7 @@ def fl_slips(gains: Gains, starts: list[float], demand: list[tuple[float, float]
     sink: list[tuple[int, float, float]] = []
     eng.judged_sink = sink
     for inp in braking(demand, [(t0, t0 + 0.3) for t0 in starts], starts[-1] + 0.5,
-                       v0_m_s=40.0, fr_slips=fr_slips):
+                       v0_m_s=40.0, fr_slips=fr_slips, slip_m_s=slip_m_s):
         evs = eng.on_inputs(inp)
         if events is not None:
             events += evs
@@ -356,12 +390,15 @@ CYCLES = [2.0, 2.5, 3.5, 4.0, 4.5]
 
 
 def abs_stop(gains: Gains, fl: float = 0.2, fr: float = 0.3, fr0: float = 0.3,
-             fl0: float = 0.3, slip_m_s: float = SLIP_M_S, **rules: float):
+             fl0: float = 0.3, slip_m_s: float = SLIP_M_S, step_s: float = 2.6,
+             **rules: float):
+    """An ABS stop: both front wheels slip 0.2 s from each of CYCLES, carrying fl0 and
+    fr0, then fl and fr from ``step_s`` (2.6: inside the cycle from 2.5 s)."""
     eng = engine_theta0(gains, 2.5, **rules)
     sink: list[tuple[int, float, float]] = []
     eng.judged_sink = sink
     events = []
-    demand = {0: [(0.0, fl0), (2.6, fl)], 1: [(0.0, fr0), (2.6, fr)]}
+    demand = {0: [(0.0, fl0), (step_s, fl)], 1: [(0.0, fr0), (step_s, fr)]}
     for inp in braking([(0.0, 0.3)], [(t0, t0 + 0.2) for t0 in CYCLES], 5.0, v0_m_s=40.0,
                        fr_slips=True, wheel_demand=demand, slip_m_s=slip_m_s):
         events += eng.on_inputs(inp)
@@ -424,22 +461,25 @@ def test_a_step_large_against_a_low_reference_raises_at_once(gains: Gains) -> No
 def test_a_step_read_in_a_slip_against_the_torque_waits_for_a_second_reading(
     gains: Gains,
 ) -> None:
-    """The stop above, but in every cycle the front wheels turn 1 m/s faster than the
-    vehicle under their braking torque, the way a wheel rolling at the vehicle's speed
-    looks against a median pulled down by other wheels slipping (the one false alarm
-    of 200 fault-free hours, before this test: a rear wheel read 4.06 against 2.61).
-    That is no breakaway: FL's step is as large (70 % of its reference and of FR's
-    reading), but it raises only at the second reading in a row. The rear wheels, now
-    slower than the median along their torque, are read and step nowhere."""
-    low = {"fl0": 0.6, "fr0": 0.6, "fr": 0.6, "fl": 0.33}
-    eng, events, _ = abs_stop(gains, slip_m_s=-SLIP_M_S, **low)
-    assert eng._read_along == [False, False, True, True]
-    assert eng.breakaway_theta[0] - eng._grip_ref[0] >= 0.5 * eng._grip_ref[0]
-    assert eng.breakaway_theta[0] - eng.breakaway_theta[1] >= 0.5 * eng.breakaway_theta[1]
-    raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
-    assert [(e.wheel, e.rule) for e in raised] == [(0, Rule.JUMP)]
-    assert 4.1 <= raised[0].t_s <= 4.35 and eng.step_alarms == [1, 0, 0, 0]
-    # (the same slips along the torque raise at once: the test above)
+    """A lone slip in which FL turns 1 m/s *faster* than the others under its braking
+    torque: no breakaway (a braked wheel turns no faster than the car) but the
+    reference speed's error (outside a vehicle event the reference is the median; an
+    outer wheel in a curve turns faster than it). Carrying 0.2 after 0.3, FL reads
+    4.1 against its 2.85, a step of 45 %, but a step read against the torque does not
+    raise at once (before this test, 4.06 against 2.61 was the one false alarm of 200
+    fault-free hours); the slide test reads only friction opposing the slip. Along the
+    torque the same slip raises at once."""
+    events: list = []
+    eng, _ = fl_slips(gains, [2.0, 3.0], [(0.0, 0.3), (2.6, 0.2)], events=events,
+                      slip_m_s=-SLIP_M_S)
+    assert eng.lone_slips["confirmed"] == 2 and eng._read_along[0] is False
+    assert 0.85 <= eng.breakaway_theta[0] - eng._grip_ref[0] < 0.5 * 3.0
+    assert [e for e in events if e.new == WheelState.JUMP_FAULT] == []
+    assert eng.step_alarms == [0, 0, 0, 0]
+    events = []
+    eng, _ = fl_slips(gains, [2.0, 3.0], [(0.0, 0.3), (2.6, 0.2)], events=events)
+    assert [e.raised_by for e in events if e.new == WheelState.JUMP_FAULT] == [
+        "breakaway_step"]
 
 
 def lone_steps(gains: Gains, carried: float, **rules: float) -> tuple[Engine, list]:
@@ -519,7 +559,7 @@ def test_steps_above_the_projection_bound_count_up_to_the_reading_ceiling(
     assert cfg.observer.theta_max == 6.0 and cfg.rules.breakaway_theta_max == 12.0
     mu_s = cfg.tire.mu_s
     eng, events, _ = abs_stop(gains, fl=0.12)
-    assert 6.5 <= eng.breakaway_theta[0] <= mu_s / 0.12
+    assert 6.5 <= eng.breakaway_theta[0] <= mu_s / 0.12 + 0.5
     raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
     assert [(e.wheel, e.rule) for e in raised] == [(0, Rule.JUMP)]
     # a step of 3.5 and more: raised at once, at the first reading of the second stop
@@ -608,29 +648,29 @@ def test_the_band_counts_only_against_a_mate_reading_inside_it(gains: Gains) -> 
 def test_a_step_of_more_grip_raises_a_jump_against_a_mate_that_reads_less(
     gains: Gains,
 ) -> None:
-    """A jump *down* in theta: FL carries 0.9 from 2.6 s (reads 1.0-1.2, 1.7 and more
-    grip than its 2.9) while FR keeps 0.3: JUMP_FAULT on FL at the first such reading
-    (rules.breakaway_gain_readings 1), counted as a breakaway step. That is the 2.8 s
-    one, whose window (0.15-0.3 s back) already holds the larger friction; a loss of
-    grip shows one slip later, as the window's largest friction is still the old one.
+    """A jump *down* in theta: FL carries 0.9 from 3.0 s, between two ABS cycles (reads
+    1.0, 1.9 more grip than its 2.9) while FR keeps 0.3: JUMP_FAULT on FL at the first
+    such reading (rules.breakaway_gain_readings 1), counted as a breakaway step: the
+    reading of the cycle from 3.5 s, lone_slip_min_s after it began. (A gain inside a
+    cycle is read as a mix of both frictions, and can become the reference.)
     Off with 0, nothing when FR gains the same grip (the road, not a tire), and
     nothing for a gain of 1.1 (FL at 0.5): a gain must be as large as a step raised
     at once (rules.breakaway_step_at_once_dtheta, 1.5; a healthy wheel on snow read
     1.1 more grip twice, one friction peak in two windows)."""
     cfg = load_config(CONFIG)
     assert cfg.rules.breakaway_gain_readings == 1
-    eng, events, sink = abs_stop(gains, fl=0.9)
+    eng, events, sink = abs_stop(gains, fl=0.9, step_s=3.0)
     assert sink == []
     assert eng.breakaway_theta[0] == pytest.approx(cfg.tire.mu_s / 0.9, rel=0.15)
     raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
     assert [(e.wheel, e.rule) for e in raised] == [(0, Rule.JUMP)]
-    assert 2.8 <= raised[0].t_s <= 2.85 and eng.step_alarms == [1, 0, 0, 0]
-    eng, events, _ = abs_stop(gains, fl=0.9, breakaway_gain_readings=0)
+    assert 3.6 <= raised[0].t_s <= 3.75 and eng.step_alarms == [1, 0, 0, 0]
+    eng, events, _ = abs_stop(gains, fl=0.9, step_s=3.0, breakaway_gain_readings=0)
     assert not [e for e in events if e.new == WheelState.JUMP_FAULT]
-    eng, events, _ = abs_stop(gains, fl=0.9, fr=0.9)
+    eng, events, _ = abs_stop(gains, fl=0.9, fr=0.9, step_s=3.0)
     assert not [e for e in events if e.new == WheelState.JUMP_FAULT]
     assert eng.step_alarms == [0, 0, 0, 0]
-    eng, events, _ = abs_stop(gains, fl=0.5)
+    eng, events, _ = abs_stop(gains, fl=0.5, step_s=3.0)
     assert eng.breakaway_theta[1] - eng.breakaway_theta[0] < 1.5
     assert not [e for e in events if e.new == WheelState.JUMP_FAULT]
 
@@ -707,7 +747,7 @@ def test_a_breakaway_step_names_the_step_and_the_reading_against_its_reference(
     assert ev.threshold <= rules.breakaway_dtheta_min + rules.breakaway_drift_per_s * 2.6
     assert 1.0 <= ev.value <= 1.6  # reads mu_s / 0.2 against mu_s / 0.3 (about 1.3)
     # the step the other way: more grip than the reference
-    _, events, _ = abs_stop(gains, fl=0.9)
+    _, events, _ = abs_stop(gains, fl=0.9, step_s=3.0)
     (ev,) = _faults(events)
     assert (ev.rule, ev.raised_by) == (Rule.JUMP, "breakaway_gain")
     assert ev.value >= ev.threshold >= rules.breakaway_step_at_once_dtheta

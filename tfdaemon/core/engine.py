@@ -22,9 +22,17 @@ sample of a wheel it is 0 N m.
 
 Excitation is measured, not estimated: a wheel is excited while it slips against
 the others, ``|r (omega_ref - omega_i)| >= excitation_min_slip_m_s`` with
-``omega_ref`` the median of the latest speeds of the live wheels (the reference
-speed an ABS controller uses). With fewer than three live wheels the observer's
-own ``vr_hat`` stands in. The paper's model is a quarter car (eq. 4, ``m vdot =
+``omega_ref`` the reference speed: the median of the latest speeds of the live
+wheels, and in a vehicle event (below) the wheel nearest the vehicle's speed, the
+fastest while the car brakes (the wheel torques sum > 0) and the slowest while it
+drives. A braked wheel turns no faster than the car, a driven one no slower, and ABS
+and TCS cycle the wheels out of phase, so one of them is always near the car's speed
+(the reference an ABS controller uses); the median of two slipping and two rolling
+wheels is half a slip off. Against it the rolling rear wheels of an ABS stop "slipped"
+against their torque and their theta_hat ran to the projection bound (0.2 on wet
+roads, theta 2.5): four of the five false alarms of seed 20261221's 103 fault-free
+hours were rule 2 on those wheels. Without a torque signal the median stays. With
+fewer than three live wheels the observer's own ``vr_hat`` stands in. The paper's model is a quarter car (eq. 4, ``m vdot =
 4 F``): when the wheels carry different friction (brake balance, a driven axle,
 ABS on every wheel) each observer sees a vehicle deceleration its model cannot
 explain, as a bias in ``vr_hat`` and the residual. So:
@@ -76,12 +84,12 @@ explain, as a bias in ``vr_hat`` and the residual. So:
   stops were 23-29 % of their reference, a high theta's). Either way only if the
   slip it read went the way the wheel's torque pushes it (a braked wheel slower than
   the reference speed, a driven one faster) at some sample before the reading. A slip
-  against the torque is no breakaway but the reference speed's error: in an ABS cycle
-  of both front wheels the median of the four speeds drops, and a braked rear wheel
-  rolling at the vehicle's speed "slips" faster than it (measured: such a reading,
-  4.06 against a reference of 2.61, 53 %, was the one false alarm of 200 fault-free
-  hours with the ratio 0.5 and without this test). Such a step still counts: a second
-  in a row raises.
+  against the torque is no breakaway but the reference speed's error (measured, with
+  the median as the reference in vehicle events: such a reading, 4.06 against a
+  reference of 2.61, 53 %, was the one false alarm of 200 fault-free hours with the
+  ratio 0.5 and without this test; the event reference leaves the median's error to
+  lone slips, e.g. an outer wheel in a curve). Such a step still counts: a second in
+  a row raises.
   A step counts only if the axle mate's latest reading was no step: a wheel that
   loses grip disturbs its mate's readings too (measured: a healthy rear wheel read 1.5
   high in three ABS cycles next to a faulty mate that read 2-2.4 high), and both rear
@@ -348,6 +356,9 @@ class Engine:
         self._differential = bool(rules.differential_residual)
         self._arm_learning_s = float(rules.arm_learning_s)
         self._common_hold_s = float(rules.common_mode_hold_s)
+        #: in a vehicle event the reference speed is the wheel nearest the vehicle's
+        #: (module doc; False: the median throughout, for probes)
+        self._event_ref = True
         self._lone_min_s = float(rules.lone_slip_min_s)
         self._last_slip_s = [-math.inf] * len(WHEELS)  # per wheel, its last measured slip
         self._alone_since: list[float | None] = [None] * len(WHEELS)  # lone slip began
@@ -535,6 +546,26 @@ class Engine:
                 lo = w if w < lo else lo
                 hi = w if w > hi else hi
         ref = (total - lo - hi) / (n_live - 2) if n_live >= 3 else total / n_live
+        if n_live >= 3 and self._event_ref:
+            # In a vehicle event the median is no reference: with two wheels in an ABS
+            # cycle it is the mean of a slipping and a rolling one. A braked wheel turns
+            # no faster than the vehicle (r omega <= v) and a driven one no slower, so
+            # the fastest wheel while the car brakes, the slowest while it drives, is
+            # the one nearest the vehicle's speed (ABS and TCS cycle the wheels out of
+            # phase: one is always near it).
+            hold = self._common_hold_s
+            last = self._last_slip_s
+            n_recent = 0
+            for k in range(4):
+                if t - last[k] <= hold:
+                    n_recent += 1
+            if n_recent >= self._common_mode_wheels:
+                tq = self.torque_nm
+                tsum = tq[0] + tq[1] + tq[2] + tq[3]
+                if tsum > 0.0:
+                    ref = hi
+                elif tsum < 0.0:
+                    ref = lo
         r = self.model.r_m
         thr = self._slip_thr_m_s
         moving = r * ref >= self._min_speed_m_s  # near standstill nothing is judged
