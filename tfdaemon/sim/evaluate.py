@@ -146,7 +146,7 @@ IDENT_READ_MARGIN = 0.5
 #: in issue 19 and since reported; 20261220: fixed fresh for the slide test, whose
 #: false alarm on it led to the quiet rolling bound (1 and 2 were looked at for both).
 #: Fresh seeds for the README are fixed before a run.
-TUNING_SEEDS: frozenset[int] = frozenset({1, 2, 3, 11, 23, 20261220})
+TUNING_SEEDS: frozenset[int] = frozenset({1, 2, 3, 11, 23, 20261220, 20261221})
 
 
 @dataclass(frozen=True)
