@@ -32,10 +32,11 @@ wheels is half a slip off. Against it the rolling rear wheels of an ABS stop "sl
 against their torque and their theta_hat ran to the projection bound (0.2 on wet
 roads, theta 2.5): four of the five false alarms of seed 20261221's 103 fault-free
 hours were rule 2 on those wheels. Without a torque signal the median stays. With
-fewer than three live wheels the observer's own ``vr_hat`` stands in. The paper's model is a quarter car (eq. 4, ``m vdot =
-4 F``): when the wheels carry different friction (brake balance, a driven axle,
-ABS on every wheel) each observer sees a vehicle deceleration its model cannot
-explain, as a bias in ``vr_hat`` and the residual. So:
+fewer than three live wheels the observer's own ``vr_hat`` stands in. The paper's
+model is a quarter car (eq. 4, ``m vdot = 4 F``): when the wheels carry different
+friction (brake balance, a driven axle, ABS on every wheel) each observer sees a
+vehicle deceleration its model cannot explain, as a bias in ``vr_hat`` and the
+residual. So:
 
 * only an excited wheel adapts theta_hat and is judged by rules 1 and 2;
 * when ``common_mode_wheels`` or more wheels slipped within the last
@@ -557,7 +558,8 @@ class Engine:
             last = self._last_slip_s
             n_recent = 0
             for k in range(4):
-                if t - last[k] <= hold:
+                lk = last[k]
+                if lk <= t and t - lk <= hold:  # (lk > t: the time base went backwards)
                     n_recent += 1
             if n_recent >= self._common_mode_wheels:
                 tq = self.torque_nm
