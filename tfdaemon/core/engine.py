@@ -357,9 +357,6 @@ class Engine:
         self._differential = bool(rules.differential_residual)
         self._arm_learning_s = float(rules.arm_learning_s)
         self._common_hold_s = float(rules.common_mode_hold_s)
-        #: in a vehicle event the reference speed is the wheel nearest the vehicle's
-        #: (module doc; False: the median throughout, for probes)
-        self._event_ref = True
         self._lone_min_s = float(rules.lone_slip_min_s)
         self._last_slip_s = [-math.inf] * len(WHEELS)  # per wheel, its last measured slip
         self._alone_since: list[float | None] = [None] * len(WHEELS)  # lone slip began
@@ -547,13 +544,16 @@ class Engine:
                 lo = w if w < lo else lo
                 hi = w if w > hi else hi
         ref = (total - lo - hi) / (n_live - 2) if n_live >= 3 else total / n_live
-        if n_live >= 3 and self._event_ref:
+        tq = self.torque_nm
+        tsum = tq[0] + tq[1] + tq[2] + tq[3]  # > 0: the car brakes; 0: no torque signal
+        if n_live >= 3 and tsum != 0.0:
             # In a vehicle event the median is no reference: with two wheels in an ABS
             # cycle it is the mean of a slipping and a rolling one. A braked wheel turns
             # no faster than the vehicle (r omega <= v) and a driven one no slower, so
             # the fastest wheel while the car brakes, the slowest while it drives, is
             # the one nearest the vehicle's speed (ABS and TCS cycle the wheels out of
-            # phase: one is always near it).
+            # phase: one is always near it). The event is the one of the samples before
+            # (the common-mode count below needs this reference to update the slips).
             hold = self._common_hold_s
             last = self._last_slip_s
             n_recent = 0
@@ -562,12 +562,7 @@ class Engine:
                 if lk <= t and t - lk <= hold:  # (lk > t: the time base went backwards)
                     n_recent += 1
             if n_recent >= self._common_mode_wheels:
-                tq = self.torque_nm
-                tsum = tq[0] + tq[1] + tq[2] + tq[3]
-                if tsum > 0.0:
-                    ref = hi
-                elif tsum < 0.0:
-                    ref = lo
+                ref = hi if tsum > 0.0 else lo
         r = self.model.r_m
         thr = self._slip_thr_m_s
         moving = r * ref >= self._min_speed_m_s  # near standstill nothing is judged
