@@ -144,8 +144,9 @@ IDENT_READ_MARGIN = 0.5
 #: their misses): a report on one of them is a tuning result, not a figure to quote.
 #: 1 and 2: the eight rule changes; 11 and 23: issue 19's measurements; 3: kept back
 #: in issue 19 and since reported; 20261220: fixed fresh for the slide test, whose
-#: false alarm on it led to the quiet rolling bound (1 and 2 were looked at for both).
-#: Fresh seeds for the README are fixed before a run.
+#: false alarm on it led to the quiet rolling bound (1 and 2 were looked at for both);
+#: 20261221: fixed fresh for the quiet bound, whose ABS-stop false alarms led to the
+#: event reference speed. Fresh seeds for the README are fixed before a run.
 TUNING_SEEDS: frozenset[int] = frozenset({1, 2, 3, 11, 23, 20261220, 20261221})
 
 
