@@ -31,6 +31,7 @@ from tfdaemon.sim.evaluate import (
     EvalContext,
     FaultTruth,
     MatrixSpec,
+    _beyond_error,
     _fault_stats,
     _targets,
     draw_drive,
@@ -407,6 +408,39 @@ def test_the_jump_target_needs_its_lower_bound(n: int, detected: int, result: st
     assert t["false alarms in fault-free hours"]["result"] == "PASS"
     # zero in 200 h: the rate's exact upper bound is 3.689 / 200 h
     assert "18.4 per 1000 h" in t["false alarms in fault-free hours"]["note"]
+
+
+def test_a_shift_is_provable_beyond_the_band_by_the_readings_error(cfg: Config) -> None:
+    """The band of config/tfdaemon.yaml is 0.5-4.5 and a grip reading is exact to within
+    rules.slide_error (0.1): one reading proves theta above the band from 4.95 on, and
+    below it under 0.5 / 1.1 = 0.4545. The shift target's note gives the provable
+    shifts apart, with their interval."""
+    assert (cfg.band.theta_bar, cfg.band.dtheta_max, cfg.rules.slide_error) == (
+        2.5, 2.0, 0.1)
+    th = np.array([[4.9, 4.96, 0.46, 0.45]])
+    assert _beyond_error(th, cfg, cfg.rules, 1.0).tolist() == [[False, True, False,
+                                                                      False]]
+    assert _beyond_error(th, cfg, cfg.rules, -1.0).tolist() == [[False, False, False,
+                                                                       True]]
+    empty = _fault_stats([])
+    rows = [{"fault": {"type": "shift"}, "score": {"detected": k < 9, "latency_s": 1.0,
+                                                     "rule": "shift", "masked": False,
+                                                     "wrong_wheels": [],
+                                                     "early_alarm": False}}
+            for k in range(10)]
+    by_type = {
+        "jump": {"identifiable_dtheta_ge_1.5_unmasked": empty,
+                 "identifiable_dtheta_ge_1.5": empty, "excited_not_identifiable": empty},
+        "shift": {"observable_unmasked": _fault_stats(rows + rows), "observable": empty,
+                  "observable_unmasked_detected_within_2s": 18,
+                  "provable_unmasked": _fault_stats(rows),
+                  "provable_unmasked_detected_within_2s": 9,
+                  "provable_unmasked_within_2s_ci95": [0.555, 0.9975]},
+    }
+    t = {x["target"]: x for x in _targets(by_type, 0, 200.0, 0, 20, 0)}
+    st = t["shift (observable): detected within 2 s of leaving the band"]
+    assert st["measured"].startswith("18/20") and st["result"] == "FAIL"
+    assert "9/10 within 2 s [95 % CI 55.5-99.8 %]" in st["note"]
 
 
 def test_profile_full_turns_on_the_new_drive_kinds(capsys: pytest.CaptureFixture[str]) -> None:

@@ -47,6 +47,14 @@ when its wheel is excited alone for at least ``min_excited_s`` (0.1 s) in total 
 time the true theta leaves the band and ``window_s`` 2 s for a shift. The targets apply
 to observable faults; the others are reported separately (detected or not).
 
+A shift is also labelled *provable* (``shift_provable``) when its wheel is excited alone
+for ``min_excited_s`` within that window while theta is beyond the band by the grip
+reading's relative error ``rules.slide_error`` (above ``(1 + e) (theta_bar +
+dtheta_max)``, or below ``(theta_bar - dtheta_max) / (1 + e)``): then one reading, exact
+to within e, proves the band left. A wheel excited only just past the band's edge is
+observable but not provable. The provable ones are reported apart; the target keeps
+the observable label.
+
 That label counts the wheels slipping at the same instant. The engine also treats
 slips of different wheels within ``rules.common_mode_hold_s`` as one vehicle event
 (ABS cycles the wheels in turn); ``outside_vehicle_events`` marks the observable faults
@@ -702,6 +710,29 @@ def identifiability(drive: Drive, fault: FaultTruth, slip_min_m_s: float, tau_pe
     }
 
 
+def _provable_note(shift: dict[str, Any]) -> str:
+    """The target note on the shifts a reading could prove (``shift_provable``)."""
+    n = shift.get("provable_unmasked", {}).get("drives", 0)
+    if not n:
+        return ""
+    k = shift["provable_unmasked_detected_within_2s"]
+    ci = shift["provable_unmasked_within_2s_ci95"]
+    return (f"provable from one reading (excited alone beyond the band by the reading's "
+            f"error): {k}/{n} within 2 s [95 % CI {ci[0] * 100:.1f}-{ci[1] * 100:.1f} %]")
+
+
+def _beyond_error(theta: np.ndarray, cfg: Any, rules: Any, direction: float) -> np.ndarray:
+    """(k, 4) bool: theta beyond the band by the grip reading's relative error
+    ``rules.slide_error`` (above ``(1 + e) (theta_bar + dtheta_max)``, or below
+    ``(theta_bar - dtheta_max) / (1 + e)`` for ``direction`` < 0): where one reading,
+    exact to within e, proves the band left."""
+    b = cfg.band
+    e = max(float(rules.slide_error), 0.0)
+    if direction >= 0:
+        return np.asarray(theta > (1.0 + e) * (b.theta_bar + b.dtheta_max))
+    return np.asarray(theta < (b.theta_bar - b.dtheta_max) / (1.0 + e))
+
+
 def _excited_time(t: np.ndarray, alone: np.ndarray, wheel: int, t0: float, t1: float
                   ) -> tuple[float, float | None]:
     """Excited-alone time of ``wheel`` in [t0, t1] and the first excited instant."""
@@ -837,6 +868,10 @@ def run_drives(ctx: EvalContext, drives: Sequence[DriveSpec]) -> list[dict[str, 
             i_on = int(np.searchsorted(tt, f.onset_s))
             observable = t_ref is not None and exc_s >= ctx.spec.min_excited_s - 1e-9
             ident = identifiability(drive, f, rp.excitation_min_slip_m_s, cfg.band.tau_per_s)
+            beyond_s = 0.0
+            if f.type == "shift" and t_ref is not None:
+                beyond_s = _excited_time(tt, alone & _beyond_error(th, cfg, rp, f.magnitude),
+                                         f.wheel, t_ref, t_ref + win)[0]
             row["fault"] = {
                 "type": f.type,
                 "placement": _PLACEMENT[d.kind],
@@ -852,6 +887,11 @@ def run_drives(ctx: EvalContext, drives: Sequence[DriveSpec]) -> list[dict[str, 
                 "carried_ratio_before": ident["carried_ratio_before"],
                 "last_read_before_s": ident["last_read_before_s"],
                 "identifiable": observable and (f.type == "shift" or ident["proved"]),
+                # a shift: excited alone while theta was beyond the band by the grip
+                # reading's error (the slide band's edge): provable from a reading
+                "excited_beyond_error_s": round(beyond_s, 4),
+                "shift_provable": f.type == "shift" and observable
+                and beyond_s >= ctx.spec.min_excited_s - 1e-9,
                 # observable and, for as long, outside vehicle events (no second wheel
                 # slipped within rules.common_mode_hold_s): where rule 1 can judge
                 "outside_vehicle_events": held_s >= ctx.spec.min_excited_s - 1e-9,
@@ -1074,6 +1114,14 @@ def build_report(rows: Sequence[dict[str, Any]], spec: MatrixSpec, cfg: Any, gai
             entry["observable_unmasked_within_2s_ci95"] = _ci(
                 entry["observable_unmasked_detected_within_2s"],
                 entry["observable_unmasked"]["drives"])
+            prov = [r for r in obs if r["fault"].get("shift_provable")
+                    and not r["score"]["masked"]]
+            entry["provable_unmasked"] = _fault_stats(prov)
+            prov_ids = {id(r) for r in prov}
+            entry["provable_unmasked_detected_within_2s"] = sum(
+                1 for r in within if id(r) in prov_ids)
+            entry["provable_unmasked_within_2s_ci95"] = _ci(
+                entry["provable_unmasked_detected_within_2s"], len(prov))
         by_type[typ] = entry
 
     hours = sum(r["duration_s"] for r in free) / 3600.0
@@ -1235,7 +1283,8 @@ def _targets(by_type: dict[str, Any], n_fa: int, hours: float, wrong: int, n_fau
     add("shift (observable): detected within 2 s of leaving the band",
         f"{s_within}/{ns}{ci_s(s_ci)}", ">= 95 %",
         None if not ns else s_within / ns >= TARGET_SHIFT_DETECTION,
-        f"{s_masked} more masked by a false alarm latched before the onset" if s_masked else "")
+        (f"{s_masked} more masked by a false alarm latched before the onset; "
+         if s_masked else "") + _provable_note(by_type["shift"]))
     fa_ci = poisson_rate(n_fa, hours) if hours else None
     add("false alarms in fault-free hours", f"{n_fa} in {hours:.1f} h", "0 in 200 h",
         n_fa == 0 and hours >= TARGET_FREE_HOURS if n_fa == 0 else False,
@@ -1289,7 +1338,7 @@ def format_report(rep: dict[str, Any]) -> str:
                         "placed_at-limit_observable", "placed_first-slip",
                         "placed_first-slip_observable"]
         else:
-            subsets += ["observable_unmasked"]
+            subsets += ["observable_unmasked", "provable_unmasked"]
         subsets += ["unobservable", "unobservable_excited_later"]
         for sub in subsets:
             st = e[sub]
