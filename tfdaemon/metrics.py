@@ -127,9 +127,9 @@ class Metrics:
         )
         self.band_alarms = Counter(
             "tfdaemon_breakaway_band_alarms_total",
-            "Shift alarms raised by the grip readings (the breakaway band,"
-            " rules.breakaway_band_readings, and the slide band), not by rule 2's theta_hat;"
-            " they are counted in tfdaemon_alarms_total{rule=\"shift\"} too.",
+            "Shift alarms raised by the breakaway band (rules.breakaway_band_readings), not"
+            " by rule 2's theta_hat; they are counted in tfdaemon_alarms_total{rule=\"shift\"}"
+            " too.",
             ["wheel"],
             registry=r,
         )

@@ -637,14 +637,12 @@ def test_readings_out_of_the_band_in_an_abs_stop_raise_a_shift(gains: Gains) -> 
 def test_the_band_counts_only_against_a_mate_reading_inside_it(gains: Gains) -> None:
     """Both front wheels read the same falling grip (the axle, not a tire), or FR does
     not slip at all (no reading to compare: a wheel rolling free while the others slip
-    reads high too): no breakaway band alarm. (FL then slips alone, and its sliding
-    readings beyond the band raise the slide band instead, after the slide test's jump.)"""
+    reads high too): no band alarm."""
     eng, _events, reads = band_stop(gains, fr_follows=True)
     assert max(m for _t, _th, m in reads) >= 5.25
     assert eng.band_alarms == [0, 0, 0, 0]
     eng, _events, _ = band_stop(gains, fr_slips=False)
-    assert eng.breakaway_theta[1] == math.inf
-    assert eng.band_alarms == [1, 0, 0, 0] and eng.raised_by(0, Rule.SHIFT)[0] == "slide_band"
+    assert eng.breakaway_theta[1] == math.inf and eng.band_alarms == [0, 0, 0, 0]
 
 
 def test_a_step_of_more_grip_raises_a_jump_against_a_mate_that_reads_less(
@@ -866,47 +864,6 @@ def test_the_slide_test_judges_no_slip_in_a_vehicle_event(gains: Gains) -> None:
     eng, raised = first_slip(gains, 0.3, 0.2, fr_slips=True)
     assert all(e.raised_by != "slide" for e in raised) and eng.slide_alarms == [0, 0, 0, 0]
     assert eng.slide_ratio_max == [0.0, 0.0, 0.0, 0.0]
-
-
-@pytest.mark.parametrize("friction", [0.15, 0.25])
-def test_a_lone_slide_beyond_the_band_by_the_readings_error_raises_a_shift(
-        gains: Gains, friction: float) -> None:
-    """Rule 2 on the sliding readings (the slide band). FL carries ``friction`` rolling
-    and sliding (no loss against what it carried: the slide test raises nothing). At
-    0.15 it slides at theta_s = g(1 m/s) / 0.15 = 5.34 > (1 + slide_error)(theta_bar +
-    dtheta_max) = 4.95: the reading proves theta out of the band, and SHIFT_FAULT is
-    raised at the slip's confirmation, long before theta_hat (from 2.5) could leave
-    it. At 0.25 it reads 3.2 (a wet or snowy road, inside the band): nothing. With
-    slide_error 0 the test is off."""
-    cfg = load_config(CONFIG)
-    edge = (1.0 + cfg.rules.slide_error) * (cfg.band.theta_bar + cfg.band.dtheta_max)
-    steady, ramp = ratio_range(friction, friction, 0.0)
-    u = cfg.tire.mu_s / friction
-    events: list = []
-    eng, _ = fl_slips(gains, [3.0], [(0.0, friction)], theta0=2.5, events=events)
-    shifts = [e for e in events if e.new == WheelState.SHIFT_FAULT]
-    jumps = [e for e in events if e.new == WheelState.JUMP_FAULT]
-    assert jumps == [] and eng.slide_alarms == [0, 0, 0, 0]
-    if steady * u > edge:
-        assert [(e.wheel, e.raised_by) for e in shifts[:1]] == [(0, "slide_band")]
-        assert steady * u * 0.95 <= shifts[0].value <= ramp * u * 1.02
-        assert shifts[0].threshold == pytest.approx(edge)
-        assert shifts[0].t_s == pytest.approx(3.05 + cfg.rules.lone_slip_min_s, abs=0.021)
-        assert eng.band_alarms == [1, 0, 0, 0]
-        events = []
-        fl_slips(gains, [3.0], [(0.0, friction)], theta0=2.5, events=events,
-                 slide_error=0.0)
-        assert all(e.raised_by != "slide_band" for e in events)
-    else:
-        assert ramp * u < edge and shifts == [] and eng.band_alarms == [0, 0, 0, 0]
-
-
-def test_the_slide_band_judges_no_slip_in_a_vehicle_event(gains: Gains) -> None:
-    """The same slide with FR slipping at once is no lone slip: nothing from the slide
-    band (in ABS stops a reading's error is larger, see the slide test)."""
-    events: list = []
-    fl_slips(gains, [3.0], [(0.0, 0.15)], theta0=2.5, events=events, fr_slips=True)
-    assert all(e.raised_by != "slide_band" for e in events)
 
 
 @pytest.mark.parametrize("slip_at_s", [3.0, 12.0])

@@ -121,8 +121,7 @@ residual. So:
   grip reading: an ABS release, or no torque signal. It is not the projection bound
   ``theta_max``: a tire that loses grip on snow reads 5.5-6.5;
 * the slide test (not in the paper; "The first slip" below) judges a lone slip at
-  that slip, against what the wheel carried while it rolled, and the slide band (rule
-  2 on the same readings) judges it against the band;
+  that slip, against what the wheel carried while it rolled;
 * while a wheel slips its observer integrates with ``slip_substep_s`` steps;
 * rule 1 uses the residual against the axle mate's (``differential_residual``),
   so a bias both wheels of an axle share cancels;
@@ -171,20 +170,6 @@ of the identifiable jumps read ``theta_s / U`` of 1.1-2.7 (seed 1, 120 first-sli
 drives); healthy wheels driven past their grip alone at most 0.998 (seed 2, 300
 ``limit`` drives, 2883 lone slips); in vehicle events healthy slips read up to 1.23
 (ABS on snow), so the test judges lone slips only.
-
-The same reading gives rule 2 its evidence, the **slide band**: ``theta_s`` reads theta
-to within ``slide_error`` (measured on tuning seed 2's 300 ``limit`` drives, the least of
-three readings in a row against the plant's theta: 0.87-1.053, 4761 windows), so
-``jump_trigger_samples`` readings in a row of a lone slip above ``(1 + slide_error)
-(theta_bar + dtheta_max)`` prove theta out of the band, and the slip raises SHIFT_FAULT
-when it is confirmed, as the slide test does (``raised_by`` ``slide_band``;
-``band_alarms`` counts it with the breakaway band's). theta_hat learns only while the
-wheel slips and lags a drifting theta by 0.5-1 (seed 20261222: a rear wheel read 4.6-4.8
-while theta_hat was 3.8-4.1, theta 4.5-4.8), so rule 2 on theta_hat alone comes seconds
-late. Only the high side: a healthy reading can be 13 % low, and a wheel whose theta
-falls below the band grips better and slips less. In vehicle events readings are less
-exact (healthy ones up to 1.47 times theta on tuning seed 20261221, the median of a
-cycle's up to 1.15), so the band is judged there only on the breakaway readings.
 
 A tire fault shows exactly as one wheel slipping against the others. Cornering
 makes inner and outer wheels differ by about track/radius: the slip threshold
@@ -317,7 +302,7 @@ class WheelSnapshot:
         self.grip_consistent: Final = grip_consistent  # lone slips the breakaway test passed
         self.breakaway_theta: Final = breakaway_theta  # last slip's reading (inf: none)
         self.step_alarms: Final = step_alarms  # jump alarms raised by the breakaway step
-        self.band_alarms: Final = band_alarms  # shift alarms raised by the readings
+        self.band_alarms: Final = band_alarms  # shift alarms raised by the breakaway band
         self.judged_s: Final = judged_s  # seconds the rules could judge the wheel
 
 
@@ -428,8 +413,7 @@ class Engine:
         self._gain_run = [0] * len(WHEELS)
         # a grip reading waiting for the mate's slip to be read
         self._read_waits = [False] * len(WHEELS)
-        #: per wheel, the shift alarms raised by the readings (breakaway and slide band,
-        #: not rule 2 on theta_hat)
+        #: per wheel, the shift alarms raised by the breakaway band (not rule 2)
         self.band_alarms = [0] * len(WHEELS)
         #: per wheel, the lone slips rule 1 did not judge (the breakaway test)
         self.grip_consistent = [0] * len(WHEELS)
@@ -447,14 +431,6 @@ class Engine:
         self._slide_win: list[list[float]] = [[] for _ in WHEELS]
         self._slide_hit = [False] * len(WHEELS)  # the test passed in this lone slip
         self._slide_hit_ratio = [0.0] * len(WHEELS)
-        # rule 2 on the sliding readings (the slide band): the last
-        # jump_trigger_samples - 1 readings themselves, and the band's edge a reading
-        # must pass by its error, (1 + slide_error) (theta_bar + dtheta_max)
-        self._slide_tw: list[list[float]] = [[] for _ in WHEELS]
-        self._slide_band = ((1.0 + e) * (band.theta_bar + band.dtheta_max)
-                            if e > 0.0 else math.inf)
-        self._band_hit = [False] * len(WHEELS)  # the slide band passed in this lone slip
-        self._band_hit_theta = [0.0] * len(WHEELS)
         #: per wheel, the latest sliding reading g(|s|) / |x1_meas| (inf: none yet)
         self.slide_theta = [math.inf] * len(WHEELS)
         #: per wheel, the largest ratio of jump_trigger_samples sliding readings in a
@@ -667,7 +643,6 @@ class Engine:
             self._alone_since[i] = start = t
             self._episode_confirmed[i] = False
             self._slide_hit[i] = False
-            self._band_hit[i] = False
             self._episode_judged[i] = True
             self.slip_theta_hat[i] = obs.theta_hat if obs is not None else self.theta0
         confirmed = False
@@ -771,13 +746,6 @@ class Engine:
                 self.slide_alarms[i] += 1
                 self._note_raise(i, Rule.JUMP, "slide", self._slide_hit_ratio[i],
                                  self._slide_limit)
-        if self._band_hit[i] and self._episode_confirmed[i]:
-            self._band_hit[i] = False
-            if self.rules[i].raise_shift():
-                self.alarms[(i, Rule.SHIFT)] += 1
-                self.band_alarms[i] += 1
-                self._note_raise(i, Rule.SHIFT, "slide_band", self._band_hit_theta[i],
-                                 self._slide_band)
 
     def _roll_bound(self, i: int, t: float) -> float:
         """Wheel ``i``'s rolling bound on theta aged to ``t``: ``theta_roll + tau (t -
@@ -797,10 +765,8 @@ class Engine:
         if rt > t:  # the time base went backwards: the bound is from another time
             self.roll_bound_theta[i] = math.inf
             self.roll_bound_t_s[i] = rt = -math.inf
-        tw = self._slide_tw[i]
         if rolling:
             win.clear()
-            tw.clear()
             if x1a > 0.0:
                 b = m.mu_s / x1a
                 if rt == -math.inf or b < self._roll_bound(i, t):
@@ -809,34 +775,15 @@ class Engine:
             return
         if not (alone and s_m_s * x1 < 0.0):  # (sliding: the friction opposes the slip)
             win.clear()
-            tw.clear()
             return
         g = m.mu_c + m.dmu * math.exp(-math.sqrt(abs(s_m_s) * m.inv_vs))
         theta_s = g / x1a
         self.slide_theta[i] = theta_s
-        if theta_s > self._reading_max:
-            win.clear()
-            tw.clear()
-            return
-        n = self._slide_n
-        # the slide band: n readings in a row, the least of them beyond the band by
-        # the reading's error, prove theta out of the band (rule 2 on the evidence)
-        if len(tw) >= n - 1:
-            tlow = theta_s
-            for v in tw:
-                if v < tlow:
-                    tlow = v
-            if tlow > self._slide_band and self._alone_since[i] is not None:
-                if not self._band_hit[i] or tlow > self._band_hit_theta[i]:
-                    self._band_hit_theta[i] = tlow
-                self._band_hit[i] = True
-        tw.append(theta_s)
-        if len(tw) > n - 1:
-            del tw[0]
-        if rt == -math.inf:
+        if rt == -math.inf or theta_s > self._reading_max:
             win.clear()
             return
         ratio = theta_s / self._roll_bound(i, t)
+        n = self._slide_n
         full = len(win) >= n - 1
         low = ratio
         for v in win:
@@ -1176,7 +1123,6 @@ class Engine:
                 self._band_run[i] = 0
                 self._gain_run[i] = 0
                 self._slide_hit[i] = False
-                self._band_hit[i] = False
 
     # -- persistence (plain data; the edge writes it atomically) ---------------
 

@@ -15,9 +15,6 @@ from typing import Final
 #: reference less the reading); ``breakaway_band``: a reading against ``theta_bar +
 #: dtheta_max + breakaway_dtheta_min``; ``slide``: the slide test, the sliding
 #: reading over the aged rolling bound against ``1 + rules.slide_error``;
-#: ``slide_band``: rule 2 on the sliding readings, the least of
-#: ``rules.jump_trigger_samples`` in a row against ``(1 + rules.slide_error) (theta_bar +
-#: dtheta_max)``;
 #: ``restored``: a latched alarm read back from the state file.
 RAISERS: Final[dict[str, tuple[str, str, str, str]]] = {
     "residual": ("rule 1 (residual)", "|residual|", ">", " rad/s"),
@@ -26,7 +23,6 @@ RAISERS: Final[dict[str, tuple[str, str, str, str]]] = {
     "breakaway_gain": ("breakaway step (more grip)", "reference - theta read", ">=", ""),
     "breakaway_band": ("breakaway band", "theta read", ">=", ""),
     "slide": ("slide test", "sliding theta / rolling bound", ">", ""),
-    "slide_band": ("slide band (rule 2 on the sliding readings)", "sliding theta", ">", ""),
     "restored": ("restored from the state file (latched)", "", "", ""),
 }
 
