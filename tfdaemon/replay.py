@@ -45,6 +45,56 @@ def event_record(ev: FaultEvent, t0: float) -> dict[str, Any]:
     return rec
 
 
+TORQUE_FIT_MIN_WINDOWS = 10
+"""The torque check judges a fit (driving or braking) from this many windows on (5 s of
+at least 0.1 g)."""
+
+TORQUE_SIGNAL_MIN_MU = 0.05
+"""Below this largest implied friction on every wheel the log carries no torque signal
+(``torque: none``, or only the wheels' inertia): nothing to check."""
+
+TORQUE_SLOPE_OK = (0.5, 2.0)
+"""A fit slope inside this range is a plausible torque mapping: drag, grade and the
+share of torque the mapping leaves out move it by tens of per cent; a wrong unit
+(percent for N m, engine for wheel torque, a gear ratio) or sign lies outside."""
+
+
+def torque_findings(check: dict[str, Any]) -> list[str]:
+    """What the torque check's counters say about the torque mapping, for a person: one
+    line per finding, none when nothing is wrong (see ``Engine.torque_fit``)."""
+    out: list[str] = []
+    if all(check["mu_max"][w] < TORQUE_SIGNAL_MIN_MU for w in WHEELS):
+        return out
+    for w in WHEELS:
+        n = check["rolling_samples"][w]
+        bad = check["implausible_samples"][w]
+        if n >= 100 and bad > 0.01 * n:
+            out.append(f"{w}: its torque implies up to {check['mu_max'][w]:.2f} of friction "
+                       f"while it rolls (above 1.5 in {100.0 * bad / n:.0f} % of {n} rolling "
+                       "samples): the torque mapping's scale is wrong")
+    lo, hi = TORQUE_SLOPE_OK
+    for name, what in (("drive", "driving"), ("brake", "braking")):
+        fit = check[name]
+        k, s = fit["windows"], fit["slope"]
+        if k < TORQUE_FIT_MIN_WINDOWS or s is None:
+            continue
+        if s < 0.0:
+            out.append(f"the {what} torques have the wrong sign: the friction they imply "
+                       f"is {s:.2f} times the vehicle's acceleration ({k} windows); flip "
+                       "their sign")
+        elif s < 0.1:
+            out.append(f"no {what} torque seems mapped: the friction the torques imply is "
+                       f"{s:.2f} times the vehicle's acceleration ({k} windows)")
+        elif not lo <= s <= hi:
+            out.append(f"the {what} torques imply {s:.2f} times the friction the vehicle's "
+                       f"acceleration shows ({k} windows): scale them by {1.0 / s:.3g}")
+    return out
+
+
+def _round(x: float | int | None) -> float | None:
+    return None if x is None else round(float(x), 4)
+
+
 def _finite(x: float) -> float | None:
     return round(x, 6) if math.isfinite(x) else None
 
@@ -148,6 +198,20 @@ class Replayer:
                 self.trace[f"residual_{w}"].append(s.residual_rad_s)
                 self.trace[f"state_{w}"].append(float(int(s.state)))
 
+    def torque_check(self) -> dict[str, Any]:
+        """The engine's torque-check counters and what they say (``torque_findings``)."""
+        e = self.engine
+        fit = e.torque_fit()
+        check: dict[str, Any] = {
+            "rolling_samples": {w: e.torque_rolling[i] for i, w in enumerate(WHEELS)},
+            "implausible_samples": {w: e.torque_implausible[i] for i, w in enumerate(WHEELS)},
+            "mu_max": {w: round(e.torque_mu_max[i], 3) for i, w in enumerate(WHEELS)},
+            "drive": {"windows": fit["drive"]["windows"], "slope": _round(fit["drive"]["slope"])},
+            "brake": {"windows": fit["brake"]["windows"], "slope": _round(fit["brake"]["slope"])},
+        }
+        check["findings"] = torque_findings(check)
+        return check
+
     def summary(self, stats: LogStats | None, wall_s: float) -> dict[str, Any]:
         c = self.pipeline.counts
         codec = self.pipeline.codec
@@ -199,6 +263,8 @@ class Replayer:
             # the largest sliding reading over the rolling bound outside vehicle events
             "slide_ratio_max": {w: round(self.engine.slide_ratio_max[i], 4)
                                 for i, w in enumerate(WHEELS)},
+            # the torque mapping against the wheel equation and the vehicle's acceleration
+            "torque_check": self.torque_check(),
             "final_states": {w: s.name for w, s in zip(WHEELS, self.engine.states, strict=False)},
             "final_theta_hat": {
                 w: _finite(self.engine.snapshot(i).theta_hat) for i, w in enumerate(WHEELS)

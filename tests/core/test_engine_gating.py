@@ -912,3 +912,48 @@ def test_coverage_counts_the_time_a_wheel_could_be_judged(gains: Gains) -> None:
     both = engine(gains)
     run(both, {0: [(2.1, 2.4)], 1: [(2.0, 2.3)]})
     assert both.excited_s[0] >= 0.09 and both.judged_s[0] == 0.0
+
+
+# -- the torque check (counters only: engine.TORQUE_MU_MAX, Engine.torque_fit) --------
+
+
+@pytest.mark.parametrize("scale", [1.0, 10.0, -1.0])
+def test_the_torque_check_reads_the_mappings_scale_from_the_vehicles_deceleration(
+        gains: Gains, scale: float) -> None:
+    """All four wheels brake the car at DECEL_M_S2 (0.204 g) with torques that, through
+    the wheel equation, carry 0.3 of friction each (``braking``), and roll. The mapping
+    is right, ten times too large, or of the wrong sign. The friction a torque implies
+    is then mu = -(scale T + J omega_dot) / (r Fn), computed here from the helper's own
+    numbers; the check fits the wheels' mean against the vehicle's acceleration in g,
+    so the braking slope is mu / (-0.204), and a rolling wheel carrying more than 1.5
+    counts as implausible. Rule decisions do not read these counters."""
+    veh = load_config(CONFIG).vehicle
+    r, j, fn = veh.wheel_radius_m, veh.wheel_inertia_kg_m2, veh.normal_force_n
+    omega_dot = -DECEL_M_S2 / r
+    torque = r * 0.3 * fn - j * omega_dot
+    mu = -(scale * torque + j * omega_dot) / (r * fn)
+    eng = engine(gains)
+    for inp in braking([(0.0, 0.3)], [], 8.0, v0_m_s=30.0):
+        eng.on_inputs(WheelInputs(inp.t_s, inp.omega_rad_s,
+                                  tuple(scale * x for x in inp.torque_nm)))
+    fit = eng.torque_fit()
+    assert fit["drive"] == {"windows": 0, "slope": None}
+    assert fit["brake"]["windows"] >= 14  # 8 s of 0.5 s windows, after the lag
+    assert fit["brake"]["slope"] == pytest.approx(mu / (-DECEL_M_S2 / 9.8), rel=0.03)
+    assert all(n > 700 for n in eng.torque_rolling)
+    if abs(mu) > 1.5:
+        assert all(n >= 0.9 * m for n, m in zip(eng.torque_implausible, eng.torque_rolling,
+                                                strict=True))
+        assert eng.torque_mu_max[0] == pytest.approx(abs(mu), rel=0.03)
+    else:
+        assert eng.torque_implausible == [0, 0, 0, 0]
+
+
+def test_the_torque_check_counts_no_window_with_a_wheel_slipping(gains: Gains) -> None:
+    """FL slips from 1 s on (its 0.1 s ramp crosses the excitation threshold at 1.05 s):
+    from then no wheel rolls quietly, so no window and no rolling sample counts."""
+    eng = engine(gains)
+    for inp in braking([(0.0, 0.3)], [(1.0, math.inf)], 6.0, v0_m_s=30.0):
+        eng.on_inputs(inp)
+    assert eng.torque_fit()["brake"]["windows"] <= 2
+    assert eng.torque_rolling == [105, 105, 105, 105]

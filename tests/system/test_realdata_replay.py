@@ -54,3 +54,27 @@ def test_real_log_replays_honestly(car: str) -> None:
         assert all(abs(th - cfg.observer.theta_init) < 0.5 for th in s["final_theta_hat"].values())
         ok_events = [e for e in res.events if e["state"] == "OK"]
         assert len(ok_events) <= 10, ok_events
+
+
+@pytest.mark.parametrize("car", sorted(CARS))
+def test_the_torque_check_reads_the_real_mappings(car: str) -> None:
+    """The RAV4's config maps engine torque times a top-gear ratio onto the front wheels
+    and no brake torque (config/rav4.yaml): in the accelerations of this log (lower
+    gears) the torques carry 0.3-0.5 of the friction the car's acceleration shows, and
+    the check says to scale them up. The WRX's config has ``torque: none``: nothing to
+    check, no finding."""
+    folder, dbc, log = CARS[car]
+    log_path = REAL / folder / log
+    if not log_path.is_file():
+        pytest.skip(f"{log_path} absent: real-vehicle data lives in ../shared/realdata/")
+    cfg = load_config(REPO / "config" / f"{car}.yaml", overrides={"dbc": str(REAL / folder / dbc)})
+    eng, _ = build_engine(cfg)
+    tc = replay_log(log_path, Codec.from_config(cfg), eng,
+                    channel=cfg.bus.channel).summary["torque_check"]
+    assert tc["implausible_samples"] == {"FL": 0, "FR": 0, "RL": 0, "RR": 0}
+    if car == "rav4":
+        assert tc["drive"]["windows"] >= 10 and 0.3 <= tc["drive"]["slope"] <= 0.5
+        assert len(tc["findings"]) == 1 and "driving torques" in tc["findings"][0]
+        assert "scale them by 2." in tc["findings"][0]
+    else:
+        assert max(tc["mu_max"].values()) < 0.05 and tc["findings"] == []

@@ -293,6 +293,8 @@ def _print_table(res: Any, out: Any) -> None:
         + ("  (no wheel was judged: nothing here says healthy)"
            if not any(s.get("judged_s", {}).values()) else "") + "\n"
     )
+    for line in s.get("torque_check", {}).get("findings", []):
+        out.write(f"torque check: {line}\n")
     skipped = s.get("lines_skipped", {})
     if skipped:
         first = first_bad_line(s, res.path)

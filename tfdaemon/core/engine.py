@@ -183,7 +183,7 @@ from collections import Counter
 from typing import Any, Final
 
 from .observer import ObserverModel, WheelObserver
-from .params import RuleParams, ThetaBand
+from .params import GRAVITY_M_S2, RuleParams, ThetaBand
 from .rules import WheelRules
 from .types import WHEELS, Rule, WheelInputs, WheelState, is_number
 
@@ -192,6 +192,19 @@ OMEGA_MAX_RAD_S: Final = 1000.0
 
 TORQUE_MAX_NM: Final = 100_000.0
 """Largest wheel torque accepted [N m] (a car brake gives a few thousand)."""
+
+TORQUE_MU_MAX: Final = 1.5
+"""A rolling wheel whose torque implies more friction than this (``|x1_meas|``, the
+friction measured through the wheel equation) has a torque mapping with a wrong scale:
+no road and tire carry 1.5 g (the torque check, counters only)."""
+
+TORQUE_WINDOW_S: Final = 0.5
+"""The torque check compares the wheels' mean measured friction with the vehicle's
+acceleration over windows this long in which every wheel rolled [s]."""
+
+TORQUE_MIN_ACCEL_G: Final = 0.1
+"""... windows with less acceleration than this [g] carry no evidence of the scale (rolling
+resistance and drag, 0.01-0.04 g, would be most of it)."""
 
 PENDING_MAX_SAMPLES: Final = 1000
 """An unconfirmed lone slip holds at most this many rule-1 samples, then counts as
@@ -439,6 +452,22 @@ class Engine:
         self.slide_ratio_max = [0.0] * len(WHEELS)
         #: per wheel, the jump alarms raised by the slide test (not rule 1)
         self.slide_alarms = [0] * len(WHEELS)
+        #: The torque check (counters only; no rule reads them): per wheel, the samples
+        #: it rolled with no wheel slipping within common_mode_hold_s, those in which its
+        #: torque implied more than TORQUE_MU_MAX of friction, and the largest implied.
+        self.torque_rolling = [0] * len(WHEELS)
+        self.torque_implausible = [0] * len(WHEELS)
+        self.torque_mu_max = [0.0] * len(WHEELS)
+        #: ... and the fit of the mean measured friction of the wheels (y) against the
+        #: vehicle's acceleration in g (x) over quiet windows, [driving, braking]: n,
+        #: sum x y, sum x x (slope 1 for a torque mapping of the right scale and sign)
+        self.torque_fit_n = [0, 0]
+        self.torque_fit_sxy = [0.0, 0.0]
+        self.torque_fit_sxx = [0.0, 0.0]
+        self._tw_t0 = math.nan  # the window's start, its reference speed, friction sum
+        self._tw_v0 = 0.0
+        self._tw_sum = 0.0
+        self._tw_n = 0
         # per wheel and rule (indexed by Rule), what raised its alarm last (a RAISERS
         # name), the quantity it compared and its threshold (see raised_by())
         self._raised_by: list[list[str]] = [["", "", ""] for _ in WHEELS]
@@ -691,8 +720,10 @@ class Engine:
             self._x1_bucket_t[i] = t
         if x1a > self._x1_peak[i]:
             self._x1_peak[i] = x1a
-        if n_live >= 3 and moving:
-            self._slide_test(i, t, meas, obs.x1_meas, rolling and quiet, excited)
+        if n_live >= 3:
+            if moving:
+                self._slide_test(i, t, meas, obs.x1_meas, rolling and quiet, excited)
+            self._torque_check(i, t, obs.x1_meas, r * ref, rolling and quiet and not resync)
         self.t_last[i] = t
         self.samples[i] += 1
         judged = residual
@@ -746,6 +777,58 @@ class Engine:
                 self.slide_alarms[i] += 1
                 self._note_raise(i, Rule.JUMP, "slide", self._slide_hit_ratio[i],
                                  self._slide_limit)
+
+    def _torque_check(self, i: int, t: float, x1: float, v_m_s: float, quiet: bool) -> None:
+        """The torque check (counters only): a rolling wheel carries the friction its
+        torque implies through the wheel equation, ``x1_meas``; more than TORQUE_MU_MAX
+        is a wrong scale. Over windows of TORQUE_WINDOW_S in which every sample rolled
+        quietly, the wheels' mean ``x1_meas`` is the vehicle's deceleration in g (``m
+        vdot = 4 F``, the paper's eq. 4, less rolling resistance and drag): the fit of
+        one to the other has slope 1 when the torques are right, -1 with the wrong sign,
+        and k when they are k times too large (less than 1 when a torque, e.g. the brakes,
+        is not mapped)."""
+        if not quiet:
+            self._tw_t0 = math.nan  # the window is broken
+            return
+        self.torque_rolling[i] += 1
+        a = abs(x1)
+        if a > TORQUE_MU_MAX:
+            self.torque_implausible[i] += 1
+        if a > self.torque_mu_max[i]:
+            self.torque_mu_max[i] = a
+        t0 = self._tw_t0
+        if not t0 <= t:  # (NaN: no window open; t < t0: the time base went backwards)
+            self._tw_t0 = t
+            self._tw_v0 = v_m_s
+            self._tw_sum = 0.0
+            self._tw_n = 0
+            return
+        self._tw_sum += x1
+        self._tw_n += 1
+        if t - t0 < TORQUE_WINDOW_S:
+            return
+        acc_g = (v_m_s - self._tw_v0) / ((t - t0) * GRAVITY_M_S2)
+        if abs(acc_g) >= TORQUE_MIN_ACCEL_G:
+            k = 0 if acc_g > 0.0 else 1
+            self.torque_fit_n[k] += 1
+            self.torque_fit_sxy[k] += acc_g * self._tw_sum / self._tw_n
+            self.torque_fit_sxx[k] += acc_g * acc_g
+        self._tw_t0 = t
+        self._tw_v0 = v_m_s
+        self._tw_sum = 0.0
+        self._tw_n = 0
+
+    def torque_fit(self) -> dict[str, dict[str, float | int | None]]:
+        """The torque check's fit, driving and braking: windows, and the slope of the
+        wheels' mean measured friction against the vehicle's acceleration in g (None
+        without windows)."""
+        out: dict[str, dict[str, float | int | None]] = {}
+        for k, name in enumerate(("drive", "brake")):
+            n = self.torque_fit_n[k]
+            sxx = self.torque_fit_sxx[k]
+            out[name] = {"windows": n,
+                         "slope": self.torque_fit_sxy[k] / sxx if n and sxx > 0.0 else None}
+        return out
 
     def _roll_bound(self, i: int, t: float) -> float:
         """Wheel ``i``'s rolling bound on theta aged to ``t``: ``theta_roll + tau (t -

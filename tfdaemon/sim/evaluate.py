@@ -154,8 +154,10 @@ IDENT_READ_MARGIN = 0.5
 #: in issue 19 and since reported; 20261220: fixed fresh for the slide test, whose
 #: false alarm on it led to the quiet rolling bound (1 and 2 were looked at for both);
 #: 20261221: fixed fresh for the quiet bound, whose ABS-stop false alarms led to the
-#: event reference speed. Fresh seeds for the README are fixed before a run.
-TUNING_SEEDS: frozenset[int] = frozenset({1, 2, 3, 11, 23, 20261220, 20261221})
+#: event reference speed; 20261222: fixed fresh for the event reference, whose late
+#: shifts were traced with the engine's internals. Fresh seeds for the README are fixed
+#: before a run.
+TUNING_SEEDS: frozenset[int] = frozenset({1, 2, 3, 11, 23, 20261220, 20261221, 20261222})
 
 
 @dataclass(frozen=True)
