@@ -261,3 +261,27 @@ def test_readme_names_every_metric() -> None:
     named = set(re.findall(r"\btfdaemon_[a-z0-9_]+\b", text))
     unknown = sorted(named - exported)
     assert not unknown, f"README.md names metrics that do not exist: {unknown}"
+
+
+def test_replay_doc_names_every_summary_key() -> None:
+    """docs/replay.md names (in backticks) every key of a replay's summary and of its
+    torque check: a summary of a short simulated drive, the real Replayer's."""
+    from tfdaemon.app import build_engine
+    from tfdaemon.canio.codec import Codec
+    from tfdaemon.config import load_config
+    from tfdaemon.replay import replay_log
+    from tfdaemon.sim.drive import drive_frames
+    from tfdaemon.sim.plant import simulate
+    from tfdaemon.sim.scenario import load_scenario
+
+    cfg = load_config(REPO / "config" / "tfdaemon.yaml")
+    eng, _ = build_engine(cfg)
+    drive = simulate(load_scenario("paper-jump").case)
+    s = replay_log("drive", Codec.from_config(cfg), eng, channel=cfg.bus.channel,
+                   frames=drive_frames(drive, cfg)).summary
+    text = (REPO / "docs" / "replay.md").read_text(encoding="utf-8")
+    named = set(re.findall(r"`([a-z_0-9]+)`", text))
+    keys = {"log", *s, *s["torque_check"], *s["torque_check"]["drive"],
+            *s["time_anomalies"], *s["lone_slips"]}
+    missing = sorted(keys - named)
+    assert not missing, f"docs/replay.md does not name the summary keys {missing}"
