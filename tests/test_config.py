@@ -797,3 +797,44 @@ def test_an_unflagged_29_bit_id_and_another_problem_reports_the_other(tmp_path: 
     )
     assert cfg.db.get_message_by_name("KINEMATICS").is_extended_frame
     assert any("KINEMATICS has the frame ID 0x18FEE540" in w for w in cfg.warnings)
+
+
+@pytest.mark.parametrize(("scale", "rc"), [(1.0, 0), (10.0, 1), (-1.0, 1)])
+def test_check_config_with_a_log_checks_the_torque_mapping(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], scale: float, rc: int
+) -> None:
+    """``--log``: the brake-accel drive (simulated with the reference car's exact
+    torques) replayed through the reference config with every torque scaled by
+    ``scale``. Right: the braking fit's slope is near 1 and nothing is found. Ten
+    times too large: the rolling wheels imply more than 1.5 of friction and the slope
+    is near 10, so it says to scale by about 0.1, exit 1. The wrong sign: slope near
+    -1, exit 1."""
+    log = tmp_path / "brake-accel.log"
+    assert main(["simulate", "brake-accel", "-o", str(log)]) == 0
+    capsys.readouterr()
+    sets = []
+    for w in ("FL", "FR", "RL", "RR"):
+        sets += ["--set", f"signals.torque.{w}.scale={abs(scale)}",
+                 "--set", f"signals.torque.{w}.sign={1 if scale > 0 else -1}"]
+    assert main(["check-config", "-c", str(REF_CONFIG), *sets, "--log", str(log)]) == rc
+    cap = capsys.readouterr()
+    line = next(x for x in cap.out.splitlines() if x.startswith(f"log {log}:"))
+    brake = float(line.split("brake slope ")[1].split()[0])
+    assert brake == pytest.approx(scale, rel=0.25), line
+    if rc == 0:
+        assert "torque:" not in cap.err
+    elif scale > 0:
+        factor = float(cap.err.split("scale them by ")[1].split()[0])
+        assert factor == pytest.approx(1.0 / scale, rel=0.25) and "implies up to" in cap.err
+    else:
+        assert "wrong sign" in cap.err
+
+
+def test_check_config_with_a_log_that_decodes_nothing_fails(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    log = tmp_path / "other.log"
+    log.write_text("(0.000000) can0 123#0011223344556677\n(0.010000) can0 123#0011223344556677\n")
+    assert main(["check-config", "-c", str(REF_CONFIG), "--log", str(log)]) == 1
+    err = capsys.readouterr().err
+    assert str(log) in err and "Traceback" not in err

@@ -9,6 +9,13 @@ Default ``-c`` (as for every subcommand, :func:`tfdaemon.cli._common.default_con
 ``config/tfdaemon.yaml`` of the source checkout this module runs from, else
 ``/etc/tfdaemon/tfdaemon.yaml`` (the box's own), else the copy an install carries under
 ``<prefix>/share/tfdaemon/config/``.
+
+``--log LOG`` (repeatable) also replays each log through the valid configuration and
+checks the mapping against it: a log none of whose frames gives a wheel speed fails as
+``tfdaemon replay`` does, and the torque check (``torque_check`` of the replay summary,
+docs/replay.md) prints what it measured; a finding (a torque implying more friction than
+a tire carries, or a fit against the car's acceleration with the wrong sign or a scale
+off by more than 2) exits 1, with the factor to scale the torques by.
 """
 
 from __future__ import annotations
@@ -44,6 +51,16 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         metavar="KEY=VALUE",
         help="override a key before validation (dotted path; the value is YAML), "
         "e.g. --set dbc=/path/car.dbc; repeatable",
+    )
+    p.add_argument(
+        "--log",
+        dest="logs",
+        action="append",
+        type=Path,
+        default=[],
+        metavar="LOG",
+        help="also replay this log and check the mapping against it (frames decoded, "
+        "the torque check); repeatable",
     )
     p.set_defaults(func=run)
 
@@ -82,6 +99,47 @@ def run(args: argparse.Namespace) -> int:
     print(f"config OK: {path}")
     for line in summary(cfg):
         print(f"  {line}")
+    return check_logs(cfg, list(getattr(args, "logs", []) or []))
+
+
+def check_logs(cfg: Any, logs: list[Path]) -> int:
+    """Replay each log through ``cfg`` and report the torque check; 0, or 1 when a
+    torque finding contradicts the mapping (a log that decodes nothing raises as
+    ``tfdaemon replay``)."""
+    if not logs:
+        return 0
+    from tfdaemon.app import resolve_gains
+    from tfdaemon.cli.replay import _replay_one, nothing_replayed
+    from tfdaemon.errors import TfdError
+
+    gains = resolve_gains(cfg)
+    findings = 0
+    for log in logs:
+        if not log.is_file():
+            raise TfdError(f"{log}: no such log file")
+        res = _replay_one(cfg, gains, log, cfg.bus.channel, False)
+        err = nothing_replayed(res, cfg.bus.channel)
+        if err is not None:
+            raise err
+        s = res.summary
+        tc = s["torque_check"]
+
+        def fit(name: str, tc: dict[str, Any] = tc) -> str:
+            f = tc[name]
+            slope = "-" if f["slope"] is None else f"{f['slope']:.2f}"
+            return f"{name} slope {slope} ({f['windows']} windows)"
+
+        print(f"log {log}: {s['frames_used']} of {s['frames_read']} frames used; torque "
+              f"check: {sum(tc['rolling_samples'].values())} rolling samples, largest "
+              f"implied friction {max(tc['mu_max'].values()):.2f}, {fit('drive')}, "
+              f"{fit('brake')}")
+        for line in tc["findings"]:
+            print(f"{log}: torque: {line}", file=sys.stderr)
+        findings += len(tc["findings"])
+    if findings:
+        print(f"{findings} torque finding{'s' if findings != 1 else ''}: the torque mapping "
+              "disagrees with the logs", file=sys.stderr)
+        return 1
     return 0
 
 
