@@ -22,15 +22,21 @@ signals:
     RR: {message: WHEEL_SPEEDS, signal: WHEEL_SPEED_RR, unit: km/h}
 
   # Engine torque GAS_PEDAL 0x2C1 ETQREAL [N m] (signed 16-bit, 0.03125 N m) as a shared
-  # drive-torque source on the front wheels. gain = -(overall ratio) / 2: the sign makes
-  # it "positive brakes" (drive torque is negative); the overall ratio 6th gear 0.608 x
-  # final drive ~3.3 = ~2.0 is an approximation valid in top gear with the converter
-  # locked (no gear-dependent ratio yet; AWD rear share neglected).
+  # drive-torque source on the front wheels, times the overall drive ratio measured from
+  # ENGINE_RPM 0x1C4 RPM over the front wheels' speed (2.3-9 in this log: the gears
+  # change). gain = -1/2: the sign makes it "positive brakes" (drive torque is
+  # negative), the half splits it over two wheels (AWD rear share neglected). A fixed
+  # top-gear ratio (~2.0) here made `check-config --log` find the torques 0.38 of what
+  # the car's acceleration needs; with the measured ratio the slope is 1.26.
   # No brake torque: BRAKE_MODULE 0x224 BRAKE_PRESSURE is raw (no unit, no known gain), so
   # braking phases are seen with drive torque only.
   torque:
     sources:
-      - {message: GAS_PEDAL, signal: ETQREAL, gain: -1.0, wheels: [FL, FR]}
+      - message: GAS_PEDAL
+        signal: ETQREAL
+        gain: -0.5
+        wheels: [FL, FR]
+        ratio: {message: ENGINE_RPM, signal: RPM, unit: rpm}
 
   integrity:
     WHEEL_SPEEDS:                # no counter/checksum; timeout from the measured period

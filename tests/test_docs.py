@@ -52,7 +52,9 @@ def _full_config() -> dict[str, Any]:
     data = copy.deepcopy(data)
     data["bus"]["bitrate"] = 500000
     data["signals"]["torque"]["sources"] = [
-        {"message": "WHEEL_TORQUES_F", "signal": "WHEEL_TORQUE_FL", "gain": 1.0, "wheels": ["RL"]}
+        {"message": "WHEEL_TORQUES_F", "signal": "WHEEL_TORQUE_FL", "gain": 1.0, "wheels": ["RL"],
+         # (any signal will do for the schema: an engine speed in a real DBC)
+         "ratio": {"message": "WHEEL_TORQUES_F", "signal": "WHEEL_TORQUE_FR", "unit": "rpm"}}
     ]
     data["observer"]["gains"] = {
         "L": [0.0, 0.0, 0.0],

@@ -156,6 +156,24 @@ class SpeedSignal:
     unit: str
 
 
+#: Engine-speed units of a torque source's ``ratio`` -> factor to rad/s.
+ENGINE_SPEED_UNITS: dict[str, float] = {"rpm": 2.0 * math.pi / 60.0, "rad/s": 1.0}
+
+
+@dataclass(frozen=True)
+class RatioSignal:
+    """The engine speed a torque source's overall drive ratio is measured from: the
+    ratio is ``omega_engine / omega_wheels`` (the mean of the source's wheels)."""
+
+    message: str
+    signal: str
+    unit: str
+
+    @property
+    def factor_rad_s(self) -> float:
+        return ENGINE_SPEED_UNITS[self.unit]
+
+
 @dataclass(frozen=True)
 class TorqueSource:
     """One torque contribution: ``gain * value`` [N m] is added to each of ``wheels``.
@@ -164,13 +182,16 @@ class TorqueSource:
     makes the result "positive brakes" and, for a shared source, the split (e.g. engine
     torque times the overall drive ratio divided by the number of driven wheels). A
     per-wheel entry ``{scale, sign}`` becomes ``gain = scale * sign`` on that one wheel.
-    Contributions to one wheel are summed.
+    Contributions to one wheel are summed. With ``ratio`` the contribution is ``gain *
+    value * omega_engine / omega_wheels``: the overall drive ratio of a gear-dependent
+    driveline, measured (see :mod:`tfdaemon.canio.codec`).
     """
 
     message: str
     signal: str
     gain: float
     wheels: tuple[str, ...]
+    ratio: RatioSignal | None = None
 
 
 @dataclass(frozen=True)
@@ -247,6 +268,7 @@ class SignalsConfig:
     def messages(self) -> tuple[str, ...]:
         """Names of every message that carries a mapped signal, in first-use order."""
         names = [s.message for s in self.speed] + [t.message for t in self.torque]
+        names += [t.ratio.message for t in self.torque if t.ratio is not None]
         return tuple(dict.fromkeys(names))
 
 
@@ -999,6 +1021,35 @@ def _torque_signal(
     return msg, sig
 
 
+def _ratio_signal(ck: _Checker, db: Any, raw: Any, path: KeyPath, uses: _Uses) -> Any:
+    """A torque source's ``ratio`` (the engine speed): None when absent, a
+    :class:`RatioSignal`, or _MISSING after an error."""
+    if raw is None:
+        return None
+    e = ck.mapping(raw, path, ("message", "signal", "unit"), none_ok=False)
+    if e is None:
+        return _MISSING
+    msg_ref = ck.get(e, "message", path, _MISSING)
+    sig_name = ck.string(e, "signal", path)
+    msg = _find_message(ck, db, msg_ref, (*path, "message")) if msg_ref is not _MISSING else None
+    sig = _find_signal(ck, msg, sig_name, (*path, "signal")) if _ok(sig_name) else None
+    unit = ck.string(e, "unit", path, None, optional=True)
+    if unit not in (None, _MISSING) and unit not in ENGINE_SPEED_UNITS:
+        ck.error((*path, "unit"), f"unit {unit!r} is not one of {', '.join(ENGINE_SPEED_UNITS)}")
+        unit = _MISSING
+    if sig is not None and unit is None:
+        dbc = (sig.unit or "").lower().replace(" ", "")
+        unit = dbc if dbc in ENGINE_SPEED_UNITS else None
+        if unit is None:
+            ck.error((*path, "unit"), f"missing, and the DBC unit {sig.unit!r} of {sig.name} "
+                     f"is not one of {', '.join(ENGINE_SPEED_UNITS)}")
+            unit = _MISSING
+    if msg is None or sig is None or not _ok(unit):
+        return _MISSING
+    uses.setdefault(msg.name, (msg, (*path, "message")))
+    return RatioSignal(msg.name, sig.name, unit)
+
+
 def _torque(
     ck: _Checker, raw: Any, db: Any, uses: _Uses, present: bool
 ) -> tuple[tuple[TorqueSource, ...], bool]:
@@ -1050,10 +1101,12 @@ def _torque(
             sources = []
         for i, ent in enumerate(sources):
             ep = (*spath, i)
-            e = ck.mapping(ent, ep, ("message", "signal", "gain", "wheels"), none_ok=False)
+            e = ck.mapping(ent, ep, ("message", "signal", "gain", "wheels", "ratio"),
+                           none_ok=False)
             if e is None:
                 continue
             msg, sig = _torque_signal(ck, db, e, ep, uses)
+            ratio = _ratio_signal(ck, db, e.get("ratio"), (*ep, "ratio"), uses)
             gain = ck.number(e, "gain", ep)
             if _ok(gain) and gain == 0:
                 ck.error((*ep, "gain"), "must not be 0")
@@ -1076,9 +1129,10 @@ def _torque(
                     if _ok(wheels) and len(set(wheels)) != len(wheels):
                         ck.error((*ep, "wheels"), "a wheel is listed twice")
                         wheels = _MISSING
-            if msg is not None and sig is not None and _ok(gain, wheels):
+            if msg is not None and sig is not None and _ok(gain, wheels, ratio):
                 order = tuple(w for w in WHEELS if w in wheels)
-                out.append(TorqueSource(msg.name, sig.name, float(gain), order))
+                out.append(TorqueSource(msg.name, sig.name, float(gain), order,
+                                        ratio if isinstance(ratio, RatioSignal) else None))
     return tuple(out), False
 
 

@@ -232,6 +232,8 @@ class Replayer:
             "frames_rejected": rejected,
             "frames_unmapped": int(getattr(codec, "unmapped", 0)),
             "frames_held": int(getattr(codec, "held", 0)),
+            # torque contributions set to 0 N m: their measured drive ratio was no gear
+            "torque_ratio_dropped": int(getattr(codec, "ratio_dropped", 0)),
             "values_rejected": {
                 k: v for k, v in getattr(codec, "value_rejections", {}).items() if v
             },

@@ -22,6 +22,7 @@ from tfdaemon.canio.codec import (
 )
 from tfdaemon.config import Config, parse_config
 from tfdaemon.core.types import WheelInputs
+from tfdaemon.errors import ConfigError
 
 R = 0.3  # wheel radius of the reference config [m]
 KMH = 1 / (3.6 * R)  # km/h -> rad/s
@@ -335,6 +336,66 @@ def test_torque_summed_across_messages(tmp_path: Path) -> None:
     assert codec.held == 1 and codec.accepted == 2  # read 3 = used 2 + held 1
 
 
+RATIO_SIGNALS = """  speed:
+    FL: {message: EXT_SPEEDS, signal: W_FL}
+    FR: {message: EXT_SPEEDS, signal: W_FR}
+  torque:
+    sources:
+      - {message: ENGINE, signal: ENGINE_TQ, gain: -0.5, wheels: [FL, FR],
+         ratio: {message: FLOATS, signal: F_FL}}
+"""
+
+
+def _speeds(w_rad_s: float) -> bytes:
+    raw = round(w_rad_s * 10)
+    return raw.to_bytes(2, "big") * 2 + bytes(4)
+
+
+def test_a_measured_drive_ratio_multiplies_the_engine_torque(tmp_path: Path) -> None:
+    """``ratio``: the engine speed (F_FL, rpm by its DBC unit) over the mean latest speed
+    of the source's wheels. 450 rpm = 47.12 rad/s over 10 rad/s is a ratio of 4.712, so
+    100 N m of engine torque gives -0.5 * 100 * 4.712 on each front wheel. Before the
+    first engine speed the torque is not known (the frame is held); wheels below 1 rad/s,
+    or a ratio below 1 (an open clutch), give 0 N m and are counted."""
+    cfg = _synth(tmp_path, RATIO_SIGNALS)
+    (src,) = cfg.signals.torque
+    assert src.ratio is not None and src.ratio.unit == "rpm"
+    assert set(cfg.signals.messages) == {"EXT_SPEEDS", "ENGINE", "FLOATS"}
+    codec = Codec.from_config(cfg)
+    fid = 2566834433 & 0x1FFFFFFF
+    engine = (100).to_bytes(2, "little", signed=True) + bytes(6)
+    assert codec.decode(257, engine, 0.0) is None and codec.held == 1  # no ratio yet
+    out = codec.decode(fid, _speeds(10.0), 0.01, is_extended=True)
+    assert out is not None and out.omega_rad_s[:2] == (10.0, 10.0)
+    assert codec.decode(258, struct.pack("<f", 450.0) + bytes(4), 0.02) is None
+    assert codec.held == 2  # the engine speed alone waits for a torque frame
+    out = codec.decode(257, engine, 0.03)
+    ratio = 450.0 * 2.0 * math.pi / 60.0 / 10.0
+    assert out is not None and out.torque_nm[:2] == pytest.approx(
+        (-0.5 * 100 * ratio, -0.5 * 100 * ratio), rel=1e-12)
+    assert codec.ratio_dropped == 0
+    codec.decode(fid, _speeds(0.5), 0.04, is_extended=True)  # below 1 rad/s
+    out = codec.decode(257, engine, 0.05)
+    assert out is not None and out.torque_nm[:2] == (0.0, 0.0) and codec.ratio_dropped == 2
+    codec.decode(fid, _speeds(100.0), 0.06, is_extended=True)  # ratio 0.47: no gear
+    out = codec.decode(257, engine, 0.07)
+    assert out is not None and out.torque_nm[:2] == (0.0, 0.0) and codec.ratio_dropped == 4
+    assert sum(codec.rejections.values()) == 0
+
+
+@pytest.mark.parametrize(("ratio", "message"), [
+    ("{message: FLOATS, signal: F_FL, unit: kph}", "unit 'kph' is not one of rpm, rad/s"),
+    ("{message: ENGINE, signal: ETC}", "missing, and the DBC unit 'Nm' of ETC is not one"),
+    ("{message: FLOATS, signal: NOPE}", "NOPE"),
+])
+def test_a_bad_ratio_is_a_config_error(tmp_path: Path, ratio: str, message: str) -> None:
+    text = RATIO_SIGNALS.replace("{message: FLOATS, signal: F_FL}", ratio)
+    with pytest.raises(ConfigError) as err:
+        _synth(tmp_path, text)
+    assert any("signals.torque.sources[0].ratio" in p and message in p
+               for p in err.value.problems), err.value.problems
+
+
 # --------------------------------------------------------------------------
 # Property tests
 # --------------------------------------------------------------------------
@@ -394,12 +455,15 @@ def test_compiled_extraction_equals_cantools(msg, data) -> None:
 
 def _check_any_payload(cfg: Config, fid: int, payload: bytes, t: float, codec: Codec) -> None:
     before = sum(codec.rejections.values())
+    held = codec.held
     out = codec.decode(fid, payload, t)
     after = sum(codec.rejections.values())
     r = cfg.vehicle.wheel_radius_m
     by_name = {m.name: m for m in cfg.db.messages}
     if out is None:
-        assert after > before  # rejected, and counted
+        # rejected, and counted; or held (a torque part, or the engine speed of a
+        # measured drive ratio, waiting for the frames it combines with)
+        assert after > before or codec.held == held + 1
         return
     # every value it passes on lies within its signal's DBC range
     for s in cfg.signals.speed:

@@ -45,7 +45,9 @@ def test_rav4_whole_log_no_rejections_or_timeouts(rav4_cfg: Config) -> None:
             n_torque += 1
             assert -1000 < out.torque_nm[0] < 100  # highway: driving (negative), some coast
             assert out.torque_nm[:2] == (out.torque_nm[0], out.torque_nm[0])
-    assert n_torque == 1890  # Toyota checksum holds on every GAS_PEDAL frame
+    # the Toyota checksum holds on every GAS_PEDAL frame (1890); the first arrives
+    # before the first ENGINE_RPM frame, so its drive ratio is not known yet (held)
+    assert n_torque == 1889 and codec.held >= 1
     assert timeouts == []
     assert sum(codec.rejections.values()) == 0
     assert codec.unmapped > 0  # the other IDs of the bus (no kernel filter here)

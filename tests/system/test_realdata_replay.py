@@ -38,7 +38,8 @@ def test_real_log_replays_honestly(car: str) -> None:
     s = res.summary
     rejected = sum(s["frames_rejected"].values())
     assert s["frames_read"] == (
-        s["frames_used"] + rejected + s["frames_unmapped"] + s["frames_other_channel"]
+        s["frames_used"] + rejected + s["frames_unmapped"] + s["frames_held"]
+        + s["frames_other_channel"]
     ), s
     assert s["lines_skipped"] == {} or set(s["lines_skipped"]) <= {"comment", "blank"}
     assert min(s["wheel_samples"].values()) > 500
@@ -48,33 +49,52 @@ def test_real_log_replays_honestly(car: str) -> None:
     for th in s["final_theta_hat"].values():
         assert cfg.band.low <= th <= cfg.band.high
     if car == "rav4":  # a highway: the wheels rarely slip against each other (two brief
-        # differences over 0.5 m/s: 7 short excited moments in 60 s), so theta_hat barely
-        # moves from its prior
+        # differences over 0.5 m/s: 7 short excited moments in 60 s), so adaptation
+        # barely moves theta_hat; but the driven front wheels carry up to 0.55 of
+        # friction with the measured drive ratio, and the rolling-grip bound (theta <=
+        # mu_s / |x1|, with the observer's headroom) lowers their theta_hat towards a dry
+        # road's (about 1); the undriven rear wheels keep their prior
         assert set(s["final_states"].values()) == {"UNOBSERVABLE"}
-        assert all(abs(th - cfg.observer.theta_init) < 0.5 for th in s["final_theta_hat"].values())
+        th = s["final_theta_hat"]
+        assert all(1.0 <= th[w] < cfg.observer.theta_init - 0.5 for w in ("FL", "FR")), th
+        assert all(abs(th[w] - cfg.observer.theta_init) < 0.5 for w in ("RL", "RR")), th
         ok_events = [e for e in res.events if e["state"] == "OK"]
         assert len(ok_events) <= 10, ok_events
 
 
-@pytest.mark.parametrize("car", sorted(CARS))
-def test_the_torque_check_reads_the_real_mappings(car: str) -> None:
-    """The RAV4's config maps engine torque times a top-gear ratio onto the front wheels
-    and no brake torque (config/rav4.yaml): in the accelerations of this log (lower
-    gears) the torques carry 0.3-0.5 of the friction the car's acceleration shows, and
-    the check says to scale them up. The WRX's config has ``torque: none``: nothing to
-    check, no finding."""
+TOP_GEAR = {"signals.torque": {"sources": [
+    {"message": "GAS_PEDAL", "signal": "ETQREAL", "gain": -1.0, "wheels": ["FL", "FR"]}]}}
+
+
+@pytest.mark.parametrize("case", ["rav4", "rav4-top-gear", "wrx"])
+def test_the_torque_check_reads_the_real_mappings(case: str) -> None:
+    """config/rav4.yaml maps engine torque times the drive ratio measured from
+    ENGINE_RPM onto the front wheels (no brake torque): while the car accelerates the
+    torques carry 1.0-1.5 times the friction its acceleration shows (more than 1:
+    drag and rolling resistance take their share at highway speed), no finding. The
+    same with a fixed top-gear ratio of 2 (the config before the ratio was measured):
+    0.3-0.5, and the check says to scale the torques up by 2-3. The WRX's config has
+    ``torque: none``: nothing to check, no finding."""
+    car = case.split("-")[0]
     folder, dbc, log = CARS[car]
     log_path = REAL / folder / log
     if not log_path.is_file():
         pytest.skip(f"{log_path} absent: real-vehicle data lives in ../shared/realdata/")
-    cfg = load_config(REPO / "config" / f"{car}.yaml", overrides={"dbc": str(REAL / folder / dbc)})
+    over: dict[str, object] = {"dbc": str(REAL / folder / dbc)}
+    if case == "rav4-top-gear":
+        over.update(TOP_GEAR)
+    cfg = load_config(REPO / "config" / f"{car}.yaml", overrides=over)
     eng, _ = build_engine(cfg)
-    tc = replay_log(log_path, Codec.from_config(cfg), eng,
-                    channel=cfg.bus.channel).summary["torque_check"]
+    s = replay_log(log_path, Codec.from_config(cfg), eng, channel=cfg.bus.channel).summary
+    tc = s["torque_check"]
     assert tc["implausible_samples"] == {"FL": 0, "FR": 0, "RL": 0, "RR": 0}
-    if car == "rav4":
+    if case == "rav4":
+        assert tc["drive"]["windows"] >= 10 and 1.0 <= tc["drive"]["slope"] <= 1.5
+        assert tc["findings"] == [] and s["torque_ratio_dropped"] == 0
+    elif case == "rav4-top-gear":
         assert tc["drive"]["windows"] >= 10 and 0.3 <= tc["drive"]["slope"] <= 0.5
         assert len(tc["findings"]) == 1 and "driving torques" in tc["findings"][0]
-        assert "scale them by 2." in tc["findings"][0]
+        factor = float(tc["findings"][0].split("scale them by ")[1])
+        assert 2.0 <= factor <= 3.3
     else:
         assert max(tc["mu_max"].values()) < 0.05 and tc["findings"] == []

@@ -10,7 +10,11 @@ check it equals ``cantools`` on random payloads for every signal of the three DB
 
 Unit handling happens here and only here (:func:`speed_factor_rad_s`): physical speed in
 the DBC's unit times one factor gives rad/s (``omega = v / r`` for linear units, r the
-rolling radius); torque is ``gain * value`` summed per wheel, positive braking. A wheel that
+rolling radius); torque is ``gain * value`` summed per wheel, positive braking (for a
+shared source with ``ratio``, ``gain * value * omega_engine / omega_wheels``: the overall
+drive ratio measured from the engine speed and the mean latest speed of its wheels, 0 N m
+outside :data:`RATIO_RANGE`; a frame of the engine-speed message alone is counted in
+``held``). A wheel that
 no torque source feeds (or every wheel with ``torque: none``) gets 0 N m with each of its
 speed samples; a wheel fed by torque messages gets a torque only in frames of those
 messages (the engine holds the last one).
@@ -91,6 +95,14 @@ SNA_NAMES: frozenset[str] = frozenset(
 )
 
 _TWO_PI: Final = 2.0 * math.pi
+
+RATIO_RANGE: Final = (1.0, 40.0)
+"""A measured overall drive ratio (engine speed over wheel speed) outside this is no gear
+of a road vehicle (a car's runs from about 2 in top gear to about 20 in first): the
+clutch or the converter is open, or slipping, and the contribution is 0 N m."""
+
+RATIO_MIN_WHEEL_RAD_S: Final = 1.0
+"""Below this wheel speed (0.3 m/s on a 0.3 m wheel) the ratio is not measured."""
 
 
 def speed_factor_rad_s(unit: str, wheel_radius_m: float) -> float:
@@ -297,6 +309,8 @@ class _Plan:
         "layout",
         "length",
         "name",
+        "ratio_values",
+        "ratios",
         "speed_values",
         "speeds",
         "timed_out",
@@ -325,8 +339,10 @@ class _Plan:
         self.layout = MessageLayout(msg)
         # (wheel index, field, factor to rad/s, factor to m/s)
         self.speeds: list[tuple[int, Field, float, float]] = []
-        # (wheel index, field, gain)
-        self.torques: list[tuple[int, Field, float]] = []
+        # (wheel index, field, gain, ratio source index or -1)
+        self.torques: list[tuple[int, Field, float, int]] = []
+        # engine speeds of drive ratios: (ratio source index, field, factor to rad/s)
+        self.ratios: list[tuple[int, Field, float]] = []
         # distinct value fields, each checked once per frame
         self.values: list[Field] = []
         self.counter: Field | None = None
@@ -339,7 +355,8 @@ class _Plan:
         self.timed_out = False
         # the hot path's view (finish()): speeds and torques by position in values
         self.speed_values: list[tuple[int, int, float]] = []
-        self.torque_values: list[tuple[int, int, float]] = []
+        self.torque_values: list[tuple[int, int, float, int]] = []
+        self.ratio_values: list[tuple[int, int, float]] = []
 
     def add_value(self, f: Field) -> None:
         if f not in self.values:
@@ -348,7 +365,8 @@ class _Plan:
     def finish(self) -> None:
         """Index speeds and torques by value position (the hot path's view)."""
         self.speed_values = [(wi, self.values.index(f), k) for wi, f, k, _ in self.speeds]
-        self.torque_values = [(wi, self.values.index(f), g) for wi, f, g in self.torques]
+        self.torque_values = [(wi, self.values.index(f), g, r) for wi, f, g, r in self.torques]
+        self.ratio_values = [(k, self.values.index(f), c) for k, f, c in self.ratios]
 
 
 def _checksum_byte(f: Field, length: int) -> int:
@@ -419,12 +437,31 @@ class Codec:
         # torque: which messages feed each wheel (summed across messages)
         self._torque_needed: list[set[int]] = [set() for _ in WHEELS]
         self._torque_latest: list[dict[int, float]] = [{} for _ in WHEELS]
+        # measured drive ratios: per ratio source its wheels and latest engine speed
+        # [rad/s] (None: none yet, or its message timed out), and each wheel's latest
+        # speed [rad/s]
+        self._ratio_wheels: list[tuple[int, ...]] = []
+        self._engine_omega: list[float | None] = []
+        self._omega_latest: list[float | None] = [None, None, None, None]
+        #: torque contributions set to 0 N m because the measured ratio was implausible
+        #: (outside RATIO_RANGE: an open clutch or converter, or the wheels below
+        #: RATIO_MIN_WHEEL_RAD_S)
+        self.ratio_dropped = 0
         for t in signals.torque:
             p = plan_for(t.message)
             f = p.layout.fields[t.signal]
+            src = -1
+            if t.ratio is not None:
+                src = len(self._ratio_wheels)
+                self._ratio_wheels.append(tuple(WHEELS.index(w) for w in t.wheels))
+                self._engine_omega.append(None)
+                rp = plan_for(t.ratio.message)
+                rf = rp.layout.fields[t.ratio.signal]
+                rp.ratios.append((src, rf, t.ratio.factor_rad_s))
+                rp.add_value(rf)
             for w in t.wheels:
                 wi = WHEELS.index(w)
-                p.torques.append((wi, f, t.gain))
+                p.torques.append((wi, f, t.gain, src))
                 self._torque_needed[wi].add(p.frame_id | (CAN_EFF_FLAG if p.extended else 0))
             p.add_value(f)
         for integ in signals.integrity:
@@ -587,12 +624,16 @@ class Codec:
             if first_bad is None:
                 first_bad = bad
 
+        for src, vi, k in p.ratio_values:
+            ev = phys[vi]
+            self._engine_omega[src] = None if ev is None else ev * k
         omega: list[float | None] = [None, None, None, None]
         got = False
         for wi, vi, k in p.speed_values:
             sv = phys[vi]
             if sv is not None:
                 omega[wi] = sv * k
+                self._omega_latest[wi] = sv * k
                 got = True
         torque: list[float | None] = [None, None, None, None]
         if p.torques:
@@ -637,8 +678,10 @@ class Codec:
         key = p.frame_id | (CAN_EFF_FLAG if p.extended else 0)
         sums: list[float | None] = [None, None, None, None]
         seen = [False, False, False, False]
-        for wi, vi, gain in p.torque_values:
+        for wi, vi, gain, src in p.torque_values:
             v = phys[vi]
+            if v is not None and src >= 0:
+                v = self._drive_ratio(src, v)
             if v is None:
                 sums[wi] = None
             elif not seen[wi]:
@@ -666,6 +709,31 @@ class Codec:
                 got = True
         return got
 
+    def _drive_ratio(self, src: int, value: float) -> float | None:
+        """``value`` times ratio source ``src``'s measured overall drive ratio, engine
+        speed over the mean speed of its wheels; None before the first engine speed;
+        0.0 (counted in ``ratio_dropped``) when the ratio lies outside RATIO_RANGE or
+        the wheels turn slower than RATIO_MIN_WHEEL_RAD_S (no torque reaches them
+        through an open clutch, and a slipping converter's ratio says nothing)."""
+        eo = self._engine_omega[src]
+        if eo is None:
+            return None
+        total = 0.0
+        n = 0
+        for wi in self._ratio_wheels[src]:
+            w = self._omega_latest[wi]
+            if w is not None:
+                total += w
+                n += 1
+        if n == 0:
+            return None
+        wm = total / n
+        lo, hi = RATIO_RANGE
+        if wm < RATIO_MIN_WHEEL_RAD_S or not lo <= eo / wm <= hi:
+            self.ratio_dropped += 1
+            return 0.0
+        return value * eo / wm
+
     # -- supervision ------------------------------------------------------
 
     def check_timeouts(self, now_s: float) -> list[str]:
@@ -688,6 +756,8 @@ class Codec:
                 p.timed_out = True
                 p.last_counter = None
                 p.last_seen_counter = None
+                for src, _f, _k in p.ratios:
+                    self._engine_omega[src] = None
                 for latest in self._torque_latest:
                     latest.pop(key, None)
                 self.rejections["timeout"] += 1
