@@ -53,6 +53,7 @@ def _full_config() -> dict[str, Any]:
     data["bus"]["bitrate"] = 500000
     data["signals"]["torque"]["sources"] = [
         {"message": "WHEEL_TORQUES_F", "signal": "WHEEL_TORQUE_FL", "gain": 1.0, "wheels": ["RL"],
+         "percent_of_nm": 300.0,
          # (any signal will do for the schema: an engine speed in a real DBC)
          "ratio": {"message": "WHEEL_TORQUES_F", "signal": "WHEEL_TORQUE_FR", "unit": "rpm"}}
     ]

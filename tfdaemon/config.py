@@ -1003,7 +1003,8 @@ def _check_frame_format(
 
 
 def _torque_signal(
-    ck: _Checker, db: Any, e: Mapping[Any, Any], path: KeyPath, uses: _Uses
+    ck: _Checker, db: Any, e: Mapping[Any, Any], path: KeyPath, uses: _Uses,
+    percent: bool = False,
 ) -> tuple[Any, Any]:
     msg_ref = ck.get(e, "message", path, _MISSING)
     sig_name = ck.string(e, "signal", path)
@@ -1013,7 +1014,11 @@ def _torque_signal(
         if msg is not None:  # (a signal was found in it)
             uses.setdefault(msg.name, (msg, (*path, "message")))
         unit = (sig.unit or "").lower().replace(" ", "")
-        if unit not in TORQUE_UNITS:
+        if percent:
+            if unit not in ("%", "percent", "pct", ""):
+                ck.warn((*path, "signal"), f"{sig.name} has unit {sig.unit!r}, but "
+                        "percent_of_nm reads it as a percentage")
+        elif unit not in TORQUE_UNITS:
             ck.warn(
                 (*path, "signal"),
                 f"{sig.name} has unit {sig.unit!r}, not N m: the gain/scale must make it N m",
@@ -1101,16 +1106,20 @@ def _torque(
             sources = []
         for i, ent in enumerate(sources):
             ep = (*spath, i)
-            e = ck.mapping(ent, ep, ("message", "signal", "gain", "wheels", "ratio"),
-                           none_ok=False)
+            e = ck.mapping(
+                ent, ep, ("message", "signal", "gain", "wheels", "ratio", "percent_of_nm"),
+                none_ok=False)
             if e is None:
                 continue
-            msg, sig = _torque_signal(ck, db, e, ep, uses)
+            pct = ck.number(e, "percent_of_nm", ep, None, gt=0.0, optional=True)
+            msg, sig = _torque_signal(ck, db, e, ep, uses, percent="percent_of_nm" in e)
             ratio = _ratio_signal(ck, db, e.get("ratio"), (*ep, "ratio"), uses)
             gain = ck.number(e, "gain", ep)
             if _ok(gain) and gain == 0:
                 ck.error((*ep, "gain"), "must not be 0")
                 gain = _MISSING
+            if _ok(gain, pct) and pct is not None:
+                gain = gain * pct / 100.0  # a percentage of that torque
             wheels = ck.get(e, "wheels", ep, _MISSING)
             if _ok(wheels):
                 if not isinstance(wheels, list) or not wheels:

@@ -383,6 +383,20 @@ def test_a_measured_drive_ratio_multiplies_the_engine_torque(tmp_path: Path) -> 
     assert sum(codec.rejections.values()) == 0
 
 
+def test_a_torque_given_in_percent_of_a_reference_torque(tmp_path: Path) -> None:
+    """``percent_of_nm``: ENGINE_TQ read as a percentage of 250 N m; 40 % on two wheels
+    with gain -0.5 is -0.5 * 0.40 * 250 = -50 N m each. A reference of 0 is an error."""
+    text = RATIO_SIGNALS.replace(",\n         ratio: {message: FLOATS, signal: F_FL}",
+                                 ", percent_of_nm: 250")
+    cfg = _synth(tmp_path, text)
+    codec = Codec.from_config(cfg)
+    out = codec.decode(257, (40).to_bytes(2, "little", signed=True) + bytes(6), 0.0)
+    assert out is not None and out.torque_nm[:2] == (-50.0, -50.0)
+    with pytest.raises(ConfigError) as err:
+        _synth(tmp_path, text.replace("percent_of_nm: 250", "percent_of_nm: 0"))
+    assert any("percent_of_nm" in p and "must be > 0" in p for p in err.value.problems)
+
+
 @pytest.mark.parametrize(("ratio", "message"), [
     ("{message: FLOATS, signal: F_FL, unit: kph}", "unit 'kph' is not one of rpm, rad/s"),
     ("{message: ENGINE, signal: ETC}", "missing, and the DBC unit 'Nm' of ETC is not one"),
