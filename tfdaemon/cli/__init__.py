@@ -27,6 +27,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "evaluate",
     "calibrate",
     "reset_alarms",
+    "suggest_config",
 )
 
 
