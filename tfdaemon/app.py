@@ -9,6 +9,7 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -66,6 +67,25 @@ def _gains_from(d: Design, source: str) -> Gains:
         theory_threshold_rad_s=float(d.residual_threshold),
         source=source,
     )
+
+
+def user_cache_dir() -> Path | None:
+    """Where offline commands (replay, check-config --log, evaluate, calibrate) keep the
+    observer gains they designed, by model hash (``tfdaemon.app.resolve_gains``), so a
+    process that replays one short log does not pay for a design (about 1 s with the
+    cvxpy import): ``$TFDAEMON_CACHE_DIR``, else ``$XDG_CACHE_HOME/tfdaemon``, else
+    ``~/.cache/tfdaemon``; None (no cache) when no home is known. The daemon caches in
+    its state directory."""
+    env = os.environ.get("TFDAEMON_CACHE_DIR")
+    if env:
+        return Path(env)
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    if xdg:
+        return Path(xdg) / "tfdaemon"
+    try:
+        return Path.home() / ".cache" / "tfdaemon"
+    except RuntimeError:  # no home directory
+        return None
 
 
 def resolve_gains(cfg: Config, cache_dir: Path | None = None) -> Gains:

@@ -337,7 +337,7 @@ def calibrate_logs(cfg: Any, logs: Sequence[Path], *, target_per_1000h: float = 
         CalibrationError: a log decodes to nothing, or the data cannot calibrate.
         LogFormatError: a log cannot be read.
     """
-    from tfdaemon.app import build_engine, resolve_gains
+    from tfdaemon.app import build_engine, resolve_gains, user_cache_dir
     from tfdaemon.canio.codec import Codec
 
     if not (math.isfinite(block_s) and block_s > 0):
@@ -345,7 +345,7 @@ def calibrate_logs(cfg: Any, logs: Sequence[Path], *, target_per_1000h: float = 
     for p in logs:
         if not Path(p).is_file():
             raise CalibrationError(f"{p}: no such log file")
-    gains = resolve_gains(cfg)
+    gains = resolve_gains(cfg, user_cache_dir())
     rec = ResidualRecorder(block_s, cfg.band.theta_bar)
     hours = 0.0
     per_log: list[dict[str, Any]] = []

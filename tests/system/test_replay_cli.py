@@ -233,3 +233,24 @@ def test_the_table_and_the_plot_say_what_was_judged(jump_log: Path, capsys,
         assert to_rgba(STATE_COLORS[WheelState.JUMP_FAULT]) not in band_colors(fr)
     finally:
         plt.close(fig)
+
+
+def test_replay_designs_the_gains_once_per_model(
+        tmp_path: Path, jump_log: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """Offline commands keep the gains they designed in the user's cache
+    ($TFDAEMON_CACHE_DIR here), by model hash: the second replay finds them there and
+    designs nothing (the design is made to fail to show it)."""
+    import tfdaemon.core.design as design
+
+    monkeypatch.setenv("TFDAEMON_CACHE_DIR", str(tmp_path / "cache"))
+    assert _cli(capsys, "replay", str(jump_log))[0] == 0
+    cached = list((tmp_path / "cache").glob("design-*.json"))
+    assert len(cached) == 1
+
+    def no_design(*_a: object, **_k: object) -> None:
+        raise AssertionError("designed again")
+
+    monkeypatch.setattr(design, "design_gains", no_design)
+    assert _cli(capsys, "replay", str(jump_log))[0] == 0
+    assert list((tmp_path / "cache").glob("design-*.json")) == cached

@@ -108,11 +108,11 @@ def check_logs(cfg: Any, logs: list[Path]) -> int:
     ``tfdaemon replay``)."""
     if not logs:
         return 0
-    from tfdaemon.app import resolve_gains
+    from tfdaemon.app import resolve_gains, user_cache_dir
     from tfdaemon.cli.replay import _replay_one, nothing_replayed
     from tfdaemon.errors import TfdError
 
-    gains = resolve_gains(cfg)
+    gains = resolve_gains(cfg, user_cache_dir())
     findings = 0
     for log in logs:
         if not log.is_file():

@@ -115,13 +115,13 @@ def _worker(job: tuple[Path | None, dict[str, Any], Any, Path, str | None, bool]
 
 
 def run(args: argparse.Namespace) -> int:
-    from tfdaemon.app import resolve_gains
+    from tfdaemon.app import resolve_gains, user_cache_dir
 
     cfg = _load(args)
     if args.realtime:
         return _realtime(args, cfg)
     channel = None if args.channel == "all" else (args.channel or cfg.bus.channel)
-    gains = resolve_gains(cfg)
+    gains = resolve_gains(cfg, user_cache_dir())
     trace = args.plot is not None
     if args.plot is not None and len(args.logs) > 1:
         raise TfdError("--plot takes one log")

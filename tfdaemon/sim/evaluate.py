@@ -979,12 +979,12 @@ def run_matrix(cfg_path: Path, spec: MatrixSpec, *, jobs: int = 1,
                overrides: dict[str, Any] | None = None,
                progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
     """Run the matrix with ``jobs`` worker processes; returns the report (JSON-able)."""
-    from tfdaemon.app import resolve_gains
+    from tfdaemon.app import resolve_gains, user_cache_dir
     from tfdaemon.config import load_config
 
     wall0 = time.perf_counter()
     cfg = load_config(cfg_path, overrides=overrides)
-    gains = resolve_gains(cfg)
+    gains = resolve_gains(cfg, user_cache_dir())
     work = _jobs(spec)
     # the long fault-free batches first, so the pool's tail is short
     work.sort(key=lambda j: 0 if j[0] == "none" else 1)
