@@ -21,7 +21,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("tfdaemon.config", "tfdaemon.statefile", "tfdaemon.sdnotify"),
     ("tfdaemon.canio", "tfdaemon.logio"),
     ("tfdaemon.pipeline", "tfdaemon.metrics", "tfdaemon.app"),
-    ("tfdaemon.daemon", "tfdaemon.replay", "tfdaemon.calibrate"),
+    ("tfdaemon.daemon", "tfdaemon.replay", "tfdaemon.calibrate", "tfdaemon.suggest"),
     ("tfdaemon.sim",),
     ("tfdaemon.plot", "tfdaemon.cli", "tfdaemon.__main__"),
 )
