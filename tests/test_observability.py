@@ -675,6 +675,30 @@ def test_demo_scrape_shows_what_was_judged(demo_scrape: Scrape) -> None:
     assert all(judged[w] == 0 for w in ("FR", "RL", "RR")), judged
 
 
+def test_demo_scrape_shows_the_torque_check(demo_scrape: Scrape) -> None:
+    """The demo car's torques are exact (the simulator's own, through the reference
+    DBC), and it brakes hard and accelerates with its wheels rolling: the torque
+    check's slopes are near 1, inside the band
+    where the check finds nothing (0.5-2; the braking one reads about 0.7, as x1_meas
+    lags the friction by sigma1 / sigma0 = 0.12 s in the demo's short stops), and no
+    rolling wheel implied more than 1.5 of friction. From the last scrape."""
+    slope: dict[str, float] = {}
+    windows: dict[str, float] = {}
+    bad: dict[str, float] = {}
+    for fam in text_string_to_metric_families(demo_scrape.texts[-1]):
+        for smp in fam.samples:
+            if smp.name == "tfdaemon_torque_fit_slope":
+                slope[smp.labels["direction"]] = smp.value
+            elif smp.name == "tfdaemon_torque_fit_windows_total":
+                windows[smp.labels["direction"]] = smp.value
+            elif smp.name == "tfdaemon_torque_implausible_samples_total":
+                bad[smp.labels["wheel"]] = smp.value
+    assert set(slope) == set(windows) == {"drive", "brake"}
+    assert windows["brake"] >= 2 and 0.6 <= slope["brake"] <= 1.3, (slope, windows)
+    assert windows["drive"] >= 2 and 0.8 <= slope["drive"] <= 1.3, (slope, windows)
+    assert bad == {"FL": 0.0, "FR": 0.0, "RL": 0.0, "RR": 0.0}
+
+
 # ---------------------------------------------------------------- a real Prometheus server
 
 

@@ -200,6 +200,9 @@ class Daemon:
         self._judged_published = [0.0] * len(WHEELS)
         self._dirty = [False] * len(WHEELS)
         self._synced = [0, 0, 0, 0]  # frames, used, unmapped, held already in the counters
+        # the torque check's windows (drive, brake) and implausible samples (per wheel)
+        # already in the counters
+        self._torque_synced = [0, 0, 0, 0, 0, 0]
         self._socket_drops_seen = 0  # the open socket's kernel drop count, counted
         self._drops_unlogged = 0  # socket drops counted but not yet logged
         self._drops_log_at = -math.inf  # the next time a socket-drop warning may go out
@@ -497,6 +500,14 @@ class Daemon:
         if held != synced[3]:
             self.metrics.frames_held.inc(held - synced[3])
             synced[3] = held
+        e = self.engine
+        tw = self._torque_synced
+        if e.torque_fit_n != tw[:2] or e.torque_implausible != tw[2:]:
+            self.metrics.set_torque_check(
+                e.torque_fit(),
+                {"drive": e.torque_fit_n[0] - tw[0], "brake": e.torque_fit_n[1] - tw[1]},
+                [n - m for n, m in zip(e.torque_implausible, tw[2:], strict=True)])
+            self._torque_synced = [*e.torque_fit_n, *e.torque_implausible]
         for i, dirty in enumerate(self._dirty):
             if dirty:
                 self._dirty[i] = False

@@ -117,6 +117,28 @@ class Metrics:
             ["wheel"],
             registry=r,
         )
+        self.torque_fit_slope = Gauge(
+            "tfdaemon_torque_fit_slope",
+            "The torque check: slope of the wheels' mean measured friction against the"
+            " car's acceleration in g, over 0.5 s windows of at least 0.1 g with every wheel"
+            " rolling (1: the torque mapping is right; -1: wrong sign; k: k times too"
+            " large; near 0: not mapped); NaN before the first window.",
+            ["direction"],
+            registry=r,
+        )
+        self.torque_fit_windows = Counter(
+            "tfdaemon_torque_fit_windows_total",
+            "The torque check's windows behind tfdaemon_torque_fit_slope.",
+            ["direction"],
+            registry=r,
+        )
+        self.torque_implausible = Counter(
+            "tfdaemon_torque_implausible_samples_total",
+            "Samples in which a rolling wheel's torque implied more than 1.5 of friction"
+            " (no tire carries 1.5 g): the torque mapping's scale is wrong.",
+            ["wheel"],
+            registry=r,
+        )
         self.judged = Counter(
             "tfdaemon_judged_seconds_total",
             "Seconds rules 1 and 2 could judge the wheel (slipping alone above"
@@ -242,6 +264,7 @@ class Metrics:
             self.step_alarms.labels(w)
             self.band_alarms.labels(w)
             self.judged.labels(w)
+            self.torque_implausible.labels(w)
             self.samples.labels(w)
             for rule in (Rule.JUMP, Rule.SHIFT):
                 self.alarms.labels(w, rule.name.lower())
@@ -254,6 +277,9 @@ class Metrics:
             self.values_rejected.labels(reason)
         for kind in ("bus_off", "error_passive", "error_warning", "other"):
             self.bus_errors.labels(kind)
+        for direction in ("drive", "brake"):
+            self.torque_fit_slope.labels(direction).set(math.nan)
+            self.torque_fit_windows.labels(direction)
         self._children: dict[str, tuple[Any, ...]] = {
             w: (
                 self.theta_hat.labels(w),
@@ -294,6 +320,21 @@ class Metrics:
 
     def set_breakaway(self, wheel: int, theta: float) -> None:
         self._breakaway_children[wheel].set(theta)
+
+    def set_torque_check(self, fit: Mapping[str, Mapping[str, Any]], new_windows: Mapping[str, int],
+                         new_implausible: list[int]) -> None:
+        """The torque check (``Engine.torque_fit``): the slopes, and the windows and
+        implausible samples since the last call."""
+        for direction, f in fit.items():
+            slope = f["slope"]
+            if slope is not None:
+                self.torque_fit_slope.labels(direction).set(float(slope))
+            n = new_windows.get(direction, 0)
+            if n:
+                self.torque_fit_windows.labels(direction).inc(n)
+        for i, n in enumerate(new_implausible):
+            if n:
+                self.torque_implausible.labels(WHEELS[i]).inc(n)
 
     def set_friction(self, wheel: int, x1_meas: float) -> None:
         self._friction_children[wheel].set(x1_meas)
