@@ -202,7 +202,8 @@ class Daemon:
         self._synced = [0, 0, 0, 0]  # frames, used, unmapped, held already in the counters
         # the torque check's windows (drive, brake) and implausible samples (per wheel)
         # already in the counters
-        self._torque_synced = [0, 0, 0, 0, 0, 0]
+        self._torque_windows_published = [0, 0]
+        self._implausible_published = [0] * len(WHEELS)
         self._socket_drops_seen = 0  # the open socket's kernel drop count, counted
         self._drops_unlogged = 0  # socket drops counted but not yet logged
         self._drops_log_at = -math.inf  # the next time a socket-drop warning may go out
@@ -501,13 +502,16 @@ class Daemon:
             self.metrics.frames_held.inc(held - synced[3])
             synced[3] = held
         e = self.engine
-        tw = self._torque_synced
-        if e.torque_fit_n != tw[:2] or e.torque_implausible != tw[2:]:
-            self.metrics.set_torque_check(
-                e.torque_fit(),
-                {"drive": e.torque_fit_n[0] - tw[0], "brake": e.torque_fit_n[1] - tw[1]},
-                [n - m for n, m in zip(e.torque_implausible, tw[2:], strict=True)])
-            self._torque_synced = [*e.torque_fit_n, *e.torque_implausible]
+        m = self.metrics
+        if e.torque_fit_n != self._torque_windows_published:
+            for k, f in enumerate(e.torque_fit().values()):
+                _count_up(m.torque_windows_counter(k), self._torque_windows_published, k,
+                          e.torque_fit_n[k])
+                if f["slope"] is not None:
+                    m.set_torque_slope(k, float(f["slope"]))
+        for i in range(len(WHEELS)):
+            _count_up(m.torque_implausible_counter(i), self._implausible_published, i,
+                      e.torque_implausible[i])
         for i, dirty in enumerate(self._dirty):
             if dirty:
                 self._dirty[i] = False

@@ -299,6 +299,10 @@ class Metrics:
         self._band_children = [self.band_alarms.labels(w) for w in WHEELS]
         self._judged_children = [self.judged.labels(w) for w in WHEELS]
         self._breakaway_children = [self.breakaway_theta.labels(w) for w in WHEELS]
+        self._torque_slope_children = [self.torque_fit_slope.labels(d) for d in ("drive", "brake")]
+        self._torque_window_children = [self.torque_fit_windows.labels(d)
+                                        for d in ("drive", "brake")]
+        self._implausible_children = [self.torque_implausible.labels(w) for w in WHEELS]
 
     def sample_counter(self, wheel: int) -> Any:
         return self._sample_children[wheel]
@@ -321,20 +325,15 @@ class Metrics:
     def set_breakaway(self, wheel: int, theta: float) -> None:
         self._breakaway_children[wheel].set(theta)
 
-    def set_torque_check(self, fit: Mapping[str, Mapping[str, Any]], new_windows: Mapping[str, int],
-                         new_implausible: list[int]) -> None:
-        """The torque check (``Engine.torque_fit``): the slopes, and the windows and
-        implausible samples since the last call."""
-        for direction, f in fit.items():
-            slope = f["slope"]
-            if slope is not None:
-                self.torque_fit_slope.labels(direction).set(float(slope))
-            n = new_windows.get(direction, 0)
-            if n:
-                self.torque_fit_windows.labels(direction).inc(n)
-        for i, n in enumerate(new_implausible):
-            if n:
-                self.torque_implausible.labels(WHEELS[i]).inc(n)
+    def torque_windows_counter(self, direction: int) -> Any:
+        """The torque check's window counter; 0 drive, 1 brake (``Engine.torque_fit``)."""
+        return self._torque_window_children[direction]
+
+    def set_torque_slope(self, direction: int, slope: float) -> None:
+        self._torque_slope_children[direction].set(slope)
+
+    def torque_implausible_counter(self, wheel: int) -> Any:
+        return self._implausible_children[wheel]
 
     def set_friction(self, wheel: int, x1_meas: float) -> None:
         self._friction_children[wheel].set(x1_meas)

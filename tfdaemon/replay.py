@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from tfdaemon.canio.codec import Codec
-from tfdaemon.core.engine import Engine, FaultEvent
+from tfdaemon.core.engine import TORQUE_MU_MAX, Engine, FaultEvent
 from tfdaemon.core.types import WHEELS, Rule, WheelState
 from tfdaemon.logio import LogFrame, LogStats, open_log
 from tfdaemon.pipeline import Pipeline
@@ -70,7 +70,8 @@ def torque_findings(check: dict[str, Any]) -> list[str]:
         bad = check["implausible_samples"][w]
         if n >= 100 and bad > 0.01 * n:
             out.append(f"{w}: its torque implies up to {check['mu_max'][w]:.2f} of friction "
-                       f"while it rolls (above 1.5 in {100.0 * bad / n:.0f} % of {n} rolling "
+                       f"while it rolls (above {TORQUE_MU_MAX:g} in {100.0 * bad / n:.0f} % of "
+                       f"{n} rolling "
                        "samples): the torque mapping's scale is wrong")
     lo, hi = TORQUE_SLOPE_OK
     for name, what in (("drive", "driving"), ("brake", "braking")):
