@@ -138,6 +138,12 @@ def scan(db: Any, frames: Iterable[LogFrame], channel: str | None = None,
             elif _unit(s) == "rpm" and words & _ENGINE_WORDS and w is None:
                 engine_sigs.append((m, s))
                 wanted.add(m.name)
+    missing = [w for w in WHEELS if not wheel_sigs[w]]
+    if missing:  # (the DBC alone says so: before the log is read)
+        raise TfdError(
+            f"no wheel-speed signal found for {', '.join(missing)}: looked for signals "
+            "whose name says the wheel (FL, LF, Fl, FRONT_LEFT, ...) and whose DBC unit is "
+            "a speed (km/h, m/s, rad/s, rpm) or whose name says speed")
     counts: dict[str, int] = {}
     times: dict[tuple[str, str], list[float]] = {}
     series: dict[tuple[str, str], _Series] = {}
@@ -167,12 +173,6 @@ def scan(db: Any, frames: Iterable[LogFrame], channel: str | None = None,
                        "vehicle's DBC, and the log's bus?")
     ch = channel if channel is not None else max(counts, key=lambda c: counts[c])
     best: tuple[float, dict[str, tuple[str, str, str]]] | None = None
-    missing = [w for w in WHEELS if not wheel_sigs[w]]
-    if missing:
-        raise TfdError(
-            f"no wheel-speed signal found for {', '.join(missing)}: looked for signals "
-            "whose name says the wheel (FL, LF, Fl, FRONT_LEFT, ...) and whose DBC unit is "
-            "a speed (km/h, m/s, rad/s, rpm) or whose name says speed")
     combos: list[dict[str, tuple[Any, Any, str]]] = [{}]
     for w in WHEELS:
         combos = [{**c, w: cand} for c in combos for cand in wheel_sigs[w]
