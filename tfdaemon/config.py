@@ -1002,14 +1002,21 @@ def _check_frame_format(
     )
 
 
-def _torque_signal(
-    ck: _Checker, db: Any, e: Mapping[Any, Any], path: KeyPath, uses: _Uses,
-    percent: bool = False,
-) -> tuple[Any, Any]:
+def _message_signal(ck: _Checker, db: Any, e: Mapping[Any, Any], path: KeyPath) -> tuple[Any, Any]:
+    """The DBC message and signal an entry's ``message`` and ``signal`` name (None where
+    not found; each problem reported at its key)."""
     msg_ref = ck.get(e, "message", path, _MISSING)
     sig_name = ck.string(e, "signal", path)
     msg = _find_message(ck, db, msg_ref, (*path, "message")) if msg_ref is not _MISSING else None
     sig = _find_signal(ck, msg, sig_name, (*path, "signal")) if _ok(sig_name) else None
+    return msg, sig
+
+
+def _torque_signal(
+    ck: _Checker, db: Any, e: Mapping[Any, Any], path: KeyPath, uses: _Uses,
+    percent: bool = False,
+) -> tuple[Any, Any]:
+    msg, sig = _message_signal(ck, db, e, path)
     if sig is not None:
         if msg is not None:  # (a signal was found in it)
             uses.setdefault(msg.name, (msg, (*path, "message")))
@@ -1034,10 +1041,7 @@ def _ratio_signal(ck: _Checker, db: Any, raw: Any, path: KeyPath, uses: _Uses) -
     e = ck.mapping(raw, path, ("message", "signal", "unit"), none_ok=False)
     if e is None:
         return _MISSING
-    msg_ref = ck.get(e, "message", path, _MISSING)
-    sig_name = ck.string(e, "signal", path)
-    msg = _find_message(ck, db, msg_ref, (*path, "message")) if msg_ref is not _MISSING else None
-    sig = _find_signal(ck, msg, sig_name, (*path, "signal")) if _ok(sig_name) else None
+    msg, sig = _message_signal(ck, db, e, path)
     unit = ck.string(e, "unit", path, None, optional=True)
     if unit not in (None, _MISSING) and unit not in ENGINE_SPEED_UNITS:
         ck.error((*path, "unit"), f"unit {unit!r} is not one of {', '.join(ENGINE_SPEED_UNITS)}")
