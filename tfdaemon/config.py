@@ -369,6 +369,7 @@ class RulesConfig:
     breakaway_band_readings: int = _RULE_DEFAULTS["breakaway_band_readings"]
     breakaway_gain_readings: int = _RULE_DEFAULTS["breakaway_gain_readings"]
     slide_error: float = _RULE_DEFAULTS["slide_error"]
+    sensor_fault_s: float = _RULE_DEFAULTS["sensor_fault_s"]
 
     def to_rule_params(self, theory_threshold_rad_s: float | None = None) -> RuleParams:
         """The core :class:`RuleParams`, with ``"theory"`` replaced by the given value.
@@ -1465,7 +1466,7 @@ def _rules(ck: _Checker, raw: Any) -> RulesConfig | None:
                   "min_speed_m_s", "arm_learning_s", "common_mode_hold_s", "lone_slip_min_s",
                   "breakaway_dtheta_min", "breakaway_drift_per_s",
                   "breakaway_step_at_once_dtheta", "breakaway_step_at_once_ratio",
-                  "slide_error")
+                  "slide_error", "sensor_fault_s")
     ]
     if _ok(floats[2]) and floats[2] == 0:
         ck.error((*path, "stale_timeout_s"), "must be > 0")
@@ -1507,6 +1508,7 @@ def _rules(ck: _Checker, raw: Any) -> RulesConfig | None:
         breakaway_band_readings=band_n,
         breakaway_gain_readings=gain_n,
         slide_error=floats[11],
+        sensor_fault_s=floats[12],
     )
 
 

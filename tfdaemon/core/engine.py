@@ -174,6 +174,37 @@ drives); healthy wheels driven past their grip alone at most 0.998 (seed 2, 300
 A tire fault shows exactly as one wheel slipping against the others. Cornering
 makes inner and outer wheels differ by about track/radius: the slip threshold
 must sit above that for the vehicle's tightest fast corner.
+
+Wheel-speed sensors
+-------------------
+A wheel can only be judged from a speed that is the wheel's. A broken sensor or
+harness reads 0, a gateway can repeat a stale value, a wrong signal can read another
+scale; each would look like a wheel slipping alone, the signature of a tire fault.
+A sample of wheel ``i`` is **implausible** when the median of the other wheels
+(live, not STALE, not in SENSOR_FAULT; at least two of them) moves at
+``min_speed_m_s`` or more and
+
+* the wheel reads more than ``SENSOR_RATIO_MAX`` (0.5) of that median off it (a
+  reading of 0 is one), or
+* it reads exactly the value it read when that median was ``excitation_min_slip_m_s``
+  or more away from where it is now (a frozen signal: a turning wheel's reading
+  changes with the car's speed),
+
+and the wheel's torque does not push it that way: a braked wheel slower than the
+others (locked) or a driven one faster (spinning) is a slip, which is what the rules
+judge. Curves do not explain 50 %: at a passenger car's full lock (outer front wheel
+on a 5.5 m radius, 2.7 m wheelbase, 1.55 m track) the inner rear wheel turns 0.68
+times the median of the other three, the outer front 1.30 times. Below ``min_speed_m_s``,
+or with fewer than two other wheels to compare with, a sample says nothing either way.
+
+From its first implausible sample on, the wheel neither adapts theta_hat nor is judged
+(nor carries the slide test's rolling bound or the torque check), so nothing it learns
+from a broken signal reaches the state file. After ``sensor_fault_s`` of implausible
+samples in a row it is in SENSOR_FAULT (not a tire fault, not latched, shown below
+JUMP_FAULT and SHIFT_FAULT): its observer is held at its measurement and it is left
+out of the other wheels' reference speed. It leaves the state after ``sensor_fault_s``
+of plausible samples in a row. While fewer than three wheels are left to compare,
+no wheel adapts or is judged: there is no reference speed.
 """
 
 from __future__ import annotations
@@ -205,6 +236,16 @@ acceleration over windows this long in which every wheel rolled [s]."""
 TORQUE_MIN_ACCEL_G: Final = 0.1
 """... windows with less acceleration than this [g] carry no evidence of the scale (rolling
 resistance and drag, 0.01-0.04 g, would be most of it)."""
+
+SENSOR_RATIO_MAX: Final = 0.5
+"""A wheel reading more than this fraction of the other wheels' median off it, with
+no torque that explains it, is implausible (module doc, "Wheel-speed sensors"): beyond
+what a passenger car's full lock gives (-32 % / +30 %)."""
+
+SENSOR_SLIP_MU_MIN: Final = 0.05
+"""... unless its torque pushes it that way with at least this much friction's worth
+(``|T|`` against ``r Fn``): a wheel locks or spins only under a torque beyond the
+friction it rolls on, about 0.05 on polished ice; a brake's drag does not lock it."""
 
 PENDING_MAX_SAMPLES: Final = 1000
 """An unconfirmed lone slip holds at most this many rule-1 samples, then counts as
@@ -282,8 +323,8 @@ class WheelSnapshot:
 
     __slots__ = (
         "band_alarms", "breakaway_theta", "grip_bounds", "grip_consistent", "judged_s",
-        "last_sample_s", "residual_rad_s", "rule", "samples", "slip_m_s", "state",
-        "step_alarms", "theta_hat", "x1_meas",
+        "last_sample_s", "residual_rad_s", "rule", "samples", "sensor_faults", "slip_m_s",
+        "state", "step_alarms", "theta_hat", "x1_meas",
     )
 
     def __init__(
@@ -302,6 +343,7 @@ class WheelSnapshot:
         step_alarms: int = 0,
         band_alarms: int = 0,
         judged_s: float = 0.0,
+        sensor_faults: int = 0,
     ) -> None:
         self.state: Final = state
         self.rule: Final = rule
@@ -317,6 +359,7 @@ class WheelSnapshot:
         self.step_alarms: Final = step_alarms  # jump alarms raised by the breakaway step
         self.band_alarms: Final = band_alarms  # shift alarms raised by the breakaway band
         self.judged_s: Final = judged_s  # seconds the rules could judge the wheel
+        self.sensor_faults: Final = sensor_faults  # times it entered SENSOR_FAULT
 
 
 class Engine:
@@ -468,6 +511,24 @@ class Engine:
         self._tw_v0 = 0.0
         self._tw_sum = 0.0
         self._tw_n = 0
+        # Wheel-speed plausibility (module doc, "Wheel-speed sensors"): whether the
+        # latest sample was implausible, whether the wheel is in SENSOR_FAULT, when the
+        # run of samples that disagree with that began (nan: none), and the value the
+        # wheel last changed to with the others' median then
+        self._sensor_s = float(rules.sensor_fault_s)  # 0: off
+        # the smallest torque that can lock or spin a wheel [N m] (u = u_per_torque T,
+        # mu = -u J / (r^2 Fn): the observer's wheel equation)
+        mu_per_nm = abs(model.u_per_torque * model.inv_alpha_minus_g)
+        self._slip_torque_nm = SENSOR_SLIP_MU_MIN / mu_per_nm if mu_per_nm > 0 else 0.0
+        self._implausible = [False] * len(WHEELS)
+        self.sensor_bad = [False] * len(WHEELS)
+        self._n_sensor_bad = 0
+        self._sensor_run_t = [math.nan] * len(WHEELS)
+        self._held_omega = [math.nan] * len(WHEELS)
+        self._held_ref = [math.nan] * len(WHEELS)
+        #: per wheel, the times it entered SENSOR_FAULT and the seconds it spent in it
+        self.sensor_faults = [0] * len(WHEELS)
+        self.sensor_fault_time_s = [0.0] * len(WHEELS)
         # per wheel and rule (indexed by Rule), what raised its alarm last (a RAISERS
         # name), the quantity it compared and its threshold (see raised_by())
         self._raised_by: list[list[str]] = [["", "", ""] for _ in WHEELS]
@@ -548,11 +609,70 @@ class Engine:
             return -1
         return 0
 
+    def _sensor_test(self, i: int, t: float, omega: float) -> bool:
+        """The plausibility of wheel ``i``'s speed sample ``omega`` at ``t`` (module doc,
+        "Wheel-speed sensors"): updates its SENSOR_FAULT flag; True if the wheel is
+        held (this sample implausible, or the wheel in SENSOR_FAULT)."""
+        rules = self.rules
+        omega_last = self.omega_last
+        bad = self.sensor_bad
+        n = 0
+        total = 0.0
+        lo = math.inf
+        hi = -math.inf
+        for k in range(4):
+            w = omega_last[k]
+            if k != i and w is not None and not bad[k] and not rules[k].stale:
+                n += 1
+                total += w
+                lo = w if w < lo else lo
+                hi = w if w > hi else hi
+        if n < 2:
+            return self._implausible[i] or bad[i]  # nothing to compare with
+        ref = total - lo - hi if n == 3 else 0.5 * total
+        r = self.model.r_m
+        if omega != self._held_omega[i]:  # (nan: never held)
+            self._held_omega[i] = omega
+            self._held_ref[i] = ref
+            frozen = False
+        else:
+            frozen = r * abs(ref - self._held_ref[i]) >= self._slip_thr_m_s
+        if r * abs(ref) < self._min_speed_m_s:
+            return self._implausible[i] or bad[i]  # too slow to tell
+        tq = self.torque_nm[i]
+        slip = tq * (ref - omega) > 0.0 and abs(tq) >= self._slip_torque_nm  # lock or spin
+        now = (frozen or abs(omega - ref) > SENSOR_RATIO_MAX * abs(ref)) and not slip
+        self._implausible[i] = now
+        if now != bad[i]:
+            t0 = self._sensor_run_t[i]
+            if not t0 <= t:  # (nan: no run; t < t0: the time base went backwards)
+                self._sensor_run_t[i] = t0 = t
+            if t - t0 >= self._sensor_s - 1e-6:
+                self._sensor_run_t[i] = math.nan
+                bad[i] = now
+                rules[i].sensor_fault = now
+                if now:
+                    self._n_sensor_bad += 1
+                    self.sensor_faults[i] += 1
+                    rules[i].end_excitation()
+                    self._drop_pending(i)
+                    self._alone_since[i] = None
+                    self._slip_since[i] = None
+                else:
+                    self._n_sensor_bad -= 1
+        else:
+            self._sensor_run_t[i] = math.nan
+        return now or bad[i]
+
     def _speed_sample(self, i: int, t: float, omega: float, resync: bool) -> FaultEvent | None:
         obs = self.observers[i]
         judge = True
         t_prev = self.t_last[i]
         dt = 0.0 if t_prev is None else t - t_prev
+        held = self._sensor_test(i, t, omega) if self._sensor_s > 0.0 else False
+        was_bad = self.sensor_bad[i]
+        if was_bad and dt > 0.0 and t_prev is not None:
+            self.sensor_fault_time_s[i] += min(dt, 0.1)
 
         # The reference speed: the median of the latest speeds of the live wheels.
         # (At most four values: the median is (sum - min - max) / (n - 2) for n = 3, 4,
@@ -564,14 +684,18 @@ class Engine:
         total = 0.0
         lo = math.inf
         hi = -math.inf
+        sensor_bad = self.sensor_bad
         for k in range(4):
             w = omega_last[k]
-            if w is not None and (k == i or not rules[k].stale):
+            if w is not None and not sensor_bad[k] and (k == i or not rules[k].stale):
                 live |= 1 << k
                 n_live += 1
                 total += w
                 lo = w if w < lo else lo
                 hi = w if w > hi else hi
+        if n_live == 0:  # (only this wheel, in SENSOR_FAULT: no reference)
+            n_live = 1
+            total = lo = hi = omega
         ref = (total - lo - hi) / (n_live - 2) if n_live >= 3 else total / n_live
         tq = self.torque_nm
         tsum = tq[0] + tq[1] + tq[2] + tq[3]  # > 0: the car brakes; 0: no torque signal
@@ -626,6 +750,10 @@ class Engine:
             common = False
             quiet = False
             vref = None
+        if held or (n_live < 3 and self._n_sensor_bad > 0):
+            # a broken speed, or no reference left without the broken ones: nothing is
+            # learnt or judged (module doc, "Wheel-speed sensors")
+            excited = rolling = quiet = False
         self.common_mode = common
         if common:
             rules[i].end_excitation()  # rule 2's hold ends where a vehicle event begins
@@ -685,7 +813,7 @@ class Engine:
                     self._breakaway_test(i, t)
                 if not excited:
                     self._alone_since[i] = None  # the confirmed episode is over
-        if (since is not None and not self._slip_read[i]
+        if (since is not None and not self._slip_read[i] and not held
                 and t - since >= self._lone_min_s - 1e-6):
             self._read_grip(i, t)
         if adapt and obs is not None and not resync:
@@ -703,8 +831,8 @@ class Engine:
             self.observers[i] = obs
             judge = False
             residual = 0.0
-        elif resync:
-            obs.resync(omega)
+        elif resync or was_bad:
+            obs.resync(omega)  # (in SENSOR_FAULT the observer is held at its measurement)
             judge = False
             residual = 0.0
         else:
@@ -720,7 +848,7 @@ class Engine:
             self._x1_bucket_t[i] = t
         if x1a > self._x1_peak[i]:
             self._x1_peak[i] = x1a
-        if n_live >= 3:
+        if n_live >= 3 and not held:
             if moving:
                 self._slide_test(i, t, meas, obs.x1_meas, rolling and quiet, excited)
             self._torque_check(i, t, obs.x1_meas, r * ref, rolling and quiet and not resync)
@@ -1190,6 +1318,7 @@ class Engine:
             step_alarms=self.step_alarms[i],
             band_alarms=self.band_alarms[i],
             judged_s=self.judged_s[i],
+            sensor_faults=self.sensor_faults[i],
         )
 
     @property

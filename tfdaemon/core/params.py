@@ -405,6 +405,17 @@ class RuleParams:
             |x1_meas|`` aged by ``tau`` [-]. ``jump_trigger_samples`` readings in a row
             above ``1 + slide_error`` times the bound in a confirmed lone slip raise
             JUMP_FAULT; 0: off.
+        sensor_fault_s: a wheel whose speed signal is implausible for this long,
+            every sample of it, is in SENSOR_FAULT, and it leaves the state after as
+            long with every sample plausible [s]; 0: off. Implausible (see
+            :mod:`tfdaemon.core.engine`, "Wheel-speed sensors"): while the others
+            move at ``min_speed_m_s`` or more, the wheel reads more than
+            ``SENSOR_RATIO_MAX`` (50 %) off the others' median, or the same value
+            while their median moved by ``excitation_min_slip_m_s``, and its torque
+            does not push it that way (a braked wheel that locks, a driven one that
+            spins, is a slip). From the first implausible sample on, the wheel is
+            neither adapted nor judged. The default, 2 s, is several ABS cycles: a
+            healthy wheel of an ABS car is never locked that long.
     """
 
     residual_threshold_rad_s: float
@@ -432,6 +443,7 @@ class RuleParams:
     breakaway_band_readings: int = 2
     breakaway_gain_readings: int = 1
     slide_error: float = 0.1
+    sensor_fault_s: float = 2.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.residual_threshold_rad_s) and self.residual_threshold_rad_s > 0):
@@ -465,6 +477,7 @@ class RuleParams:
             "breakaway_step_at_once_dtheta",
             "breakaway_step_at_once_ratio",
             "slide_error",
+            "sensor_fault_s",
         ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):

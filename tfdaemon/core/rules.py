@@ -18,10 +18,13 @@ What the paper leaves open, and what is done here:
   raised shift alarm is neither confirmed nor cleared.
 * **Staleness.** No wheel-speed sample for ``stale_timeout_s`` makes the wheel
   STALE (not a fault); see :meth:`WheelRules.check_stale`.
+* **Sensor faults.** The engine sets ``sensor_fault`` while the wheel's speed signal
+  is implausible (SENSOR_FAULT, not a tire fault and never latched; see
+  :mod:`tfdaemon.core.engine`, "Wheel-speed sensors").
 
-The state shown for a wheel, by priority: JUMP_FAULT, SHIFT_FAULT, STALE,
-UNOBSERVABLE, OK (INIT before the first sample). A fault outranks STALE because
-an alarm must stay visible while its wheel is silent.
+The state shown for a wheel, by priority: JUMP_FAULT, SHIFT_FAULT, SENSOR_FAULT,
+STALE, UNOBSERVABLE, OK (INIT before the first sample). A fault outranks the rest
+because an alarm must stay visible while its wheel is silent or its sensor broken.
 """
 
 from __future__ import annotations
@@ -39,6 +42,7 @@ _UNOBSERVABLE: Final = WheelState.UNOBSERVABLE
 _STALE: Final = WheelState.STALE
 _JUMP_FAULT: Final = WheelState.JUMP_FAULT
 _SHIFT_FAULT: Final = WheelState.SHIFT_FAULT
+_SENSOR_FAULT: Final = WheelState.SENSOR_FAULT
 _JUMP: Final = Rule.JUMP
 _SHIFT: Final = Rule.SHIFT
 _NONE: Final = Rule.NONE
@@ -83,6 +87,7 @@ class WheelRules:
         "jump_count",
         "last_excited_s",
         "last_sample_s",
+        "sensor_fault",
         "shift_active",
         "shift_clean",
         "shift_count",
@@ -112,6 +117,7 @@ class WheelRules:
         self.last_sample_s: float | None = None
         self.stale = False
         self.started = False
+        self.sensor_fault = False  # set and cleared by the engine (not latched)
 
     @property
     def params(self) -> RuleParams:
@@ -135,6 +141,8 @@ class WheelRules:
             return _SHIFT_FAULT
         if not self.started:
             return _INIT
+        if self.sensor_fault:
+            return _SENSOR_FAULT
         if self.stale:
             return _STALE
         if not self.observable(t_s):

@@ -66,6 +66,7 @@ class WheelState(enum.IntEnum):
     STALE = 3  # no recent wheel-speed samples
     JUMP_FAULT = 4  # rule 1: |y - y_hat| > threshold
     SHIFT_FAULT = 5  # rule 2: |theta_hat - theta_bar| > dtheta_max
+    SENSOR_FAULT = 6  # the wheel-speed signal is implausible (not a tire fault)
 
 
 class Rule(enum.IntEnum):
