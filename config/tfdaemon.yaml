@@ -168,6 +168,9 @@ rules:
   #                             # (the reading's relative error; docs/detection.md); 0: off
   excitation_hold_s: 0.5        # rule 2 judges theta_hat this long after excitation [s]
   stale_timeout_s: 0.1          # no speed sample for this long: the wheel is STALE [s]
+  sensor_fault_s: 2.0           # a speed signal that reads 0, freezes, or is 50 % off the
+                                # others with no torque to explain it, this long: SENSOR_FAULT
+                                # (not a tire fault; not judged meanwhile) [s]; 0: off
 
 # Alarm frames on the bus (layout: tfdaemon/canio/alarm.py and dbc/tfdaemon.dbc).
 alarm:

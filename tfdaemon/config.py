@@ -37,7 +37,7 @@ from tfdaemon.core.params import (
     TireParams,
     VehicleParams,
 )
-from tfdaemon.core.types import WHEELS, is_number
+from tfdaemon.core.types import WHEELS, WheelState, is_number
 from tfdaemon.errors import ConfigError
 
 #: Names accepted by ``signals.integrity.<msg>.checksum.algorithm`` (implemented in
@@ -79,6 +79,15 @@ def layout_problems(
         if missing:
             out.append((key, f"{name} lacks signal(s) {', '.join(missing)}"))
             continue
+        top = max(WheelState)
+        for sig in [s for n, s in have.items() if n == "STATE" or n.startswith("STATE_")]:
+            fits = (1 << (sig.length - (1 if sig.is_signed else 0))) - 1
+            if sig.maximum is not None:
+                fits = min(fits, int((sig.maximum - sig.offset) / sig.scale))
+            if fits < int(top):
+                out.append((key, f"{name}.{sig.name} cannot carry {top.name} ({int(top)}): "
+                                 f"its range ends at {fits} (tfdaemon's own dbc/tfdaemon.dbc "
+                                 "has the layout)"))
         crc = have["CRC"]
         aligned = (crc.byte_order == "little_endian" and crc.start % 8 == 0) or (
             crc.byte_order == "big_endian" and crc.start % 8 == 7

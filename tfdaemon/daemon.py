@@ -198,6 +198,7 @@ class Daemon:
         self._steps_published = [0] * len(WHEELS)
         self._bands_published = [0] * len(WHEELS)
         self._judged_published = [0.0] * len(WHEELS)
+        self._sensor_published = [0] * len(WHEELS)
         self._dirty = [False] * len(WHEELS)
         self._synced = [0, 0, 0, 0]  # frames, used, unmapped, held already in the counters
         # the torque check's windows (drive, brake) and implausible samples (per wheel)
@@ -528,6 +529,7 @@ class Daemon:
         _count_up(self.metrics.step_counter(i), self._steps_published, i, s.step_alarms)
         _count_up(self.metrics.band_counter(i), self._bands_published, i, s.band_alarms)
         _count_up(self.metrics.judged_counter(i), self._judged_published, i, s.judged_s)
+        _count_up(self.metrics.sensor_counter(i), self._sensor_published, i, s.sensor_faults)
         if math.isfinite(s.breakaway_theta):
             self.metrics.set_breakaway(i, s.breakaway_theta)
 
@@ -559,6 +561,11 @@ class Daemon:
                 describe_raise(ev.raised_by, ev.value, ev.threshold),
                 ev.theta_hat,
             )
+        elif ev.new == WheelState.SENSOR_FAULT:
+            log.warning("SENSOR %s: the wheel-speed signal is implausible (0, frozen, or far"
+                        " off the other wheels for rules.sensor_fault_s); the wheel is not"
+                        " judged until it reads plausibly again (not a tire fault)",
+                        ev.wheel_name)
         else:
             log.info("%s %s -> %s", ev.wheel_name, ev.old.name, ev.new.name)
         if ev.new in (WheelState.JUMP_FAULT, WheelState.SHIFT_FAULT) or ev.old in (

@@ -65,14 +65,15 @@ class Metrics:
         )
         self.state = Enum(
             "tfdaemon_wheel_state",
-            "Per-wheel state (OK, UNOBSERVABLE, STALE, JUMP_FAULT, SHIFT_FAULT, INIT).",
+            "Per-wheel state (OK, UNOBSERVABLE, STALE, JUMP_FAULT, SHIFT_FAULT, SENSOR_FAULT,"
+            " INIT).",
             ["wheel"],
             states=[s.name for s in WheelState],
             registry=r,
         )
         self.state_code = Gauge(
             "tfdaemon_wheel_state_code",
-            "Per-wheel state as its alarm-frame code (0 INIT .. 5 SHIFT_FAULT).",
+            "Per-wheel state as its alarm-frame code (0 INIT .. 5 SHIFT_FAULT, 6 SENSOR_FAULT).",
             ["wheel"],
             registry=r,
         )
@@ -144,6 +145,14 @@ class Metrics:
             "Seconds rules 1 and 2 could judge the wheel (slipping alone above"
             " rules.min_speed_m_s, or within rules.excitation_hold_s after); a wheel that"
             " stays at 0 was never looked at, which is not healthy.",
+            ["wheel"],
+            registry=r,
+        )
+        self.sensor_faults = Counter(
+            "tfdaemon_sensor_faults_total",
+            "Times the wheel's speed signal entered SENSOR_FAULT: it read 0, froze, or was"
+            " 50 % off the other wheels with no torque to explain it, for"
+            " rules.sensor_fault_s (not a tire fault; the wheel is not judged meanwhile).",
             ["wheel"],
             registry=r,
         )
@@ -264,6 +273,7 @@ class Metrics:
             self.step_alarms.labels(w)
             self.band_alarms.labels(w)
             self.judged.labels(w)
+            self.sensor_faults.labels(w)
             self.torque_implausible.labels(w)
             self.samples.labels(w)
             for rule in (Rule.JUMP, Rule.SHIFT):
@@ -298,6 +308,7 @@ class Metrics:
         self._step_children = [self.step_alarms.labels(w) for w in WHEELS]
         self._band_children = [self.band_alarms.labels(w) for w in WHEELS]
         self._judged_children = [self.judged.labels(w) for w in WHEELS]
+        self._sensor_children = [self.sensor_faults.labels(w) for w in WHEELS]
         self._breakaway_children = [self.breakaway_theta.labels(w) for w in WHEELS]
         self._torque_slope_children = [self.torque_fit_slope.labels(d) for d in ("drive", "brake")]
         self._torque_window_children = [self.torque_fit_windows.labels(d)
@@ -321,6 +332,9 @@ class Metrics:
 
     def judged_counter(self, wheel: int) -> Any:
         return self._judged_children[wheel]
+
+    def sensor_counter(self, wheel: int) -> Any:
+        return self._sensor_children[wheel]
 
     def set_breakaway(self, wheel: int, theta: float) -> None:
         self._breakaway_children[wheel].set(theta)

@@ -58,6 +58,7 @@ STATE_COLORS: dict[WheelState, str] = {
     WheelState.STALE: "tab:orange",
     WheelState.JUMP_FAULT: "tab:red",
     WheelState.SHIFT_FAULT: "tab:purple",
+    WheelState.SENSOR_FAULT: "tab:brown",
 }
 
 
@@ -111,7 +112,7 @@ def replay_figure(result: Any, cfg: Any) -> Any:
         handles.insert(3, Line2D([], [], color="tab:red", ls="--", lw=0.8,
                                  label=f"rule-1 threshold +-{thr:g} rad/s"))
     handles += [Patch(color=c, label=f"state {st.name}") for st, c in STATE_COLORS.items()]
-    fig.legend(handles=handles, loc="upper center", ncol=6, fontsize=8, frameon=False,
+    fig.legend(handles=handles, loc="upper center", ncol=7, fontsize=8, frameon=False,
                bbox_to_anchor=(0.5, 0.965))
     fig.suptitle(f"tfdaemon replay: {result.path}")
     fig.tight_layout(rect=(0, 0, 1, 0.93))

@@ -253,6 +253,10 @@ class Replayer:
             "excited_s": {w: round(self.engine.excited_s[i], 3)
                           for i, w in enumerate(WHEELS)},
             "judged_s": {w: round(self.engine.judged_s[i], 3) for i, w in enumerate(WHEELS)},
+            # wheel-speed plausibility: times each wheel entered SENSOR_FAULT, seconds in it
+            "sensor_faults": {w: self.engine.sensor_faults[i] for i, w in enumerate(WHEELS)},
+            "sensor_fault_s": {w: round(self.engine.sensor_fault_time_s[i], 3)
+                               for i, w in enumerate(WHEELS)},
             "duration_s": round(t1 - t0, 6),
             "alarms": alarms,
             # of the jump alarms, those the breakaway step raised (not rule 1's residual)

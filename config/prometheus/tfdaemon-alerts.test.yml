@@ -185,6 +185,30 @@ tests:
           - exp_labels: {severity: warning, category: telematics, job: tfdaemon, instance: 127.0.0.1:9712, vehicle: VAN-042, wheel: FL}
             exp_annotations: *stale_fl_042
 
+  # ---------------------------------------------------- TfdaemonWheelSpeedSensorFault
+  - name: a wheel-speed sensor fault that lasts alerts; a short one does not
+    interval: 15s
+    input_series:
+      # VAN-042: FL in SENSOR_FAULT from 15 s on.
+      - series: 'tfdaemon_wheel_state{job="tfdaemon",instance="127.0.0.1:9712",vehicle="VAN-042",wheel="FL",tfdaemon_wheel_state="SENSOR_FAULT"}'
+        values: '0 1x20'
+      - series: 'tfdaemon_wheel_state{job="tfdaemon",instance="127.0.0.1:9712",vehicle="VAN-042",wheel="FR",tfdaemon_wheel_state="SENSOR_FAULT"}'
+        values: '0x20'
+      # VAN-043: FL in SENSOR_FAULT from 15 s to 45 s (a dropout), then fine.
+      - series: 'tfdaemon_wheel_state{job="tfdaemon",instance="127.0.0.1:9712",vehicle="VAN-043",wheel="FL",tfdaemon_wheel_state="SENSOR_FAULT"}'
+        values: '0 1 1 0x18'
+    alert_rule_test:
+      - eval_time: 60s
+        alertname: TfdaemonWheelSpeedSensorFault
+      - eval_time: 90s
+        alertname: TfdaemonWheelSpeedSensorFault
+        exp_alerts:
+          - exp_labels: {severity: warning, category: telematics, job: tfdaemon, instance: 127.0.0.1:9712, vehicle: VAN-042, wheel: FL}
+            exp_annotations:
+              summary: 'Implausible wheel-speed signal for wheel FL of vehicle VAN-042'
+              description: 'Wheel FL has been in SENSOR_FAULT for more than 1 min: its speed reads 0, is frozen, or is far off the other wheels with no torque to explain it. Tire faults on it cannot be detected; this is not a tire fault.'
+              runbook: 'Driver: drive normally; report an ABS/ESC warning light. Service: check the FL wheel-speed sensor, tone ring and harness, and the signal mapping (tfdaemon check-config).'
+
   # ------------------------------------------------------------ TfdaemonAllWheelsStale
   - name: all wheels stale while frames arrive; ignition off stays quiet
     interval: 15s

@@ -126,6 +126,32 @@ groups:
             check the {{ $labels.wheel }} wheel-speed message on the bus and the signal
             mapping (tfdaemon check-config).
 
+      # One wheel in SENSOR_FAULT for more than 1 min: its speed signal reads 0, is frozen,
+      # or is more than 50 % off the other wheels with no torque to explain it (the engine
+      # needs rules.sensor_fault_s, 2 s, to enter the state). Not a tire fault, but that
+      # wheel cannot be judged; a short one (a dropout) leaves the state by itself.
+      - alert: TfdaemonWheelSpeedSensorFault
+        expr: |
+          max without (tfdaemon_wheel_state) (
+            tfdaemon_wheel_state{tfdaemon_wheel_state="SENSOR_FAULT"} == 1
+          )
+        for: 1m
+        labels:
+          severity: warning
+          category: telematics
+        annotations:
+          summary: >-
+            Implausible wheel-speed signal for wheel {{ $labels.wheel }} of
+            {{ with $labels.vehicle }}vehicle {{ . }}{{ else }}{{ $labels.instance }}{{ end }}
+          description: >-
+            Wheel {{ $labels.wheel }} has been in SENSOR_FAULT for more than 1 min: its
+            speed reads 0, is frozen, or is far off the other wheels with no torque to
+            explain it. Tire faults on it cannot be detected; this is not a tire fault.
+          runbook: >-
+            Driver: drive normally; report an ABS/ESC warning light. Service: check the
+            {{ $labels.wheel }} wheel-speed sensor, tone ring and harness, and the signal
+            mapping (tfdaemon check-config).
+
       # Wheels STALE and none fresh although CAN frames still arrive: the wheel-speed
       # messages are gone but the bus is alive (ABS ECU offline, a gateway filtering them,
       # wrong IDs). The 1 m rate plus `for: 2m` keeps ignition-off quiet: the traffic stops

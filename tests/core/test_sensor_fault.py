@@ -203,6 +203,24 @@ def test_a_sensor_fault_wheel_is_left_out_of_the_reference(gains: Gains) -> None
     assert eng.slip_measured_m_s[RR] == pytest.approx(1.0, abs=1e-6)
 
 
+def test_the_axle_mate_of_a_blind_wheel_is_not_judged(gains: Gains) -> None:
+    """With FL in SENSOR_FAULT, FR slipping alone (as it would beside a spinning FL when
+    the front axle pulls away) is not judged; RR slipping alone still is."""
+    def f(t: float) -> tuple[float, float, float, float]:
+        w = 20.0 / R_M
+        slip = 1.0 / R_M
+        return (0.0, w - (slip if 4.0 <= t < 4.5 else 0.0), w,
+                w - (slip if 6.0 <= t < 6.5 else 0.0))  # (after common_mode_hold_s)
+    eng = engine(gains, arm_learning_s=0.0)
+    sink: list[tuple[int, float, float]] = []
+    eng.judged_sink = sink
+    run(eng, f, 7.0)
+    assert eng.states[FL] == WheelState.SENSOR_FAULT
+    judged = {w for w, _t, _v in sink}
+    assert judged == {RR}, judged
+    assert eng.learned_s[FR] > 0.3  # it adapted, as in a vehicle event
+
+
 def test_sensor_fault_s_zero_turns_the_test_off(gains: Gains) -> None:
     cfg = load_config(CONFIG, overrides={"rules.sensor_fault_s": 0.0})
     eng = build_engine(cfg, gains=gains)[0]

@@ -98,3 +98,47 @@ def test_the_torque_check_reads_the_real_mappings(case: str) -> None:
         assert 2.0 <= factor <= 3.3
     else:
         assert max(tc["mu_max"].values()) < 0.05 and tc["findings"] == []
+
+
+def test_a_dead_wheel_speed_sensor_on_the_real_rav4_log_is_a_sensor_fault(
+        tmp_path: Path) -> None:
+    """The real RAV4 drive with FL's speed signal re-encoded as 0 from 20 s into the log
+    (a broken sensor, as on the GT350 log of issue #20): FL enters SENSOR_FAULT
+    ``rules.sensor_fault_s`` later and stays there; no other wheel does, and no wheel
+    raises a tire alarm or learns from the broken signal."""
+    import cantools
+
+    from tfdaemon.logio import open_log, write_log
+
+    folder, dbc, log = CARS["rav4"]
+    log_path = REAL / folder / log
+    if not log_path.is_file():
+        pytest.skip(f"{log_path} absent: real-vehicle data lives in ../shared/realdata/")
+    cfg = load_config(REPO / "config" / "rav4.yaml", overrides={"dbc": str(REAL / folder / dbc)})
+    db = cantools.database.load_file(str(REAL / folder / dbc), strict=False)
+    msg = db.get_message_by_name("WHEEL_SPEEDS")
+    frames = list(open_log(log_path))
+    t0 = frames[0].t_s
+    out = []
+    for f in frames:
+        if f.arbitration_id == msg.frame_id and f.t_s - t0 >= 20.0:
+            values = msg.decode(f.data, decode_choices=False, scaling=True)
+            values["WHEEL_SPEED_FL"] = 0.0
+            f = f._replace(data=msg.encode(values, strict=False))
+        out.append(f)
+    broken = tmp_path / "rav4-fl-dead.log"
+    write_log(broken, out)
+    eng, _ = build_engine(cfg)
+    res = replay_log(broken, Codec.from_config(cfg), eng, channel=cfg.bus.channel)
+    s = res.summary
+    entered = [(e["wheel"], e["t_rel"]) for e in res.events if e["state"] == "SENSOR_FAULT"]
+    assert [w for w, _ in entered] == ["FL"], entered
+    assert entered[0][1] == pytest.approx(20.0 + cfg.rules.sensor_fault_s, abs=0.05)
+    assert s["final_states"]["FL"] == "SENSOR_FAULT"
+    assert s["sensor_faults"] == {"FL": 1, "FR": 0, "RL": 0, "RR": 0}
+    assert s["sensor_fault_s"]["FL"] == pytest.approx(s["duration_s"] - 22.0, abs=0.5)
+    assert all(a["jump"] == 0 and a["shift"] == 0 for a in s["alarms"].values()), s["alarms"]
+    assert s["judged_s"]["FL"] <= 0.2  # (0.186 s, all before 20 s, as on the intact log)
+    # FR's slips are not judged while its axle mate is blind (a driven-axle slip would
+    # look like FR slipping alone): 1.7 s of them were, before that rule
+    assert s["judged_s"]["FR"] == 0.0

@@ -98,7 +98,8 @@ def _view(daemon: Any, sim_t: float) -> str:
     cells = []
     for i, w in enumerate(WHEELS):
         s = eng.snapshot(i)
-        mark = "!" if s.state in (WheelState.JUMP_FAULT, WheelState.SHIFT_FAULT) else " "
+        mark = ("!" if s.state in (WheelState.JUMP_FAULT, WheelState.SHIFT_FAULT)
+                else "?" if s.state == WheelState.SENSOR_FAULT else " ")
         cells.append(
             f"{w} theta={s.theta_hat:4.2f} res={s.residual_rad_s:+6.2f} {s.state.name:12}{mark}"
         )

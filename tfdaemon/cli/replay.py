@@ -293,6 +293,12 @@ def _print_table(res: Any, out: Any) -> None:
         + ("  (no wheel was judged: nothing here says healthy)"
            if not any(s.get("judged_s", {}).values()) else "") + "\n"
     )
+    bad = {w: n for w, n in s.get("sensor_faults", {}).items() if n}
+    if bad:
+        secs = s.get("sensor_fault_s", {})
+        out.write("SENSOR_FAULT (wheel-speed signal implausible, not judged meanwhile): "
+                  + ", ".join(f"{w} {n}x, {secs.get(w, 0):.1f} s" for w, n in bad.items())
+                  + "\n")
     for line in s.get("torque_check", {}).get("findings", []):
         out.write(f"torque check: {line}\n")
     skipped = s.get("lines_skipped", {})

@@ -203,8 +203,11 @@ from a broken signal reaches the state file. After ``sensor_fault_s`` of implaus
 samples in a row it is in SENSOR_FAULT (not a tire fault, not latched, shown below
 JUMP_FAULT and SHIFT_FAULT): its observer is held at its measurement and it is left
 out of the other wheels' reference speed. It leaves the state after ``sensor_fault_s``
-of plausible samples in a row. While fewer than three wheels are left to compare,
-no wheel adapts or is judged: there is no reference speed.
+of plausible samples in a row. Its axle mate adapts but is not judged meanwhile: with
+one wheel of an axle blind, a slip of the driven axle (pulling away) shows as the other
+wheel slipping alone, and rule 1's differential residual has no mate. While fewer than
+three wheels are left to compare, no wheel adapts or is judged: there is no reference
+speed.
 """
 
 from __future__ import annotations
@@ -754,6 +757,11 @@ class Engine:
             # a broken speed, or no reference left without the broken ones: nothing is
             # learnt or judged (module doc, "Wheel-speed sensors")
             excited = rolling = quiet = False
+        elif self.sensor_bad[i ^ 1]:
+            # the axle mate is blind: a slip of the driven axle (pulling away) would show
+            # as this wheel slipping alone, and rule 1's differential residual has no
+            # mate; the wheel adapts, as in a vehicle event, but is not judged
+            common = True
         self.common_mode = common
         if common:
             rules[i].end_excitation()  # rule 2's hold ends where a vehicle event begins
