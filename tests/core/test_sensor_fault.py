@@ -153,6 +153,21 @@ def test_a_locked_wheel_under_its_brake_is_a_slip_not_a_sensor_fault(gains: Gain
     assert entered(events, WheelState.SENSOR_FAULT) == [(FL, 4.0)]
 
 
+def test_a_dead_sensor_stays_in_sensor_fault_while_the_car_brakes(gains: Gains) -> None:
+    """A dead FL reads 0 while the car brakes, as a locked wheel would: such samples say
+    nothing of the sensor, so FL neither leaves SENSOR_FAULT nor is judged (the
+    shipped scenario sensor-fl-dead left the state under the brake and raised JUMP_FAULT
+    and SHIFT_FAULT on the 0 readings before this was so)."""
+    def slowing(t: float) -> tuple[float, float, float, float]:
+        w = (25.0 - 3.0 * max(t - 4.0, 0.0)) / R_M
+        return (0.0, w, w, w)
+    eng = engine(gains)
+    events, _ = run(eng, slowing, 7.0, lambda t: (400.0,) * 4 if t >= 4.0 else (0.0,) * 4)
+    assert entered(events, WheelState.SENSOR_FAULT) == [(FL, 2.0)]
+    assert eng.states[FL] == WheelState.SENSOR_FAULT
+    assert sum(eng.alarms.values()) == 0
+
+
 def test_a_spinning_driven_wheel_is_a_slip_not_a_sensor_fault(gains: Gains) -> None:
     eng = engine(gains)
     spin = with_fl(cruise(5.0), lambda t, w: 2.5 * w if 1.0 <= t < 5.0 else w)

@@ -344,3 +344,27 @@ def test_highway_full_hour() -> None:
     assert d.speed.t_s.size > 350_000
     assert np.abs(tr.vr_m_s).max() < 0.05
     assert d.stats["wall_s"] < 60.0
+
+
+def test_speed_sensor_failures_read_zero_or_freeze_and_bad_ones_are_named() -> None:
+    """sensor.speed.failures breaks a wheel's signal, not its physics: FL reads 0 in
+    [1, 2) s and RR repeats its 0.5 s value from then on; the truth is untouched. A bad
+    item is reported with its key path."""
+    sc = scenario_from_dict(doc(sensor={"speed": {"failures": [
+        {"wheel": "FL", "from_s": 1.0, "to_s": 2.0},
+        {"wheel": "RR", "from_s": 0.5, "mode": "frozen"}]}}))
+    d = sc.simulate()
+    t, om = d.speed.t_s, d.speed.omega_rad_s
+    dead = (t >= 1.01) & (t < 1.99)
+    assert dead.any() and np.all(om[dead, 0] == 0.0)
+    assert np.all(om[t < 0.99, 0] > 0.0) and np.all(om[t > 2.01, 0] > 0.0)
+    frozen = om[t > 0.51, 3]
+    assert frozen.size and np.all(frozen == frozen[0])
+    assert d.truth.omega_rad_s[:, 0].min() > 0.0  # the wheel itself rolls on
+    got = problems(doc(sensor={"speed": {"failures": [
+        {"wheel": "XX", "from_s": 1.0}, {"wheel": "FL", "from_s": 2.0, "to_s": 1.0},
+        {"wheel": "FR", "from_s": 1.0, "mode": "stuck"}]}}))
+    text = "\n".join(got)
+    assert "sensor.speed.failures[0].wheel" in text
+    assert "sensor.speed.failures[1]" in text and "to_s must be after from_s" in text
+    assert "sensor.speed.failures[2].mode" in text

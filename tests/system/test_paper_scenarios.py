@@ -69,6 +69,25 @@ def test_fault_free_drives_raise_nothing(drive, engine_for, name: str) -> None:
     assert sum(eng.alarms.values()) == 0
 
 
+def test_a_dead_speed_sensor_is_a_sensor_fault_and_no_tire_alarm(drive, engine_for) -> None:
+    """sensor-fl-dead: FL's signal reads 0 from 10 s to 20 s of a fault-free drive that
+    cruises, brakes and accelerates. FL is in SENSOR_FAULT from rules.sensor_fault_s
+    after the break to as long after the signal is back (under the brake at 17-20 s
+    too), no other wheel ever is, and no wheel raises a tire alarm."""
+    sc, d = drive("sensor-fl-dead")
+    assert sc.expect.fault_free
+    eng = engine_for()
+    events = []
+    for inp in d.wheel_inputs():
+        events += eng.on_inputs(inp)
+    bad = [(WHEELS[ev.wheel], round(ev.t_s, 1), ev.new.name) for ev in events
+           if "SENSOR_FAULT" in (ev.new.name, ev.old.name)]
+    assert [(w, t) for w, t, _ in bad] == [("FL", 12.0), ("FL", 22.0)], bad
+    assert bad[0][2] == "SENSOR_FAULT" and bad[1][2] != "SENSOR_FAULT"
+    assert sum(eng.alarms.values()) == 0
+    assert eng.sensor_faults == [1, 0, 0, 0]
+
+
 def test_demo_scenario_alarms_fl_within_the_first_half_minute(drive, engine_for) -> None:
     _sc, d = drive("demo")
     eng = engine_for()

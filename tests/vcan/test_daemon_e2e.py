@@ -892,6 +892,63 @@ def test_malformed_frames_are_counted_never_alarmed(e2e: E2E, vcan_link, cansend
         assert all(s not in FAULT_STATES for w, s in f.states.items() if w != "FL"), f
 
 
+def test_a_dead_wheel_speed_sensor_is_one_sensor_fault_in_the_alarm_frames(
+        e2e: E2E, candump):
+    """Valid frames (CRC, counters) of a car at 72 km/h with no torque, RR's speed 0 for
+    5 s and then back, through canplayer: the alarm frames carry RR SENSOR_FAULT (code
+    6, rule NONE) from rules.sensor_fault_s after the break, in the status frame and in
+    TFD_WHEEL_RR, and not after the signal is back; it is counted once in
+    tfdaemon_sensor_faults_total; no tire alarm. (RR: FL carries the latched jump of
+    the drive, which outranks it.)"""
+    a = e2e.daemon_a
+    cfg = e2e.cfg
+    m0 = a.metrics()
+    speeds = {"ABS_WHEEL_SPEEDS_F": ValidFrames(cfg, "ABS_WHEEL_SPEEDS_F", km_h=72.0),
+              "ABS_WHEEL_SPEEDS_R": ValidFrames(cfg, "ABS_WHEEL_SPEEDS_R", km_h=72.0)}
+    torques = [ValidFrames(cfg, m, km_h=0.0) for m in ("WHEEL_TORQUES_F", "WHEEL_TORQUES_R")]
+    rear = speeds["ABS_WHEEL_SPEEDS_R"]
+    period = FRAME_PERIOD_S
+    dead_s, back_s = 5.0, 4.0
+    lines = []
+    t = 300.0
+    for k in range(round((dead_s + back_s) / period)):
+        rear.values["WHEEL_SPEED_RR"] = 0.0 if k * period < dead_s else 72.0
+        for v in (*speeds.values(), *torques):
+            lines.append(f"({t:.6f}) can0 {v.frame_id:03X}#{v.next().hex().upper()}\n")
+            t += period / 4
+    blog = e2e.tmp / "rr-dead.log"
+    blog.write_text("".join(lines))
+    with candump(None, name="rr-dead.log") as cap:
+        res = subprocess.run(["canplayer", "-I", str(blog), f"{e2e.iface}=can0"],
+                             capture_output=True, text=True, stdin=subprocess.DEVNULL,
+                             timeout=e2e.scaled(60))
+        assert res.returncode == 0, res.stderr
+        time.sleep(e2e.scaled(0.5))
+        frames = cap.frames()
+    alarms = decode_alarms(cfg, frames)
+    assert alarms.frames and not any(alarms.rejections.values()), alarms.rejections
+    seq = alarms.wheel_sequence("RR")
+    assert ("SENSOR_FAULT", "NONE") in seq, seq
+    assert seq[-1][0] != "SENSOR_FAULT", seq  # back after the signal came back
+    assert [s for s, _r in seq].count("SENSOR_FAULT") == 1, seq
+    status = [f for f in alarms.of("TFD_STATUS") if f.states["RR"] == "SENSOR_FAULT"]
+    assert status and all(f.dbc["STATE_RR"] == "SENSOR_FAULT" and f.rules["RR"] == "NONE"
+                          for f in status), status[:1]
+    # entered sensor_fault_s (2 s) after the break: the first frame is sent on the change
+    t_break = next(f.timestamp_s for f in frames if f.can_id == rear.frame_id)
+    first = status[0].t - t_break
+    e2e.notes["rr_break_to_sensor_fault_s"] = round(first, 3)
+    assert cfg.rules.sensor_fault_s - 0.1 <= first <= cfg.rules.sensor_fault_s + e2e.scaled(1.0)
+    m = a.wait_metric(
+        lambda m: (metric(m, "tfdaemon_sensor_faults_total", wheel="RR") or 0.0)
+        - (metric(m0, "tfdaemon_sensor_faults_total", wheel="RR") or 0.0) >= 1.0,
+        e2e.scaled(3.0), "tfdaemon_sensor_faults_total{wheel=RR} counted")
+    assert (metric(m, "tfdaemon_sensor_faults_total", wheel="RR") or 0.0) - (
+        metric(m0, "tfdaemon_sensor_faults_total", wheel="RR") or 0.0) == 1.0
+    assert _alarms(m) == _alarms(m0)  # no tire alarm
+    assert a.alive(), a.log_tail()
+
+
 # --------------------------------------------------------------------------- restart
 
 

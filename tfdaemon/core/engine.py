@@ -192,10 +192,13 @@ A sample of wheel ``i`` is **implausible** when the median of the other wheels
 
 and the wheel's torque does not push it that way: a braked wheel slower than the
 others (locked) or a driven one faster (spinning) is a slip, which is what the rules
-judge. Curves do not explain 50 %: at a passenger car's full lock (outer front wheel
-on a 5.5 m radius, 2.7 m wheelbase, 1.55 m track) the inner rear wheel turns 0.68
-times the median of the other three, the outer front 1.30 times. Below ``min_speed_m_s``,
-or with fewer than two other wheels to compare with, a sample says nothing either way.
+judge, and such a sample says nothing of the sensor either way (a dead sensor reads
+0 while the car brakes too: it neither enters nor leaves SENSOR_FAULT on such
+samples). Curves do not explain 50 %: at a passenger car's full lock (outer front
+wheel on a 5.5 m radius, 2.7 m wheelbase, 1.55 m track) the inner rear wheel turns
+0.68 times the median of the other three, the outer front 1.30 times. Below
+``min_speed_m_s``, or with fewer than two other wheels to compare with, a sample
+says nothing either way.
 
 From its first implausible sample on, the wheel neither adapts theta_hat nor is judged
 (nor carries the slide test's rolling bound or the torque check), so nothing it learns
@@ -642,9 +645,13 @@ class Engine:
             frozen = r * abs(ref - self._held_ref[i]) >= self._slip_thr_m_s
         if r * abs(ref) < self._min_speed_m_s:
             return self._implausible[i] or bad[i]  # too slow to tell
+        now = frozen or abs(omega - ref) > SENSOR_RATIO_MAX * abs(ref)
         tq = self.torque_nm[i]
-        slip = tq * (ref - omega) > 0.0 and abs(tq) >= self._slip_torque_nm  # lock or spin
-        now = (frozen or abs(omega - ref) > SENSOR_RATIO_MAX * abs(ref)) and not slip
+        if now and tq * (ref - omega) > 0.0 and abs(tq) >= self._slip_torque_nm:
+            # a lock under the brake or a spin under the drive: a slip, which the rules
+            # judge; it says nothing of the sensor (a dead one reads 0 while braked too)
+            self._implausible[i] = False
+            return bad[i]
         self._implausible[i] = now
         if now != bad[i]:
             t0 = self._sensor_run_t[i]

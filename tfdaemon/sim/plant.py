@@ -80,7 +80,8 @@ that instant plus ``latency_s`` plus gaussian jitter (std ``jitter_s``, clipped 
 +-period/4 so frames keep their order); frames are dropped with ``drop_prob``;
 gaussian noise is added; values are quantised (wheel speed on its circumferential
 speed in km/h, as the DBC's 0.01 km/h signal; torque in N m). Wheel speed is
-unsigned (clamped at 0). Everything is seeded (``numpy.random.SeedSequence``
+unsigned (clamped at 0). A :class:`SensorFailure` makes a wheel's signal read 0 or
+freeze for a while. Everything is seeded (``numpy.random.SeedSequence``
 children for road, speed and torque sensors), so a seed reproduces a drive.
 
 Nothing here does I/O.
@@ -178,6 +179,29 @@ class SlipControl:
 
 
 @dataclass(frozen=True)
+class SensorFailure:
+    """A broken wheel-speed signal (for tfdaemon's SENSOR_FAULT): from ``from_s`` until
+    ``to_s`` (None: the end), wheel ``wheel`` (0..3, FL FR RL RR) reads 0 (``zero``: a
+    broken sensor or harness) or repeats the value it read at ``from_s`` (``frozen``: a
+    gateway sending a stale value). The physics is untouched."""
+
+    wheel: int
+    from_s: float
+    to_s: float | None = None
+    mode: Literal["zero", "frozen"] = "zero"
+
+    def __post_init__(self) -> None:
+        if self.wheel not in range(4):
+            raise ValueError(f"wheel must be 0..3, got {self.wheel!r}")
+        if not (math.isfinite(self.from_s) and self.from_s >= 0):
+            raise ValueError(f"from_s must be >= 0, got {self.from_s!r}")
+        if self.to_s is not None and not (math.isfinite(self.to_s) and self.to_s > self.from_s):
+            raise ValueError(f"to_s must be after from_s, got {self.to_s!r}")
+        if self.mode not in ("zero", "frozen"):
+            raise ValueError(f"mode must be zero or frozen, got {self.mode!r}")
+
+
+@dataclass(frozen=True)
 class SpeedSensorSpec:
     """Wheel-speed sensor/frame model (see the module docstring)."""
 
@@ -189,6 +213,7 @@ class SpeedSensorSpec:
     noise_rad_s: float = 0.0
     resolution_km_h: float = 0.01
     max_km_h: float | None = None
+    failures: tuple[SensorFailure, ...] = ()
 
     def __post_init__(self) -> None:
         _check_sensor(self.period_s, self.phase_s, self.jitter_s, self.latency_s, self.drop_prob)
@@ -1162,6 +1187,13 @@ def measure_speed(
     meas = np.maximum(meas, 0.0)
     if spec.max_km_h is not None:
         meas = np.minimum(meas, spec.max_km_h / _KMH_PER_M_S / r_m)
+    for f in spec.failures:
+        on = t_sample >= f.from_s
+        if f.to_s is not None:
+            on &= t_sample < f.to_s
+        hit = np.flatnonzero(on)
+        if hit.size:
+            meas[hit, f.wheel] = 0.0 if f.mode == "zero" else meas[hit[0], f.wheel]
     return SpeedSamples(_ro(t_s[keep]), _ro(meas[keep])), res
 
 

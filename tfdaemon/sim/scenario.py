@@ -43,6 +43,7 @@ from tfdaemon.sim.plant import (
     DriverSpec,
     IntegratorOptions,
     PlantCase,
+    SensorFailure,
     SensorSpec,
     SlipControl,
     SpeedSensorSpec,
@@ -631,11 +632,14 @@ class _V:
             spec: dict[str, dict[str, Any]] = {
                 **common, "noise_rad_s": {"min": 0.0}, "resolution_km_h": {"min": 0.0},
                 "max_km_h": {"kind": "optnumber", "gt": 0.0}}
-            sm = self.guard(lambda: self.mapping(m["speed"], sp, tuple(spec)))
+            sm = self.guard(lambda: self.mapping(m["speed"], sp, (*spec, "failures")))
             got = None
             if sm is not None:
                 kw = self.fields(sm, sp, spec)
-                if len(kw) == len(sm):
+                failures = self.failures(sm["failures"], _join(sp, "failures")) \
+                    if "failures" in sm else ()
+                if len(kw) == len(sm) - ("failures" in sm) and failures is not None:
+                    kw["failures"] = failures
                     got = self.guard(lambda: self.construct(SpeedSensorSpec, kw, sp))
             if got is None:
                 ok = False
@@ -658,6 +662,36 @@ class _V:
         if not ok:
             raise _Bad()
         return SensorSpec(speed, torque)
+
+    def failures(self, x: Any, path: str) -> tuple[SensorFailure, ...] | None:
+        """``sensor.speed.failures``: [{wheel, from_s, to_s?, mode?}, ...]; None if any
+        item is bad (each problem recorded)."""
+        raw = self.guard(lambda: self.seq(x, path))
+        if raw is None:
+            return None
+        out: list[SensorFailure] = []
+        ok = True
+        for i, item in enumerate(raw):
+            ip = f"{path}[{i}]"
+            fm = self.guard(self.mapping, item, ip, ("wheel", "from_s", "to_s", "mode"),
+                            ("wheel", "from_s"))
+            if fm is None:
+                ok = False
+                continue
+            kw = self.fields(fm, ip, {"wheel": {"kind": "str", "choices": WHEELS},
+                                      "from_s": {"min": 0.0},
+                                      "to_s": {"kind": "optnumber", "gt": 0.0},
+                                      "mode": {"kind": "str", "choices": ("zero", "frozen")}})
+            if len(kw) != len(fm):
+                ok = False
+                continue
+            kw["wheel"] = WHEELS.index(kw["wheel"])
+            got = self.guard(lambda kw=kw, ip=ip: self.construct(SensorFailure, kw, ip))
+            if got is None:
+                ok = False
+            else:
+                out.append(got)
+        return tuple(out) if ok else None
 
     def sim(self, x: Any, path: str) -> IntegratorOptions:
         names = [f.name for f in dataclasses.fields(IntegratorOptions)]
