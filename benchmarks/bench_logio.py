@@ -9,14 +9,18 @@ printed too. Then peak memory while streaming: Python allocations traced by
 
     python benchmarks/bench_logio.py [LOG] [--repeat 5] [--formats]
 
-``--formats`` also times reading the same frames from .log.gz, .asc and .blf
-copies written by tfdaemon.logio.write_log (python-can does the ASC/BLF work).
+``--formats`` also times reading the same frames from .log.gz, .asc, .blf and
+.trc copies (written by tfdaemon.logio.write_log; the .trc by python-can's
+``can.TRCWriter``, which tfdaemon cannot write), interleaved with the candump
+original ``--repeat`` times, and prints each one's best read time and its ratio
+to the candump best of the same run (issue 20: .trc within 1.5x of candump).
 """
 
 from __future__ import annotations
 
 import argparse
 import gc
+import math
 import resource
 import statistics
 import sys
@@ -49,6 +53,28 @@ def time_python_can(path: Path) -> tuple[float, int]:
     for _ in can.LogReader(path):
         n += 1
     return time.perf_counter() - t0, n
+
+
+def write_trc(path: Path, frames: list) -> int:
+    """The frames as PEAK TRC 2.1 through ``can.TRCWriter`` (bus N+1 for ``can<N>``).
+
+    TRCWriter cannot write error, remote or CAN FD frames: those are left out.
+    """
+    writer = can.TRCWriter(path)
+    n = 0
+    try:
+        for f in frames:
+            if f.is_error or f.is_remote or f.is_fd:
+                continue
+            writer.on_message_received(
+                can.Message(timestamp=f.t_s, arbitration_id=f.arbitration_id,
+                            is_extended_id=f.is_extended, data=f.data,
+                            channel=int(f.channel[3:]))
+            )  # fmt: skip
+            n += 1
+    finally:
+        writer.stop()
+    return n
 
 
 def peak_memory(path: Path) -> tuple[int, int, int]:
@@ -111,16 +137,27 @@ def main() -> int:
     if args.formats:
         frames = list(open_log(path))
         with tempfile.TemporaryDirectory() as tmp:
-            for ext in ("log.gz", "asc", "blf"):
+            copies: list[tuple[str, Path, float]] = []
+            for ext in ("log.gz", "asc", "blf", "trc"):
                 p = Path(tmp) / f"copy.{ext}"
                 t0 = time.perf_counter()
-                write_log(p, frames)
-                t1 = time.perf_counter()
-                n = sum(1 for _ in open_log(p))
-                t2 = time.perf_counter()
+                n = write_trc(p, frames) if ext == "trc" else write_log(p, frames)
+                copies.append((ext, p, (time.perf_counter() - t0) / n * 1e6))
+            # Interleaved with the candump original, so that each ratio compares runs
+            # made under the same load; best of --repeat for each.
+            best = {"candump": min(ours) / n_ours}
+            for _ in range(args.repeat):
+                dt, n = time_ours(path)
+                best["candump"] = min(best["candump"], dt / n)
+                for ext, p, _w in copies:
+                    dt, n = time_ours(p)
+                    best[ext] = min(best.get(ext, math.inf), dt / n)
+            base = best["candump"]
+            print(f"candump: read {base * 1e6:5.2f} us/frame best (the ratios' base)")
+            for ext, p, w_us in copies:
                 print(
-                    f"{ext:7s}: write {(t1 - t0) / len(frames) * 1e6:5.2f} us/frame, "
-                    f"read {(t2 - t1) / n * 1e6:5.2f} us/frame ({p.stat().st_size / 1e6:.2f} MB)"
+                    f"{ext:7s}: write {w_us:5.2f} us/frame, read {best[ext] * 1e6:5.2f} us/frame "
+                    f"best, {best[ext] / base:5.2f}x candump ({p.stat().st_size / 1e6:.2f} MB)"
                 )
     return 0
 
