@@ -17,6 +17,7 @@ from tfdaemon.errors import LogFormatError
 from tfdaemon.logio.candump import iter_candump, write_candump
 from tfdaemon.logio.frame import LogFrame, LogStats, OnSkip
 from tfdaemon.logio.pycan import iter_blf, iter_text, write_asc, write_blf
+from tfdaemon.logio.trc import iter_trc
 
 __all__ = ["READ_FORMATS", "WRITE_FORMATS", "LogStream", "detect_format", "open_log", "write_log"]
 
@@ -147,6 +148,11 @@ def open_log(
     lines = iter(functools.partial(tf.readline, MAX_LINE), "")
     if kind == "candump":
         gen = iter_candump(
+            lines, source=source, channels=channels, on_skip=on_skip, strict=strict,
+            stats=st, on_end=tf.close, max_line=MAX_LINE,
+        )  # fmt: skip
+    elif kind == "trc":
+        gen = iter_trc(
             lines, source=source, channels=channels, on_skip=on_skip, strict=strict,
             stats=st, on_end=tf.close, max_line=MAX_LINE,
         )  # fmt: skip
