@@ -487,7 +487,29 @@ def _cut(exc: BaseException, after: int) -> Iterator[str]:
 @pytest.mark.parametrize("exc", [EOFError("cut"), OSError(5, "I/O error")], ids=["eof", "oserr"])
 def test_a_read_error_is_reported_alike(exc: BaseException, after: int) -> None:
     for max_line in (None, 20):  # 20: the error comes while a long line is being dropped
-        want = outcome(_reference, _cut(exc, after), max_line=max_line)
-        assert (want[2] is None) == isinstance(exc, EOFError)
-        for mod in (trc_module, _interpreted()):
-            assert outcome(_fast(mod), _cut(exc, after), max_line=max_line) == want
+        for strict in (False, True):
+            want = outcome(_reference, _cut(exc, after), max_line=max_line, strict=strict)
+            assert (want[2] is None) == (isinstance(exc, EOFError) and not strict)
+            for mod in (trc_module, _interpreted()):
+                got = outcome(_fast(mod), _cut(exc, after), max_line=max_line, strict=strict)
+                assert got == want
+
+
+@pytest.mark.parametrize("exc", [OSError(5, "on_skip's"), EOFError("on_skip's"), KeyError("k")])
+@pytest.mark.parametrize("reason", ["comment", "non_frame", "bad_syntax", "bad_length"])
+def test_what_on_skip_raises_comes_through_unchanged(exc: BaseException, reason: str) -> None:
+    """Not taken for a read error (OSError, EOFError) nor for a bad line (ValueError)."""
+    lines = V2_1.splitlines(keepends=True)
+    for reader in (_reference, _fast(trc_module), _fast(_interpreted())):
+        seen: list[tuple[int, str]] = []
+
+        def on_skip(n: int, r: str) -> None:
+            seen.append((n, r))
+            if r == reason:
+                raise exc
+
+        stats = LogStats()
+        with pytest.raises(type(exc)) as info:
+            list(reader(lines, source="s.trc", on_skip=on_skip, stats=stats))
+        assert info.value is exc
+        assert seen[-1][1] == reason and stats.lines == seen[-1][0], reader

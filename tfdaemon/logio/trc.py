@@ -80,7 +80,16 @@ _FAST_V1_1: Final = 2
 _FAST_V1_3: Final = 3
 _FAST_V2: Final = 4
 _EPOCH_1899: Final = datetime(1899, 12, 30, tzinfo=timezone.utc)
-_new = tuple.__new__
+# int(token, 16) of every 4-digit 11-bit ID in upper and lower case, int(token) of the
+# lengths 0-8: a dict lookup is ~100 ns cheaper than int(); other tokens still get int().
+_SFF4: Final = {f"{i:04X}": i for i in range(CAN_SFF_MASK + 1)} | {
+    f"{i:04x}": i for i in range(CAN_SFF_MASK + 1)
+}
+_LENGTHS: Final = {str(n): n for n in range(9)}
+# Final: mypyc keeps these in C statics instead of looking them up by name at each use.
+_new: Final = tuple.__new__
+_fromhex: Final = bytes.fromhex
+_LogFrame: Final = LogFrame
 _READ_ERRORS = (EOFError, OSError, zlib.error, UnicodeDecodeError)
 
 
@@ -211,11 +220,15 @@ def _frame(
     """
     if t - t != 0.0:  # inf or nan
         return None
-    cid = int(idtok, 16)
-    ext = len(idtok) > 4
+    cid = _SFF4.get(idtok, -1)
+    if cid >= 0:
+        ext = False
+    else:
+        cid = int(idtok, 16)
+        ext = len(idtok) > 4
     if cid < 0 or cid > (CAN_EFF_MASK if ext else CAN_SFF_MASK):
         return None
-    return _new(LogFrame, (t, ch, cid, data, ext, fd, remote, False, line, flags, dlc))
+    return _new(_LogFrame, (t, ch, cid, data, ext, fd, remote, False, line, flags, dlc))
 
 
 def _v1_data(cols: list[str], first: int, dlc: int) -> bytes | None:
@@ -239,7 +252,10 @@ def _fast_v1(
         o, i_id, i_dlc, ch, t0 = 1, 3, 4, "can0", start
     else:
         o, i_id, i_dlc, ch, t0 = 1, 4, 6, _chan(names, cols[2]), start
-    dlc = int(cols[i_dlc])
+    tok = cols[i_dlc]
+    dlc = _LENGTHS.get(tok, -1)
+    if dlc < 0:
+        dlc = int(tok)
     t = float(cols[o]) / 1000 + t0
     first = i_dlc + 1
     if len(cols) > first and cols[first] == "RTR":
@@ -256,7 +272,10 @@ def _fast_v2(
     cols: list[str], typ: str, st: _State, line: int, names: dict[str, str]
 ) -> LogFrame | None:
     """A 2.x frame line of type ``typ`` (DT, RR, FD, FB, FE, BI), or None for the slow path."""
-    n = int(cols[st.i_len])
+    tok = cols[st.i_len]
+    n = _LENGTHS.get(tok, -1)
+    if n < 0:
+        n = int(tok)
     if n < 0 or n > 8:  # python-can: len2dlc of a byte count above 8 is a DLC code
         return None
     t = float(cols[st.i_o]) / 1000 + st.start
@@ -266,7 +285,7 @@ def _fast_v2(
     if n == 0:
         data = b""
     elif len(cols) > st.i_d:
-        data = bytes.fromhex(cols[st.i_d])  # the rest of the line: trailing space is ignored
+        data = _fromhex(cols[st.i_d])  # the rest of the line: trailing space is ignored
         if len(data) != n:
             return None
     else:
@@ -277,10 +296,31 @@ def _fast_v2(
     return _frame(t, ch, cols[st.i_i], data, True, False, line, flags, 0)
 
 
+class _Passthrough(Exception):
+    """An exception of ``on_skip``'s (or strict's), carried past the read-error handler."""
+
+    def __init__(self, exc: Exception) -> None:
+        super().__init__(str(exc))
+        self.exc = exc
+
+
+class _Report:
+    """SkipCounter, with what it raises wrapped: a read error is then only the file's."""
+
+    def __init__(self, skip: SkipCounter) -> None:
+        self._skip = skip
+
+    def __call__(self, line: int, reason: str, detail: str) -> None:
+        try:
+            self._skip(line, reason, detail)
+        except Exception as exc:
+            raise _Passthrough(exc) from exc
+
+
 class _Failures:
     """python-can raised on a line: count it as the python-can path does, or give up."""
 
-    def __init__(self, source: str, skip: SkipCounter) -> None:
+    def __init__(self, source: str, skip: _Report) -> None:
         self.source = source
         self.skip = skip
         self.failed_at = -1
@@ -332,13 +372,14 @@ def iter_trc(
         python-can's reader would give up on it, or if strict and a line is malformed.
     """
     st = stats if stats is not None else LogStats(path=source)
-    skip = SkipCounter(source, st, on_skip, strict)
+    counter = SkipCounter(source, st, on_skip, strict)
+    skip = _Report(counter)
     fail = _Failures(source, skip)
     keep = channel_set(channels)
     state = _State()
     names: dict[str, str] = {}
     slow_chan = _Channels(1)
-    event_types = _TRC_FRAME_TYPES
+    frame_types = _TRC_FRAME_TYPES
     it = iter(lines)
     lineno = 0
     frames = 0
@@ -347,131 +388,145 @@ def iter_trc(
     last_line = ""  # the last line handed on (pycan._LineFeed.line)
     try:
         while True:
-            # -- the next line, as pycan._LineFeed hands python-can one ---------------
+            # One pass of the for loop per frame: the yield stays outside the try, so that
+            # a read error (raised by the iterator) is told from what a consumer throws.
+            out: LogFrame | None = None
             try:
-                line = next(it, None)
-                if line is None:
-                    break
-                lineno += 1
-                while max_line is not None and len(line) >= max_line and line[-1] != "\n":
-                    while len(line) >= max_line and line[-1] != "\n":  # drop the rest
-                        line = next(it, "")
-                    skip(lineno, BAD_SYNTAX, f"line longer than {max_line} characters")
-                    line = next(it, None)
-                    if line is None:
-                        break
+                for line in it:
                     lineno += 1
-                if line is None:
-                    break
-                last_line = line
-            except _READ_ERRORS as exc:
-                e = _read_error(exc)
-                if e.reason == TRUNCATED:
-                    skip(lineno + 1, TRUNCATED, e.detail)
-                    return
-                raise LogFormatError(f"{source}:{lineno + 1}: {e.detail}") from e
+                    # -- a line too long: dropped in pieces, as pycan._LineFeed does ------
+                    if max_line is not None and len(line) >= max_line and line[-1] != "\n":
+                        nxt: str | None = line
+                        while nxt is not None and len(nxt) >= max_line and nxt[-1] != "\n":
+                            while len(nxt) >= max_line and nxt[-1] != "\n":  # drop the rest
+                                nxt = next(it, "")
+                            skip(lineno, BAD_SYNTAX, f"line longer than {max_line} characters")
+                            nxt = next(it, None)
+                            if nxt is not None:
+                                lineno += 1
+                        if nxt is None:
+                            break
+                        line = nxt
+                    last_line = line
 
-            # -- the fast path: a whole frame line in the state the header set -------
-            mode = state.mode
-            if not in_header and mode != _SLOW and line[-1] == "\n":
-                cols = line.split(None, state.ncols)
-                if not cols:
-                    skip(lineno, BLANK, "blank line")
-                    continue
-                if cols[0][0] == ";":
-                    skip(lineno, COMMENT, "comment or header")
-                    continue
-                frame: LogFrame | None = None
-                try:
-                    if mode == _FAST_V2:
-                        if len(cols) > state.need:
-                            typ = cols[state.i_t]
-                            if typ not in event_types:
-                                skip(lineno, NON_FRAME, "TRC event line")
-                                continue
-                            frame = _fast_v2(cols, typ, state, lineno, names)
-                    elif mode == _FAST_V1_0:
-                        if len(cols) > 3:  # N) O I L [D...]; bus info lines have I FFFFFFFF
-                            if cols[2] == "FFFFFFFF":
-                                skip(lineno, NON_FRAME, "TRC event line")
-                                continue
-                            frame = _fast_v1(cols, mode, state.start, lineno, names)
-                    elif len(cols) > (4 if mode == _FAST_V1_1 else 6):
-                        d = cols[2] if mode == _FAST_V1_1 else cols[3]  # 1.1: N) O d I L; 1.3:
-                        if d != "Rx" and d != "Tx":  # N) O B d I - L; other d: an event
+                    # -- the fast path: a whole frame line in the state the header set ----
+                    mode = state.mode
+                    if not in_header and mode != _SLOW and line[-1] == "\n":
+                        cols = line.split(None, state.ncols)
+                        if not cols:
+                            skip(lineno, BLANK, "blank line")
+                            continue
+                        if cols[0][0] == ";":
+                            skip(lineno, COMMENT, "comment or header")
+                            continue
+                        event = False
+                        try:
+                            if mode == _FAST_V2:
+                                if len(cols) > state.need:
+                                    typ = cols[state.i_t]
+                                    if typ == "DT" or typ in frame_types:
+                                        out = _fast_v2(cols, typ, state, lineno, names)
+                                    else:
+                                        event = True
+                            elif mode == _FAST_V1_0:
+                                if len(cols) > 3:  # N) O I L [D...]; bus info has I FFFFFFFF
+                                    if cols[2] == "FFFFFFFF":
+                                        event = True
+                                    else:
+                                        out = _fast_v1(cols, mode, state.start, lineno, names)
+                            elif len(cols) > (4 if mode == _FAST_V1_1 else 6):
+                                # 1.1: N) O d I L [D...]; 1.3: N) O B d I - L [D...]
+                                d = cols[2] if mode == _FAST_V1_1 else cols[3]
+                                if d == "Rx" or d == "Tx":
+                                    out = _fast_v1(cols, mode, state.start, lineno, names)
+                                else:
+                                    event = True
+                        except ValueError:
+                            out = None
+                        if event:
                             skip(lineno, NON_FRAME, "TRC event line")
                             continue
-                        frame = _fast_v1(cols, mode, state.start, lineno, names)
-                except ValueError:
-                    frame = None
-                if frame is not None:
-                    fail.last_why = ""
-                    if keep is None or frame[1] in keep:
-                        frames += 1
-                        yield frame
-                    else:
-                        skip(lineno, OTHER_CHANNEL, f"channel {frame[1]}")
-                    continue
-                s = line.strip()
-            else:
-                s = line.strip()
-                if in_header:
-                    if s.startswith(";"):
-                        header_last = s
-                        try:
-                            state.header_line(s)
-                        except Exception as exc:
-                            fail(exc, lineno, line, False)
-                            header_last = ""  # python-can goes on with a fresh reader
+                        if out is not None:
+                            fail.last_why = ""
+                            if keep is None or out[1] in keep:
+                                break  # to the yield
+                            skip(lineno, OTHER_CHANNEL, f"channel {out[1]}")
+                            out = None
                             continue
-                        skip(lineno, COMMENT, "comment or header")
-                        continue
-                    in_header = False
+                        s = line.strip()
+                    else:
+                        s = line.strip()
+                        if in_header:
+                            if s.startswith(";"):
+                                header_last = s
+                                try:
+                                    state.header_line(s)
+                                except Exception as exc:
+                                    fail(exc, lineno, line, False)
+                                    header_last = ""  # python-can goes on with a fresh reader
+                                    continue
+                                skip(lineno, COMMENT, "comment or header")
+                                continue
+                            in_header = False
+                            try:
+                                state.end_header()
+                            except Exception as exc:
+                                fail(exc, lineno, line, False)
+                                in_header, header_last = True, ""
+                                continue
+                            # the line that ends a header goes to python-can even if blank
+                        else:
+                            if not s:
+                                skip(lineno, BLANK, "blank line")
+                                continue
+                            if s[0] == ";":
+                                skip(lineno, COMMENT, "comment or header")
+                                continue
+
+                    # -- the slow path: python-can's parser, judged as pycan.iter_text does
                     try:
-                        state.end_header()
+                        msg = state.reader()._parse_line(s)
                     except Exception as exc:
                         fail(exc, lineno, line, False)
                         in_header, header_last = True, ""
                         continue
-                    # the line that ends a header goes to python-can even if blank
-                else:
-                    if not s:
-                        skip(lineno, BLANK, "blank line")
+                    if msg is None:
+                        res = _classify_trc(cast(Any, _Feed(state.reader())), lineno, line)
+                        if res is not None:
+                            skip(lineno, res.reason, res.detail)
                         continue
-                    if s[0] == ";":
-                        skip(lineno, COMMENT, "comment or header")
-                        continue
-
-            # -- the slow path: python-can's own parser, judged as pycan.iter_text does
-            try:
-                msg = state.reader()._parse_line(s)
-            except Exception as exc:
-                fail(exc, lineno, line, False)
-                in_header, header_last = True, ""
-                continue
-            if msg is None:
-                res = _classify_trc(cast(Any, _Feed(state.reader())), lineno, line)
-                if res is not None:
-                    skip(lineno, res.reason, res.detail)
-                continue
-            out = _judge(msg, lineno, line, slow_chan, keep, skip, fail)
-            if out is not None:
-                frames += 1
-                yield out
+                    out = _judge(msg, lineno, line, slow_chan, keep, skip, fail)
+                    if out is not None:
+                        break  # to the yield
+            except _Passthrough as p:
+                raise p.exc from None
+            except _READ_ERRORS as exc:
+                e = _read_error(exc)
+                if e.reason == TRUNCATED:
+                    counter(lineno + 1, TRUNCATED, e.detail)  # not inside the try: unwrapped
+                    return
+                raise LogFormatError(f"{source}:{lineno + 1}: {e.detail}") from e
+            if out is None:
+                break  # the end of the lines
+            frames += 1
+            yield out
 
         # -- the end, inside a header: python-can parses the last header line it read
         if in_header:
             try:
-                state.end_header()
-                msg = state.reader()._parse_line(header_last)
-            except Exception as exc:
-                fail(exc, lineno, "", True)  # raises
-                raise  # pragma: no cover - fail() has raised
-            if msg is not None:
-                out = _judge(msg, lineno, last_line, slow_chan, keep, skip, fail)
-                if out is not None:
-                    frames += 1
-                    yield out
+                try:
+                    state.end_header()
+                    msg = state.reader()._parse_line(header_last)
+                except Exception as exc:
+                    fail(exc, lineno, "", True)  # raises
+                    raise  # pragma: no cover - fail() has raised
+                if msg is not None:
+                    out = _judge(msg, lineno, last_line, slow_chan, keep, skip, fail)
+            except _Passthrough as p:
+                raise p.exc from None
+            if out is not None:
+                frames += 1
+                yield out
     finally:
         st.lines += lineno
         st.frames += frames
@@ -485,7 +540,7 @@ def _judge(
     line: str,
     chan: _Channels,
     keep: frozenset[str] | None,
-    skip: SkipCounter,
+    skip: _Report,
     fail: _Failures,
 ) -> LogFrame | None:
     """A python-can Message from ``line``: the frame, or None once its skip is counted."""
