@@ -33,6 +33,7 @@ COMPILED = [
     "tfdaemon/canio/codec.py",
     "tfdaemon/logio/frame.py",
     "tfdaemon/logio/candump.py",
+    "tfdaemon/logio/trc.py",
     "tfdaemon/pipeline.py",
     "tfdaemon/replay.py",
 ]

@@ -1,7 +1,7 @@
 """``TFDAEMON_PURE=1``: run the interpreted source even where the mypyc build exists.
 
-setup.py compiles the hot path (observer, rules, engine, codec, candump parser,
-pipeline, replay) ahead of time into C extension modules that sit next to their
+setup.py compiles the hot path (observer, rules, engine, codec, candump and TRC
+parsers, pipeline, replay) ahead of time into C extension modules that sit next to their
 ``.py`` source; Python's import system prefers the extension. With
 ``TFDAEMON_PURE=1`` in the environment this finder, installed first on
 ``sys.meta_path`` by ``tfdaemon/__init__.py``, loads the ``.py`` source of every
@@ -83,7 +83,8 @@ def interpreted_module(name: str) -> ModuleType:
 HOT_PATH: tuple[str, ...] = (
     "tfdaemon.core.observer", "tfdaemon.core.rules", "tfdaemon.core.engine",
     "tfdaemon.core.types", "tfdaemon.canio.checksums", "tfdaemon.canio.codec",
-    "tfdaemon.logio.frame", "tfdaemon.logio.candump", "tfdaemon.pipeline", "tfdaemon.replay",
+    "tfdaemon.logio.frame", "tfdaemon.logio.candump", "tfdaemon.logio.trc", "tfdaemon.pipeline",
+    "tfdaemon.replay",
 )
 
 
