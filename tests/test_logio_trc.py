@@ -500,14 +500,15 @@ def test_a_read_error_is_reported_alike(exc: BaseException, after: int) -> None:
 def test_what_on_skip_raises_comes_through_unchanged(exc: BaseException, reason: str) -> None:
     """Not taken for a read error (OSError, EOFError) nor for a bad line (ValueError)."""
     lines = V2_1.splitlines(keepends=True)
+    seen: list[tuple[int, str]] = []
+
+    def on_skip(n: int, r: str) -> None:
+        seen.append((n, r))
+        if r == reason:
+            raise exc
+
     for reader in (_reference, _fast(trc_module), _fast(_interpreted())):
-        seen: list[tuple[int, str]] = []
-
-        def on_skip(n: int, r: str) -> None:
-            seen.append((n, r))
-            if r == reason:
-                raise exc
-
+        seen.clear()
         stats = LogStats()
         with pytest.raises(type(exc)) as info:
             list(reader(lines, source="s.trc", on_skip=on_skip, stats=stats))
