@@ -2,8 +2,9 @@
 
 Read with :func:`open_log` (format by extension, gzip by ``.gz``, constant
 memory, every line a frame or a counted skip); write with :func:`write_log`.
-The candump ``-L`` parser is tfdaemon's own (the replay hot path); the other
-formats go through python-can's readers and writers, made robust
+The candump ``-L`` parser is tfdaemon's own (the replay hot path), and so is the
+PEAK TRC reader (:mod:`tfdaemon.logio.trc`, which gives what python-can's does);
+the other formats go through python-can's readers and writers, made robust
 (:mod:`tfdaemon.logio.pycan` says what their timestamps and channels mean).
 """
 

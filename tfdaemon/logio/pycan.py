@@ -4,6 +4,12 @@ python-can's readers (4.6) are wrapped so that they behave like the candump
 parser: every line is a frame or a counted skip, and nothing raises a bare
 traceback.
 
+``open_log`` reads ``.trc`` with :func:`tfdaemon.logio.trc.iter_trc`, which is
+faster and gives exactly what ``iter_text("trc", ...)`` here gives (the tests
+compare the two). The TRC path here is its reference, and the lines iter_trc
+does not parse itself still go through the pieces it uses (python-can's
+``TRCReader._parse_line``, :func:`_classify_trc`, :func:`_to_frame`).
+
 * Text formats (ASC, TRC, CSV) are fed through :class:`_LineFeed`, which
   numbers lines and sees each line python-can reads. A line python-can reads
   without yielding a frame is classified (blank, comment, header/event line,
