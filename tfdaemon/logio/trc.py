@@ -109,7 +109,6 @@ class _State:
         self.i_i = -1
         self.i_b = -1
         self.i_len = -1  # "l" (a byte count) if present, else "L" (a DLC)
-        self.by_bytes = False
         self.i_d = -1
         self.need = 0  # the largest index, D aside, that a frame line must have
         self._reader: Any = None
@@ -154,8 +153,7 @@ class _State:
         self.i_o = cols.get("O", -1)
         self.i_i = cols.get("I", -1)
         self.i_b = cols.get("B", -1)
-        self.by_bytes = "l" in cols
-        self.i_len = cols.get("l", -1) if self.by_bytes else cols.get("L", -1)
+        self.i_len = cols.get("l", -1) if "l" in cols else cols.get("L", -1)
         self.i_d = cols.get("D", -1)
         i_dir = cols.get("d", -1)
         used = [self.i_t, self.i_o, self.i_i, self.i_len, i_dir]
