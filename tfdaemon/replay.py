@@ -257,6 +257,9 @@ class Replayer:
             "sensor_faults": {w: self.engine.sensor_faults[i] for i, w in enumerate(WHEELS)},
             "sensor_fault_s": {w: round(self.engine.sensor_fault_time_s[i], 3)
                                for i, w in enumerate(WHEELS)},
+            # ... and its samples held as implausible (neither adapted nor judged)
+            "sensor_held_samples": {w: self.engine.sensor_held_samples[i]
+                                    for i, w in enumerate(WHEELS)},
             "duration_s": round(t1 - t0, 6),
             "alarms": alarms,
             # of the jump alarms, those the breakaway step raised (not rule 1's residual)

@@ -168,6 +168,32 @@ def test_a_dead_sensor_stays_in_sensor_fault_while_the_car_brakes(gains: Gains) 
     assert sum(eng.alarms.values()) == 0
 
 
+def test_an_abs_release_is_a_slip_not_an_implausible_sample(gains: Gains) -> None:
+    """FL dips to 30 % of the car's speed under 800 N m of brake torque, then the ABS
+    releases the brake (0 N m) and the road turns FL back to the car's speed over 0.4 s:
+    every sample is explained by the brake torque of the last common_mode_hold_s, none
+    is held, so the rules judge the whole slip."""
+    w = 20.0 / R_M
+
+    def fl(t: float, _w: float) -> float:
+        if 2.0 <= t < 2.2:
+            return 0.3 * w
+        if 2.2 <= t < 2.6:
+            return w * (0.3 + 0.7 * (t - 2.2) / 0.4)
+        return w
+
+    eng = engine(gains)
+    events, _ = run(eng, with_fl(cruise(), fl), 4.0,
+                    lambda t: (800.0 if 2.0 <= t < 2.2 else 0.0, 0.0, 0.0, 0.0))
+    assert entered(events, WheelState.SENSOR_FAULT) == []
+    assert eng.sensor_held_samples == [0, 0, 0, 0]
+    assert eng.excited_s[FL] > 0.3  # the slip was seen
+    # the same dip with the brake released at once and FL staying low is held
+    eng = engine(gains)
+    run(eng, with_fl(cruise(), lambda t, w_: 0.3 * w if 2.0 <= t < 3.0 else w_), 4.0)
+    assert eng.sensor_held_samples[FL] > 90
+
+
 def test_a_spinning_driven_wheel_is_a_slip_not_a_sensor_fault(gains: Gains) -> None:
     eng = engine(gains)
     spin = with_fl(cruise(5.0), lambda t, w: 2.5 * w if 1.0 <= t < 5.0 else w)

@@ -190,15 +190,17 @@ A sample of wheel ``i`` is **implausible** when the median of the other wheels
   or more away from where it is now (a frozen signal: a turning wheel's reading
   changes with the car's speed),
 
-and the wheel's torque does not push it that way: a braked wheel slower than the
-others (locked) or a driven one faster (spinning) is a slip, which is what the rules
-judge, and such a sample says nothing of the sensor either way (a dead sensor reads
-0 while the car brakes too: it neither enters nor leaves SENSOR_FAULT on such
-samples). Curves do not explain 50 %: at a passenger car's full lock (outer front
-wheel on a 5.5 m radius, 2.7 m wheelbase, 1.55 m track) the inner rear wheel turns
-0.68 times the median of the other three, the outer front 1.30 times. Below
-``min_speed_m_s``, or with fewer than two other wheels to compare with, a sample
-says nothing either way.
+and the wheel's torque does not explain it: a wheel slower than the others that was
+braked, or one faster that was driven, within the last ``common_mode_hold_s`` (locked
+or spinning, or on its way back after an ABS or TCS release), by at least
+``SENSOR_SLIP_MU_MIN`` of friction's worth, is a slip, which is what the rules judge,
+and such a sample says nothing of the sensor either way (a dead sensor reads 0 while
+the car brakes too: it neither enters nor leaves SENSOR_FAULT on such samples).
+Curves do not explain 50 %: at a
+passenger car's full lock (outer front wheel on a 5.5 m radius, 2.7 m wheelbase,
+1.55 m track) the inner rear wheel turns 0.68 times the median of the other three,
+the outer front 1.30 times. Below ``min_speed_m_s``, or with fewer than two other
+wheels to compare with, a sample says nothing either way.
 
 From its first implausible sample on, the wheel neither adapts theta_hat nor is judged
 (nor carries the slide test's rolling bound or the torque check), so nothing it learns
@@ -535,6 +537,11 @@ class Engine:
         #: per wheel, the times it entered SENSOR_FAULT and the seconds it spent in it
         self.sensor_faults = [0] * len(WHEELS)
         self.sensor_fault_time_s = [0.0] * len(WHEELS)
+        # per wheel, when its torque last could lock it (braking) or spin it (driving)
+        self._braked_t = [-math.inf] * len(WHEELS)
+        self._driven_t = [-math.inf] * len(WHEELS)
+        #: per wheel, its implausible samples (held: neither adapted nor judged)
+        self.sensor_held_samples = [0] * len(WHEELS)
         # per wheel and rule (indexed by Rule), what raised its alarm last (a RAISERS
         # name), the quantity it compared and its threshold (see raised_by())
         self._raised_by: list[list[str]] = [["", "", ""] for _ in WHEELS]
@@ -637,22 +644,30 @@ class Engine:
             return self._implausible[i] or bad[i]  # nothing to compare with
         ref = total - lo - hi if n == 3 else 0.5 * total
         r = self.model.r_m
-        if omega != self._held_omega[i]:  # (nan: never held)
+        if omega != self._held_omega[i]:  # (nan: none yet)
             self._held_omega[i] = omega
             self._held_ref[i] = ref
             frozen = False
         else:
             frozen = r * abs(ref - self._held_ref[i]) >= self._slip_thr_m_s
+        tq = self.torque_nm[i]
+        if tq >= self._slip_torque_nm:
+            self._braked_t[i] = t
+        elif tq <= -self._slip_torque_nm:
+            self._driven_t[i] = t
         if r * abs(ref) < self._min_speed_m_s:
             return self._implausible[i] or bad[i]  # too slow to tell
         now = frozen or abs(omega - ref) > SENSOR_RATIO_MAX * abs(ref)
-        tq = self.torque_nm[i]
-        if now and tq * (ref - omega) > 0.0 and abs(tq) >= self._slip_torque_nm:
-            # a lock under the brake or a spin under the drive: a slip, which the rules
+        last = self._braked_t[i] if omega < ref else self._driven_t[i]
+        if now and last <= t and t - last <= self._common_hold_s:
+            # a lock under the brake or a spin under the drive, or the wheel still on
+            # its way back after one (an ABS or TCS release): a slip, which the rules
             # judge; it says nothing of the sensor (a dead one reads 0 while braked too)
             self._implausible[i] = False
             return bad[i]
         self._implausible[i] = now
+        if now:
+            self.sensor_held_samples[i] += 1
         if now != bad[i]:
             t0 = self._sensor_run_t[i]
             if not t0 <= t:  # (nan: no run; t < t0: the time base went backwards)

@@ -412,8 +412,9 @@ class RuleParams:
             move at ``min_speed_m_s`` or more, the wheel reads more than
             ``SENSOR_RATIO_MAX`` (50 %) off the others' median, or the same value
             while their median moved by ``excitation_min_slip_m_s``, and its torque
-            does not push it that way (a braked wheel that locks, a driven one that
-            spins, is a slip, and such a sample says nothing of the sensor). From the
+            of the last ``common_mode_hold_s`` does not push it that way (a braked
+            wheel that locks, a driven one that spins, is a slip, and such a sample
+            says nothing of the sensor). From the
             first implausible sample on, the wheel is neither adapted nor judged. The
             default, 2 s, is several ABS cycles: a healthy wheel of an ABS car is never
             locked that long.

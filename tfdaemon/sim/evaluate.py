@@ -834,6 +834,10 @@ def run_drives(ctx: EvalContext, drives: Sequence[DriveSpec]) -> list[dict[str, 
             # of the jump alarms, those raised by the slide test, per wheel
             "slide_alarms": {w: n for w, n in res.summary["slide_alarms"].items() if n},
             "states_s": state_shares(res.events, d.case.duration_s),
+            # wheel-speed plausibility on drives whose sensors are all good: SENSOR_FAULTs
+            # entered and samples held as implausible (0 and 0: decisions as without it)
+            "sensor_faults": sum(res.summary["sensor_faults"].values()),
+            "sensor_held_samples": sum(res.summary["sensor_held_samples"].values()),
             "sim_wall_s": sim_wall / len(drives), "replay_wall_s": replay_wall,
         }
         if d.kind in FREE_KINDS:
@@ -1197,6 +1201,13 @@ def build_report(rows: Sequence[dict[str, Any]], spec: MatrixSpec, cfg: Any, gai
                           "road": r["road"], "alarms": r["alarms"]} for r in fa_drives[:10]],
         },
         "at_limit": _at_limit_stats(free),
+        # every simulated sensor is good: a SENSOR_FAULT is a false one, and a held sample
+        # is one the rules did not judge because a slip looked like a broken sensor
+        "sensor_plausibility": {
+            kind: {"sensor_faults": sum(r.get("sensor_faults", 0) for r in rs),
+                   "held_samples": sum(r.get("sensor_held_samples", 0) for r in rs),
+                   "drives_with_held": sum(1 for r in rs if r.get("sensor_held_samples"))}
+            for kind, rs in (("fault_free", free), ("fault", faults))},
         "wrong_wheel": {"fault_drives": len(faults), "drives_with_wrong_wheel": wrong_total},
         "unobservable_share": unobs_share,
         "thresholds": thresholds,
@@ -1369,6 +1380,12 @@ def format_report(rep: dict[str, Any]) -> str:
                          f"largest sliding reading / rolling bound per drive: max "
                          f"{_f(st['slide_ratio_max'])}, p99 {_f(st['slide_ratio_p99'])}, "
                          f"p50 {_f(st['slide_ratio_p50'])} ({st['drives_read']} drives read)")
+    sp = rep.get("sensor_plausibility")
+    if sp:
+        lines.append("wheel-speed plausibility (every simulated sensor is good): "
+                     + "; ".join(f"{k.replace('_', '-')} drives {v['sensor_faults']} "
+                                 f"SENSOR_FAULT, {v['held_samples']} samples held in "
+                                 f"{v['drives_with_held']} drives" for k, v in sp.items()))
     for ex in fa["examples"]:
         lines.append(f"  drive {ex.get('kind', 'none')}-{ex['index']} "
                      f"({ex['style']}, {ex['road']}): "
