@@ -196,11 +196,10 @@ or spinning, or on its way back after an ABS or TCS release), by at least
 ``SENSOR_SLIP_MU_MIN`` of friction's worth, is a slip, which is what the rules judge,
 and such a sample says nothing of the sensor either way (a dead sensor reads 0 while
 the car brakes too: it neither enters nor leaves SENSOR_FAULT on such samples).
-Curves do not explain 50 %: at a
-passenger car's full lock (outer front wheel on a 5.5 m radius, 2.7 m wheelbase,
-1.55 m track) the inner rear wheel turns 0.68 times the median of the other three,
-the outer front 1.30 times. Below ``min_speed_m_s``, or with fewer than two other
-wheels to compare with, a sample says nothing either way.
+Curves do not explain 50 %: at a passenger car's full lock (outer front wheel on a
+5.5 m radius, 2.7 m wheelbase, 1.55 m track) the inner rear wheel turns 0.68 times the
+median of the other three, the outer front 1.30 times. Below ``min_speed_m_s``, or with
+fewer than two other wheels to compare with, a sample says nothing either way.
 
 From its first implausible sample on, the wheel neither adapts theta_hat nor is judged
 (nor carries the slide test's rolling bound or the torque check), so nothing it learns
