@@ -201,6 +201,23 @@ def test_a_spinning_driven_wheel_is_a_slip_not_a_sensor_fault(gains: Gains) -> N
     assert entered(events, WheelState.SENSOR_FAULT) == []
 
 
+def test_an_undriven_wheel_beside_two_spinning_ones_is_plausible(gains: Gains) -> None:
+    """Pulling away on ice: both driven front wheels spin at 2.5 times the car's speed
+    for 3 s. The median of the others is a front wheel's speed for each rear wheel, but
+    in a vehicle event the reference is the slowest wheel while the car drives: the rear
+    wheels, rolling at the car's speed, are plausible (none held); the fronts are slips."""
+    base = cruise(4.0)
+
+    def f(t: float) -> tuple[float, float, float, float]:
+        s = base(t)
+        k = 2.5 if 1.0 <= t < 4.0 else 1.0
+        return (k * s[0], k * s[1], s[2], s[3])
+    eng = engine(gains)
+    events, _ = run(eng, f, 5.0, lambda t: (-300.0, -300.0, 0.0, 0.0))
+    assert entered(events, WheelState.SENSOR_FAULT) == []
+    assert eng.sensor_held_samples == [0, 0, 0, 0]
+
+
 def test_the_ratio_limit_is_beyond_a_full_lock_turn(gains: Gains) -> None:
     """The inner rear wheel of a full-lock turn (0.68 of the others' median, module
     doc) is plausible; a wheel at 0.45 of it, with no torque, is not."""

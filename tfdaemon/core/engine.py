@@ -181,8 +181,9 @@ A wheel can only be judged from a speed that is the wheel's. A broken sensor or
 harness reads 0, a gateway can repeat a stale value, a wrong signal can read another
 scale; each would look like a wheel slipping alone, the signature of a tire fault.
 A sample of wheel ``i`` is **implausible** when the median of the other wheels
-(live, not STALE, not in SENSOR_FAULT; at least two of them) moves at
-``min_speed_m_s`` or more and
+(live, not STALE, not in SENSOR_FAULT; at least two of them; in a vehicle event the one
+nearest the car's speed, as for the reference speed: two driven wheels spinning would
+put the median at their speed) moves at ``min_speed_m_s`` or more and
 
 * the wheel reads more than ``SENSOR_RATIO_MAX`` (0.5) of that median off it (a
   reading of 0 is one), or
@@ -642,6 +643,21 @@ class Engine:
         if n < 2:
             return self._implausible[i] or bad[i]  # nothing to compare with
         ref = total - lo - hi if n == 3 else 0.5 * total
+        tq = self.torque_nm
+        tsum = tq[0] + tq[1] + tq[2] + tq[3]
+        if tsum != 0.0:
+            # in a vehicle event the median is no reference (two driven wheels spinning
+            # put it at their speed): the wheel nearest the car's speed is, as for the
+            # reference speed (module doc)
+            last = self._last_slip_s
+            hold = self._common_hold_s
+            n_recent = 0
+            for k in range(4):
+                lk = last[k]
+                if lk <= t and t - lk <= hold:
+                    n_recent += 1
+            if n_recent >= self._common_mode_wheels:
+                ref = hi if tsum > 0.0 else lo
         r = self.model.r_m
         if omega != self._held_omega[i]:  # (nan: none yet)
             self._held_omega[i] = omega
@@ -649,10 +665,10 @@ class Engine:
             frozen = False
         else:
             frozen = r * abs(ref - self._held_ref[i]) >= self._slip_thr_m_s
-        tq = self.torque_nm[i]
-        if tq >= self._slip_torque_nm:
+        tq_i = tq[i]
+        if tq_i >= self._slip_torque_nm:
             self._braked_t[i] = t
-        elif tq <= -self._slip_torque_nm:
+        elif tq_i <= -self._slip_torque_nm:
             self._driven_t[i] = t
         if r * abs(ref) < self._min_speed_m_s:
             return self._implausible[i] or bad[i]  # too slow to tell
