@@ -673,8 +673,8 @@ class Engine:
         if r * abs(ref) < self._min_speed_m_s:
             return self._implausible[i] or bad[i]  # too slow to tell
         now = frozen or abs(omega - ref) > SENSOR_RATIO_MAX * abs(ref)
-        last = self._braked_t[i] if omega < ref else self._driven_t[i]
-        if now and last <= t and t - last <= self._common_hold_s:
+        t_tq = self._braked_t[i] if omega < ref else self._driven_t[i]
+        if now and t_tq <= t and t - t_tq <= self._common_hold_s:
             # a lock under the brake or a spin under the drive, or the wheel still on
             # its way back after one (an ABS or TCS release): a slip, which the rules
             # judge; it says nothing of the sensor (a dead one reads 0 while braked too)
