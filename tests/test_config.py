@@ -452,6 +452,22 @@ def test_alarm_id_collision_with_vehicle_dbc(tmp_path: Path) -> None:
     )
 
 
+def test_an_alarm_dbc_whose_state_signal_cannot_carry_sensor_fault_is_refused(
+        tmp_path: Path) -> None:
+    """An alarm DBC of the layout before SENSOR_FAULT (STATE ranges [0|5]): the encoder
+    saturates at the DBC's range, so state 6 would go out as 5, SHIFT_FAULT, a tire
+    fault. check-config names every such signal instead."""
+    old = tmp_path / "alarms.dbc"
+    old.write_text(REF_DBC.read_text().replace("[0|6]", "[0|5]"))
+    probs = problems_of(MINIMAL + f"alarm: {{dbc: {old}}}\n", base=tmp_path)
+    want = "cannot carry SENSOR_FAULT (6): its range ends at 5"
+    hits = [p for p in probs if want in p]
+    assert len(hits) == 8, probs  # STATE_FL..RR of TFD_STATUS and the 4 wheels' STATE
+    assert any("TFD_STATUS.STATE_RR" in p for p in hits)
+    assert any("TFD_WHEEL_FL.STATE " in p for p in hits)
+    assert parse_config(MINIMAL + f"alarm: {{dbc: {REF_DBC}}}\n").alarm_db is not None
+
+
 def test_yaml_syntax_error_and_duplicates() -> None:
     probs = problems_of("bus: {channel: can0\n")
     assert len(probs) == 1 and probs[0].startswith("(line 2, column 1): YAML syntax error")
