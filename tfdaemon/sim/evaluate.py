@@ -157,7 +157,8 @@ IDENT_READ_MARGIN = 0.5
 #: event reference speed; 20261222: fixed fresh for the event reference, whose late
 #: shifts were traced with the engine's internals. Fresh seeds for the README are fixed
 #: before a run.
-TUNING_SEEDS: frozenset[int] = frozenset({1, 2, 3, 11, 23, 20261220, 20261221, 20261222})
+TUNING_SEEDS: frozenset[int] = frozenset({1, 2, 3, 11, 23, 20261220, 20261221, 20261222,
+                                          20261223})
 
 
 @dataclass(frozen=True)
