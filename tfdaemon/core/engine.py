@@ -187,16 +187,20 @@ put the median at their speed) moves at ``min_speed_m_s`` or more and
 
 * the wheel reads more than ``SENSOR_RATIO_MAX`` (0.5) of that median off it (a
   reading of 0 is one), or
-* it reads exactly the value it read when that median was ``excitation_min_slip_m_s``
-  or more away from where it is now (a frozen signal: a turning wheel's reading
-  changes with the car's speed),
+* it has read exactly the same value for ``common_mode_hold_s`` or longer, while both
+  that median and the reference moved by ``excitation_min_slip_m_s`` or more since (a
+  frozen signal: a turning wheel's reading changes with the car's speed; over a few
+  samples it may repeat while other wheels' slips move the median),
 
 and the wheel's torque does not explain it: a wheel slower than the others that was
-braked, or one faster that was driven, within the last ``common_mode_hold_s`` (locked
-or spinning, or on its way back after an ABS or TCS release), by at least
-``SENSOR_SLIP_MU_MIN`` of friction's worth, is a slip, which is what the rules judge,
-and such a sample says nothing of the sensor either way (a dead sensor reads 0 while
-the car brakes too: it neither enters nor leaves SENSOR_FAULT on such samples).
+braked, or a faster one that was driven, within the last ``common_mode_hold_s`` (locked
+or spinning, or on its way back after an ABS or TCS release; in a vehicle event braked
+or driven either way, as the others' speeds then are no measure of which way it slips),
+by at least ``SENSOR_SLIP_MU_MIN`` of friction's worth, or a wheel whose reading moved
+towards the others' since its last other value (the road turns it back), is a slip,
+which is what the rules judge, and such a sample says nothing of the sensor either way
+(a dead sensor reads 0 while the car brakes too: it neither enters nor leaves
+SENSOR_FAULT on such samples; it is found once the brake has been off that long).
 Curves do not explain 50 %: at a passenger car's full lock (outer front wheel on a
 5.5 m radius, 2.7 m wheelbase, 1.55 m track) the inner rear wheel turns 0.68 times the
 median of the other three, the outer front 1.30 times. Below ``min_speed_m_s``, or with
@@ -534,6 +538,8 @@ class Engine:
         self._sensor_run_t = [math.nan] * len(WHEELS)
         self._held_omega = [math.nan] * len(WHEELS)
         self._held_ref = [math.nan] * len(WHEELS)
+        self._held_t = [math.nan] * len(WHEELS)
+        self._held_med = [math.nan] * len(WHEELS)
         #: per wheel, the times it entered SENSOR_FAULT and the seconds it spent in it
         self.sensor_faults = [0] * len(WHEELS)
         self.sensor_fault_time_s = [0.0] * len(WHEELS)
@@ -642,29 +648,43 @@ class Engine:
                 hi = w if w > hi else hi
         if n < 2:
             return self._implausible[i] or bad[i]  # nothing to compare with
-        ref = total - lo - hi if n == 3 else 0.5 * total
+        ref = med = total - lo - hi if n == 3 else 0.5 * total
         tq = self.torque_nm
         tsum = tq[0] + tq[1] + tq[2] + tq[3]
-        if tsum != 0.0:
+        last = self._last_slip_s
+        hold = self._common_hold_s
+        n_recent = 0
+        for k in range(4):
+            lk = last[k]
+            if lk <= t and t - lk <= hold:
+                n_recent += 1
+        in_event = n_recent >= self._common_mode_wheels
+        if in_event and tsum != 0.0:
             # in a vehicle event the median is no reference (two driven wheels spinning
             # put it at their speed): the wheel nearest the car's speed is, as for the
             # reference speed (module doc)
-            last = self._last_slip_s
-            hold = self._common_hold_s
-            n_recent = 0
-            for k in range(4):
-                lk = last[k]
-                if lk <= t and t - lk <= hold:
-                    n_recent += 1
-            if n_recent >= self._common_mode_wheels:
-                ref = hi if tsum > 0.0 else lo
+            ref = hi if tsum > 0.0 else lo
         r = self.model.r_m
-        if omega != self._held_omega[i]:  # (nan: none yet)
+        moved = 0.0  # the change since the wheel's last other value (0: none)
+        prev = self._held_omega[i]
+        if omega != prev:  # (nan: none yet)
+            if prev == prev:
+                moved = omega - prev
             self._held_omega[i] = omega
             self._held_ref[i] = ref
+            self._held_med[i] = med
+            self._held_t[i] = t
             frozen = False
         else:
-            frozen = r * abs(ref - self._held_ref[i]) >= self._slip_thr_m_s
+            # unchanged for common_mode_hold_s while both the others' median and the
+            # reference moved by the slip threshold (the event reference jumps between
+            # wheels from one sample to the next, the median follows two spinning ones,
+            # and a rolling wheel's reading may well repeat over a few samples)
+            t_set = self._held_t[i]
+            thr = self._slip_thr_m_s
+            frozen = (t_set <= t and t - t_set >= self._common_hold_s
+                      and r * abs(med - self._held_med[i]) >= thr
+                      and r * abs(ref - self._held_ref[i]) >= thr)
         tq_i = tq[i]
         if tq_i >= self._slip_torque_nm:
             self._braked_t[i] = t
@@ -673,11 +693,16 @@ class Engine:
         if r * abs(ref) < self._min_speed_m_s:
             return self._implausible[i] or bad[i]  # too slow to tell
         now = frozen or abs(omega - ref) > SENSOR_RATIO_MAX * abs(ref)
-        t_tq = self._braked_t[i] if omega < ref else self._driven_t[i]
-        if now and t_tq <= t and t - t_tq <= self._common_hold_s:
-            # a lock under the brake or a spin under the drive, or the wheel still on
-            # its way back after one (an ABS or TCS release): a slip, which the rules
-            # judge; it says nothing of the sensor (a dead one reads 0 while braked too)
+        # (in a vehicle event either way: when several wheels lock or spin, the others'
+        # speeds are no measure of which way this one slips)
+        t_tq = (max(self._braked_t[i], self._driven_t[i]) if in_event
+                else self._braked_t[i] if omega < ref else self._driven_t[i])
+        if now and ((t_tq <= t and t - t_tq <= self._common_hold_s)
+                    or moved * (ref - omega) > 0.0):
+            # a lock under the brake or a spin under the drive, or the wheel on its way
+            # back after one (an ABS or TCS release, a low-grip wheel spinning down): a
+            # slip, which the rules judge; it says nothing of the sensor (a dead one
+            # reads 0 while braked too, and neither it nor a frozen one moves back)
             self._implausible[i] = False
             return bad[i]
         self._implausible[i] = now
