@@ -628,10 +628,23 @@ class Engine:
             return -1
         return 0
 
-    def _sensor_test(self, i: int, t: float, omega: float) -> bool:
+    def _in_event(self, t: float) -> bool:
+        """Whether a vehicle event holds at ``t``: ``common_mode_wheels`` or more wheels
+        slipped within ``common_mode_hold_s`` (as of the samples before)."""
+        last = self._last_slip_s
+        hold = self._common_hold_s
+        n_recent = 0
+        for k in range(4):
+            lk = last[k]
+            if lk <= t and t - lk <= hold:  # (lk > t: the time base went backwards)
+                n_recent += 1
+        return n_recent >= self._common_mode_wheels
+
+    def _sensor_test(self, i: int, t: float, omega: float, in_event: bool) -> bool:
         """The plausibility of wheel ``i``'s speed sample ``omega`` at ``t`` (module doc,
-        "Wheel-speed sensors"): updates its SENSOR_FAULT flag; True if the wheel is
-        held (this sample implausible, or the wheel in SENSOR_FAULT)."""
+        "Wheel-speed sensors"; ``in_event``: a vehicle event holds): updates its
+        SENSOR_FAULT flag; True if the wheel is held (this sample implausible, or the
+        wheel in SENSOR_FAULT)."""
         rules = self.rules
         omega_last = self.omega_last
         bad = self.sensor_bad
@@ -651,14 +664,6 @@ class Engine:
         ref = med = total - lo - hi if n == 3 else 0.5 * total
         tq = self.torque_nm
         tsum = tq[0] + tq[1] + tq[2] + tq[3]
-        last = self._last_slip_s
-        hold = self._common_hold_s
-        n_recent = 0
-        for k in range(4):
-            lk = last[k]
-            if lk <= t and t - lk <= hold:
-                n_recent += 1
-        in_event = n_recent >= self._common_mode_wheels
         if in_event and tsum != 0.0:
             # in a vehicle event the median is no reference (two driven wheels spinning
             # put it at their speed): the wheel nearest the car's speed is, as for the
@@ -734,7 +739,8 @@ class Engine:
         judge = True
         t_prev = self.t_last[i]
         dt = 0.0 if t_prev is None else t - t_prev
-        held = self._sensor_test(i, t, omega) if self._sensor_s > 0.0 else False
+        in_event = self._in_event(t)
+        held = self._sensor_test(i, t, omega, in_event) if self._sensor_s > 0.0 else False
         was_bad = self.sensor_bad[i]
         if was_bad and dt > 0.0 and t_prev is not None:
             self.sensor_fault_time_s[i] += min(dt, 0.1)
@@ -772,14 +778,7 @@ class Engine:
             # the one nearest the vehicle's speed (ABS and TCS cycle the wheels out of
             # phase: one is always near it). The event is the one of the samples before
             # (the common-mode count below needs this reference to update the slips).
-            hold = self._common_hold_s
-            last = self._last_slip_s
-            n_recent = 0
-            for k in range(4):
-                lk = last[k]
-                if lk <= t and t - lk <= hold:  # (lk > t: the time base went backwards)
-                    n_recent += 1
-            if n_recent >= self._common_mode_wheels:
+            if in_event:
                 ref = hi if tsum > 0.0 else lo
         r = self.model.r_m
         thr = self._slip_thr_m_s
