@@ -14,12 +14,15 @@ import pytest
 from tfdaemon.core.types import WHEELS, Rule
 
 
-def alarms_of(engine, drive) -> list[tuple[float, str, str]]:
-    """(t, wheel, rule) for every alarm the rules raise, in order."""
+def alarms_of(engine, drive, watch=None) -> list[tuple[float, str, str]]:
+    """(t, wheel, rule) for every alarm the rules raise, in order (``watch(inp)`` after
+    each frame, if given)."""
     out = []
     for inp in drive.wheel_inputs():
         before = dict(engine.alarms)
         engine.on_inputs(inp)
+        if watch is not None:
+            watch(inp)
         for (w, rule), n in engine.alarms.items():
             if n > before.get((w, rule), 0):
                 out.append((inp.t_s, WHEELS[w], rule.name.lower()))
@@ -45,16 +48,25 @@ def test_paper_shift_rule2_within_one_second_of_leaving_the_band(drive, engine_f
     (fault,) = sc.expect.faults
     assert fault.type == "shift" and fault.leaves_band_s is not None
     eng = engine_for()
-    alarms = alarms_of(eng, d)
+    i = WHEELS.index(fault.wheel)
+    peak = [0.0]  # the faulty wheel's largest theta_hat once theta has left the band
+
+    def watch(inp) -> None:
+        obs = eng.observers[i]
+        if inp.t_s >= fault.leaves_band_s and obs is not None:
+            peak[0] = max(peak[0], obs.theta_hat)
+
+    alarms = alarms_of(eng, d, watch)
     assert all(t >= fault.onset_s for t, _w, _r in alarms), f"alarm before the drift: {alarms}"
     assert {w for _t, w, _r in alarms} <= {fault.wheel}, f"alarm on a healthy wheel: {alarms}"
     shifts = [t for t, w, r in alarms if w == fault.wheel and r == "shift"]
     assert shifts, f"rule 2 never fired: {alarms}"
     lag = shifts[0] - fault.leaves_band_s
     assert -1.0 <= lag <= 1.0, f"rule 2 {lag:+.2f} s from theta leaving the band"
-    # theta_hat followed theta out of the band on the faulty wheel only
-    i = WHEELS.index(fault.wheel)
-    assert eng.snapshot(i).theta_hat > sc.expect.band.high
+    # theta_hat followed theta out of the band on the faulty wheel only (at its peak:
+    # where the wheel runs at its limit the rolling-grip bound takes 30 % off a theta_hat
+    # that is right, to give the model headroom, so the last sample proves nothing)
+    assert peak[0] > sc.expect.band.high
     for k in range(4):
         if k != i:
             assert sc.expect.band.low <= eng.snapshot(k).theta_hat <= sc.expect.band.high

@@ -259,6 +259,18 @@ SENSOR_SLIP_MU_MIN: Final = 0.05
 (``|T|`` against ``r Fn``): a wheel locks or spins only under a torque beyond the
 friction it rolls on, about 0.05 on polished ice; a brake's drag does not lock it."""
 
+TORQUE_GAP_S: Final = 1.0
+"""Torque sample intervals up to this long [s] give the torque's sample period; longer
+ones are gaps (a bus off, a signal that stopped), not its rate."""
+
+TORQUE_STALE_PERIODS: Final = 1.5
+"""A speed sample whose wheel's latest torque sample is older than this many torque
+periods lost torque frames: the friction of that interval is unknown (a torque held
+over two lost frames of an ABS release put a mu of 0.7 into a snow stop's reading).
+Not less: torque and speed frames of one period arrive in either order (their jitter),
+so a torque one period old is no loss. The interval that ends at the first lost frame
+still takes the held torque (at most half the torque's change over a period)."""
+
 PENDING_MAX_SAMPLES: Final = 1000
 """An unconfirmed lone slip holds at most this many rule-1 samples, then counts as
 confirmed (10 s at 100 Hz; it bounds memory for any sample rate)."""
@@ -402,6 +414,13 @@ class Engine:
         self.observers: list[WheelObserver | None] = [None] * len(WHEELS)
         self.rules = [WheelRules(rules, band) for _ in WHEELS]
         self.torque_nm = [0.0] * len(WHEELS)
+        # when each wheel's torque was last sampled, and its sample period (a running
+        # mean of the intervals under TORQUE_GAP_S; 0: not known yet): a speed sample
+        # whose torque is older than TORQUE_STALE_PERIODS periods lost torque frames
+        self._torque_t = [-math.inf] * len(WHEELS)
+        self._torque_dt = [0.0] * len(WHEELS)
+        #: per wheel, speed samples whose torque was stale (no friction measured)
+        self.torque_stale_samples = [0] * len(WHEELS)
         self.t_last: list[float | None] = [None] * len(WHEELS)
         self.omega_last: list[float | None] = [None] * len(WHEELS)
         self.common_mode = False
@@ -436,6 +455,11 @@ class Engine:
         # the breakaway test: whether rule 1 judges the episode, theta_hat when it
         # opened, and the largest |x1_meas| of the last breakaway_window_s (two buckets)
         self._breakaway_dtheta = float(rules.breakaway_dtheta_min)
+        # a reading's relative error (slide_error, e): two readings of one theta lie
+        # within a factor (1 + e) / (1 - e) of each other, so a step of less grip must
+        # be 2 e / (1 - e) of the reading it is measured from, at least
+        e = float(rules.slide_error)
+        self._step_rel = 2.0 * e / (1.0 - e) if 0.0 < e < 1.0 else 0.0
         self._bucket_s = 0.5 * float(rules.breakaway_window_s)
         #: per wheel, theta_hat when its current (or last) lone slip began
         self.slip_theta_hat = [self.theta0] * len(WHEELS)
@@ -579,6 +603,11 @@ class Engine:
             if tq is not None:
                 if abs(tq) <= TORQUE_MAX_NM:
                     self.torque_nm[i] = tq
+                    gap = t - self._torque_t[i]
+                    if 0.0 < gap < TORQUE_GAP_S:
+                        p = self._torque_dt[i]
+                        self._torque_dt[i] = gap if p == 0.0 else p + (gap - p) * 0.0625
+                    self._torque_t[i] = t
                 else:
                     self.anomalies["torque_invalid"] += 1
         events: list[FaultEvent] = []
@@ -905,7 +934,14 @@ class Engine:
             judge = False
             residual = 0.0
         else:
-            residual = obs.step(dt, omega, self.torque_nm[i], adapt, vref, slipping, rolling)
+            # the torque is this interval's, unless torque frames were lost: it is older
+            # than TORQUE_STALE_PERIODS of its periods
+            p = self._torque_dt[i]
+            fresh = p == 0.0 or t - self._torque_t[i] <= TORQUE_STALE_PERIODS * p
+            if not fresh:
+                self.torque_stale_samples[i] += 1
+            residual = obs.step(dt, omega, self.torque_nm[i], adapt, vref, slipping, rolling,
+                                fresh)
         # the largest |x1_meas| of the last breakaway_window_s: the maximum of this
         # bucket and the one before (so between a half and a whole window back)
         x1a = abs(obs.x1_meas)
@@ -1108,6 +1144,14 @@ class Engine:
         breakaway_drift_per_s (t - t_ref)``. False without a reference."""
         return self._ref_change(i, theta, t, 1.0) >= self._breakaway_dtheta
 
+    def _step_size(self, base: float) -> float:
+        """The smallest step of less grip above a reading ``base`` (the reference, or
+        the mate's reading): ``breakaway_dtheta_min``, or the two readings' relative
+        error, ``2 e / (1 - e) base`` with ``e = slide_error``, whichever is more."""
+        rel = self._step_rel * base
+        d = self._breakaway_dtheta
+        return rel if rel > d else d
+
     def _grip_gain(self, i: int, theta: float, t: float, size: float) -> bool:
         """Whether ``theta``, read at ``t``, shows more grip than wheel ``i``'s reference
         by ``size`` plus the drift allowance (``_grip_step`` the other way); False
@@ -1214,10 +1258,13 @@ class Engine:
         else:
             self._band_run[i] = 0
         if over >= d:  # a step
+            if over < self._step_size(self._grip_ref[i]):
+                return  # within the two readings' error: neither counts nor breaks the row
             # a wheel that loses grip disturbs its mate's readings too, both wheels of
             # an axle stepping at once is the axle's load or the road, and a low
             # reference of the wheel's own is no fault
-            if (not near or theta - th_m >= d) and not (near and self._grip_step(m, th_m, tm)):
+            if ((not near or theta - th_m >= self._step_size(th_m))
+                    and not (near and self._grip_step(m, th_m, tm))):
                 self._gain_run[i] = 0
                 self._step_run[i] += 1
                 n = self._step_n

@@ -73,9 +73,18 @@ rolls, and y_hat drifts by hundreds of rad/s. The measurements rule that out:
   equation ``J omega_dot = -r mu Fn - T``, i.e. ``mu = -(u_T + r omega_dot) /
   (alpha - g)`` (``alpha - g = r^2 Fn / J``), with ``omega_dot`` the finite
   difference of the last two samples and ``u_T`` the mean over the interval.
-  So ``x1_meas`` is that mu through the exact discretised lag (sigma2 vr,
-  below 1e-2, is left out). The lag matters: in an ABS re-apply ``|mu|`` reaches
-  1.1 on a dry road (the sigma1 zdot transient) while ``|x1|`` stays below 0.9.
+  So ``x1_meas`` is ``mu + sigma2 vr`` through the exact discretised lag, with
+  the slip the engine measures against its reference speed (``vr = v_ref - r
+  omega``; left out without a reference). The viscous term is below 1e-2 at the
+  slips of ABS (below 5 m/s), but a wheel spinning up on snow (40-150 m/s of slip at
+  a launch below the slip controller's speed) carries 0.07-0.28 of it, as much as
+  the bristle's own 0.13: taken for bristle friction it read a theta 25-45 % low,
+  the grip reference of two false breakaway-step alarms (docs/history.md, entry
+  13). The lag matters: in an ABS re-apply ``|mu|`` reaches 1.1 on a dry road (the
+  sigma1 zdot transient) while ``|x1|`` stays below 0.9.
+* **A lost torque frame measures nothing.** ``u_T`` is the torque over the
+  interval; when the engine holds a torque over lost frames (``torque_fresh``
+  False) ``x1_meas`` is held, and the next interval takes the torque at its end.
 * **x1 is bounded by the road.** ``|z| <= mu_s / (theta sigma0)`` is invariant for
   eq. (1) (Canudas de Wit et al., 1995), so ``|x1| <= mu_s / theta`` always, and a
   measured ``x1_meas`` proves ``theta <= mu_s / |x1_meas|``.
@@ -388,8 +397,8 @@ class WheelObserver:
     """
 
     __slots__ = (
-        "_u_prev", "_y_prev", "grip_bounds", "m", "mu_meas", "residual_rad_s", "theta_hat",
-        "x1", "x1_meas", "x2_m_s", "x3_m_s",
+        "_torque_held", "_u_prev", "_vr_prev", "_y_prev", "grip_bounds", "m", "mu_meas",
+        "residual_rad_s", "theta_hat", "x1", "x1_meas", "x2_m_s", "x3_m_s",
     )
 
     def __init__(self, model: ObserverModel, theta0: float, omega0_rad_s: float = 0.0) -> None:
@@ -404,6 +413,8 @@ class WheelObserver:
         self.grip_bounds = 0
         self._y_prev: float | None = None
         self._u_prev: float | None = None
+        self._vr_prev: float | None = None
+        self._torque_held = False
 
     def resync(self, omega_rad_s: float) -> None:
         """Restart x_hat from a measurement (after a gap); theta_hat is kept."""
@@ -413,7 +424,7 @@ class WheelObserver:
         self.residual_rad_s = 0.0
         self.x1_meas = 0.0
         self.mu_meas = 0.0
-        self._y_prev = self._u_prev = None
+        self._y_prev = self._u_prev = self._vr_prev = None
 
     def step(
         self,
@@ -424,6 +435,7 @@ class WheelObserver:
         vref_m_s: float | None = None,
         slipping: bool = False,
         rolling: bool = False,
+        torque_fresh: bool = True,
     ) -> float:
         """Advance by ``dt_s`` to a sample (omega, T); returns the residual y - y_hat [rad/s].
 
@@ -433,6 +445,9 @@ class WheelObserver:
         ``slipping`` (the engine measures slip) selects the finer ``slip_substep_s``
         when it is set. ``rolling`` (the engine measures no slip) applies the
         rolling-grip bound to theta_hat before the interval is integrated.
+        ``torque_fresh`` False: the torque is a held value (a torque frame was lost),
+        so the interval measures no friction (``x1_meas`` is held, and the next
+        interval takes its torque from its own end only).
         """
         m = self.m
         x1, x2, x3, th = self.x1, self.x2_m_s, self.x3_m_s, self.theta_hat
@@ -452,7 +467,8 @@ class WheelObserver:
             y0, u0 = omega_rad_s, u
         dy, du = omega_rad_s - y0, u - u0
         if m.grip_tau_s > 0.0:
-            th = self._grip_bound(th, rolling, dt_s, omega_rad_s, u)
+            vr_meas = None if vref_m_s is None else vref_m_s - m.r_m * omega_rad_s
+            th = self._grip_bound(th, rolling, dt_s, omega_rad_s, u, vr_meas, torque_fresh)
         for j in range(n):
             # First-order hold between the previous and this sample: y at the end of
             # the sub-step, u at its middle (exact for a torque ramp).
@@ -467,19 +483,32 @@ class WheelObserver:
         return ye
 
     def _grip_bound(
-        self, th: float, rolling: bool, dt_s: float, omega_rad_s: float, u: float
+        self, th: float, rolling: bool, dt_s: float, omega_rad_s: float, u: float,
+        vr_m_s: float | None = None, fresh: bool = True,
     ) -> float:
         """Measure x1 (always) and apply the grip bound on theta_hat when it is on (see
-        the module doc); returns the new th."""
+        the module doc); returns the new th. ``vr_m_s``: the measured slip ``v_ref - r
+        omega`` at this sample (None: no reference speed, the viscous term is left out).
+        ``fresh`` False: the torque is held over a lost frame; nothing is measured."""
         m = self.m
         y0, u0 = self._y_prev, self._u_prev
-        if y0 is None or u0 is None:
+        vr0 = self._vr_prev
+        self._vr_prev = vr_m_s
+        held = self._torque_held
+        self._torque_held = not fresh
+        if y0 is None or u0 is None or not fresh:
             return th
+        if held:
+            u0 = u  # the interval began on a held torque: take the one at its end
         # mu from the wheel equation over the interval: -(u + r omega_dot) / (alpha - g)
         mu = -(0.5 * (u0 + u) + m.r_m * (omega_rad_s - y0) / dt_s) * m.inv_alpha_minus_g
-        # x1 = sigma0 z obeys tau1 x1' = mu - x1 exactly (tau1 = sigma1 / sigma0)
+        # x1 = sigma0 z obeys tau1 x1' = mu + sigma2 vr - x1 exactly (tau1 = sigma1 /
+        # sigma0; eqs. 1-2: mu = x1 + sigma1 zdot - sigma2 vr), vr over the interval
+        drive = mu
+        if vr_m_s is not None:
+            drive += m.sigma2 * (vr_m_s if vr0 is None else 0.5 * (vr0 + vr_m_s))
         a = 1.0 - math.exp(-dt_s / m.grip_tau_s)
-        x1 = self.x1_meas + a * (mu - self.x1_meas)
+        x1 = self.x1_meas + a * (drive - self.x1_meas)
         self.x1_meas = x1
         self.mu_meas = mu
         lim = abs(x1)
