@@ -260,6 +260,10 @@ class Replayer:
             # ... and its samples held as implausible (neither adapted nor judged)
             "sensor_held_samples": {w: self.engine.sensor_held_samples[i]
                                     for i, w in enumerate(WHEELS)},
+            # speed samples whose torque was older than 1.5 of its periods (torque frames
+            # lost): the friction of those intervals was not measured
+            "torque_stale_samples": {w: self.engine.torque_stale_samples[i]
+                                     for i, w in enumerate(WHEELS)},
             "duration_s": round(t1 - t0, 6),
             "alarms": alarms,
             # of the jump alarms, those the breakaway step raised (not rule 1's residual)
