@@ -7,9 +7,12 @@ description: >
   min_speed_m_s; the engine can first read them when the car passes it, deep in the
   slide. The car then cruises at
   15 m/s, brakes to 5 m/s at about 3 m/s^2 from 20 s (ABS on every wheel), pulls away
-  again and brakes to a stop from 36 s. Nothing may be raised: a slide's friction is
-  an upper bound of theta like any reading, once its viscous share
-  sigma2 vr (0.1-0.28 at such slips) is not taken for bristle friction.
+  again and brakes to a stop from 36 s. The front wheels are excited (slip by more than
+  0.5 m/s, in turn with gaps under 1 s) from 2.1 s to 16.9 s, from 20.1 s to 24.3 s and
+  from 26.2 s to 41.9 s, the rear wheels from 20.3 s to 23.8 s and from 37.1 s to 41.6 s:
+  vehicle events throughout, no wheel slips alone. Nothing may be raised: a slide's
+  friction is an upper bound of theta like any reading, once its viscous share sigma2 vr
+  (0.1-0.28 at such slips) is not taken for bristle friction.
 duration_s: 45
 seed: 5
 vehicle: passenger-car
