@@ -97,7 +97,15 @@ residual. So:
   wheels stepping together (0.8 and 1.0 in a wet stop) is the axle, not a tire; and
   only if the wheel reads ``breakaway_dtheta_min`` less grip than its mate's latest
   reading too (a healthy rear wheel whose reference was one low reading, 3.3 on snow,
-  read 4.3-4.4 like its mate for 1.4 s);
+  read 4.3-4.4 like its mate for 1.4 s). Both steps must also exceed the two
+  readings' relative error: a reading is ``theta (1 + e)`` with ``|e| <=
+  slide_error`` (0.1), so two of one theta lie within ``(1 + e) / (1 - e)`` of each
+  other, and a step counts only beyond ``2 e / (1 - e)`` (22 %) of the reading it is
+  measured from (:meth:`_step_size`; it exceeds 0.75 above theta 3.4, on snow). A
+  reading between ``breakaway_dtheta_min`` and that is within the error of a step: it
+  neither counts, nor breaks the row, nor becomes the reference (measured: healthy
+  ABS readings on snow scatter 0.93-1.20 of theta, 1 % and 99 %; 4.69 and 4.77
+  against a reference of 3.91, true 4.03, were a false alarm of seed 20261223);
 * the breakaway band (not in the paper; rule 2 on the readings):
   ``breakaway_band_readings`` readings of a wheel in a row at least
   ``breakaway_dtheta_min`` above the band (``theta_bar + dtheta_max``) raise
@@ -122,6 +130,10 @@ residual. So:
   ``theta_max``: a tire that loses grip on snow reads 5.5-6.5;
 * the slide test (not in the paper; "The first slip" below) judges a lone slip at
   that slip, against what the wheel carried while it rolled;
+* a speed sample whose torque is older than ``TORQUE_STALE_PERIODS`` (1.5) torque
+  periods (torque frames lost) measures no friction (``torque_stale_samples``): the
+  brake torque held over an ABS release adds to the wheel's re-acceleration and reads
+  as grip it does not have;
 * while a wheel slips its observer integrates with ``slip_substep_s`` steps;
 * rule 1 uses the residual against the axle mate's (``differential_residual``),
   so a bias both wheels of an axle share cancels;
@@ -1218,7 +1230,11 @@ class Engine:
           the slip read went the way the wheel's torque pushes it (a slip against
           the torque is the reference speed's error, no breakaway). A step does not
           become the reference; one that does not count neither counts nor breaks
-          the row.
+          the row. Both differences (to the reference beyond drift, to the mate's
+          reading) must also exceed the readings' relative error
+          (:meth:`_step_size`); a reading ``breakaway_dtheta_min`` above the
+          reference but within that error is left alone: no count, no break, no
+          reference.
         * A step of more grip (``_grip_gain``), as large as a step raised at once
           (``breakaway_step_at_once_dtheta``, at least ``breakaway_dtheta_min``),
           counts only against a mate reading within ``common_mode_hold_s``, taken
