@@ -568,6 +568,9 @@ class Engine:
         # mu = -u J / (r^2 Fn): the observer's wheel equation)
         mu_per_nm = abs(model.u_per_torque * model.inv_alpha_minus_g)
         self._slip_torque_nm = SENSOR_SLIP_MU_MIN / mu_per_nm if mu_per_nm > 0 else 0.0
+        # whether the car brakes (1) or drives (-1): the sign of the wheels' torque sum
+        # when it last was at least that torque (0: no such torque yet)
+        self._torque_sign = 0.0
         self._implausible = [False] * len(WHEELS)
         self.sensor_bad = [False] * len(WHEELS)
         self._n_sensor_bad = 0
@@ -681,6 +684,22 @@ class Engine:
                 n_recent += 1
         return n_recent >= self._common_mode_wheels
 
+    def _event_sign(self) -> float:
+        """1 if the car brakes, -1 if it drives: the sign of the wheels' torque sum when
+        it last was at least the torque that locks or spins a wheel (``SENSOR_SLIP_MU_MIN``
+        of friction's worth; 0 before any). A sum below that is no direction: torque
+        noise around an ABS or TCS release, on a launch of wheels spun up after the TCS
+        cut the drive, flipped the event reference between the fastest and the slowest
+        wheel from one sample to the next."""
+        tq = self.torque_nm
+        tsum = tq[0] + tq[1] + tq[2] + tq[3]
+        lim = self._slip_torque_nm
+        if tsum != 0.0 and tsum >= lim:
+            self._torque_sign = 1.0
+        elif tsum != 0.0 and tsum <= -lim:
+            self._torque_sign = -1.0
+        return self._torque_sign
+
     def _sensor_test(self, i: int, t: float, omega: float, in_event: bool) -> bool:
         """The plausibility of wheel ``i``'s speed sample ``omega`` at ``t`` (module doc,
         "Wheel-speed sensors"; ``in_event``: a vehicle event holds): updates its
@@ -704,12 +723,12 @@ class Engine:
             return self._implausible[i] or bad[i]  # nothing to compare with
         ref = med = total - lo - hi if n == 3 else 0.5 * total
         tq = self.torque_nm
-        tsum = tq[0] + tq[1] + tq[2] + tq[3]
-        if in_event and tsum != 0.0:
+        sign = self._event_sign()
+        if in_event and sign != 0.0:
             # in a vehicle event the median is no reference (two driven wheels spinning
             # put it at their speed): the wheel nearest the car's speed is, as for the
             # reference speed (module doc)
-            ref = hi if tsum > 0.0 else lo
+            ref = hi if sign > 0.0 else lo
         r = self.model.r_m
         moved = 0.0  # the change since the wheel's last other value (0: none)
         prev = self._held_omega[i]
@@ -809,9 +828,8 @@ class Engine:
             n_live = 1
             total = lo = hi = omega
         ref = (total - lo - hi) / (n_live - 2) if n_live >= 3 else total / n_live
-        tq = self.torque_nm
-        tsum = tq[0] + tq[1] + tq[2] + tq[3]  # > 0: the car brakes; 0: no torque signal
-        if n_live >= 3 and tsum != 0.0:
+        sign = self._event_sign()  # 1: the car brakes, -1: it drives; 0: no torque yet
+        if n_live >= 3 and sign != 0.0:
             # In a vehicle event the median is no reference: with two wheels in an ABS
             # cycle it is the mean of a slipping and a rolling one. A braked wheel turns
             # no faster than the vehicle (r omega <= v) and a driven one no slower, so
@@ -819,8 +837,11 @@ class Engine:
             # the one nearest the vehicle's speed (ABS and TCS cycle the wheels out of
             # phase: one is always near it). The event is the one of the samples before
             # (the common-mode count below needs this reference to update the slips).
+            # Between torques (an ABS or TCS release, the driver off both pedals) the car
+            # brakes or drives as it last did: wheels still slow from a brake or fast
+            # from a spin are on their way back to its speed.
             if in_event:
-                ref = hi if tsum > 0.0 else lo
+                ref = hi if sign > 0.0 else lo
         r = self.model.r_m
         thr = self._slip_thr_m_s
         moving = r * ref >= self._min_speed_m_s  # near standstill nothing is judged
