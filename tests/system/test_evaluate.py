@@ -67,10 +67,12 @@ def test_demo_jump_under_braking_is_observable_and_detected_on_fl(
     (row,) = run_drives(EvalContext(cfg, gains, SPEC), [_demo_drive(20.0)])
     f, s = row["fault"], row["score"]
     assert f["observable"] and f["wheel"] == "FL"
-    # the ABS stop at 10 s moves every wheel together (no slip against the median, no
-    # learning); the brake pulse on FL alone at 1 s (healthy tire) arms rule 1 without
-    # an alarm, so the jump is judged from its first slip
-    assert f["armed_at_onset"] and f["learned_s_at_onset"] >= 0.3
+    # the brake pulse on FL alone at 1 s (healthy tire) learns 0.22 s without an alarm,
+    # the ABS stop at 10 s about 0.08 s more (its cycles, against the fastest wheel):
+    # rule 1's arming (rules.arm_learning_s 0.3) is at the margin. (A release's torque
+    # noise once took the car for driving and FL, rolling back up, for a slip: one
+    # sample more, 0.309.) The jump is judged at its first slip either way
+    assert f["learned_s_at_onset"] == pytest.approx(0.30, abs=0.015)
     assert 20.0 <= f["first_excited_s"] <= 20.1
     assert s["detected"] and 0.0 < s["latency_s"] <= 0.6
     assert s["wrong_wheels"] == [] and not s["early_alarm"]

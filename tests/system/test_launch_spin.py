@@ -14,7 +14,9 @@ slip, theta), not against the engine:
   (``rules.slide_error``): the bristle bound ``|x1| <= mu_s / theta``. Without the
   viscous share the first reading was 2.2 against a true 4.0: the grip reference of
   two false breakaway-step alarms of seed 20261223 (drives none-14.6 and none-45.3,
-  city, snow).
+  city, snow);
+* and no wheel, all of whose sensors are good, is held as implausible while the fronts
+  spin down with no torque on any wheel.
 """
 
 from __future__ import annotations
@@ -90,5 +92,17 @@ def test_every_grip_reading_is_an_upper_bound_of_the_roads_theta(replay) -> None
     worst = min(r / tr for _t, _i, r, tr in rows if r <= cfg.rules.breakaway_theta_max)
     assert worst >= 1.0 - eps, rows[:6]
     # the slide was read (the first reading, once the engine saw the car move)
-    assert rows[0][0] < 4.0
+    assert rows[0][0] < 4.5  # (the fronts spin down until about 5 s)
     assert sum(eng.alarms.values()) == 0
+
+
+def test_no_good_sensor_is_held_as_implausible_after_the_spin(replay) -> None:
+    """After the TCS cut the drive (3.4 s) no wheel carries more than torque noise while
+    the fronts spin down from 150 m/s: the car still drives, so the slowest wheel is
+    nearest its speed. Taking the direction from the noise's sign made the fastest,
+    spinning wheel the reference now and then, and the rolling rears read 83 % off it:
+    held as implausible (2 samples each here; 887 in 16 healthy city drives of seed
+    20261224)."""
+    eng, _spin, _rows = replay
+    assert eng.sensor_held_samples == [0, 0, 0, 0]
+    assert eng.sensor_faults == [0, 0, 0, 0]
