@@ -644,6 +644,7 @@ class Engine:
                 accepted |= (1 << i) | (status << (4 + i))
         if accepted == 0:
             return events
+        self._update_event_sign()  # (once per frame: the torques are the frame's now)
         for i in range(4):
             if accepted & (1 << i):
                 om = omegas[i]
@@ -684,13 +685,13 @@ class Engine:
                 n_recent += 1
         return n_recent >= self._common_mode_wheels
 
-    def _event_sign(self) -> float:
-        """1 if the car brakes, -1 if it drives: the sign of the wheels' torque sum when
-        it last was at least the torque that locks or spins a wheel (``SENSOR_SLIP_MU_MIN``
-        of friction's worth; 0 before any). A sum below that is no direction: torque
-        noise around an ABS or TCS release, on a launch of wheels spun up after the TCS
-        cut the drive, flipped the event reference between the fastest and the slowest
-        wheel from one sample to the next."""
+    def _update_event_sign(self) -> None:
+        """``_torque_sign``: 1 if the car brakes, -1 if it drives: the sign of the wheels'
+        torque sum when it last was at least the torque that locks or spins a wheel
+        (``SENSOR_SLIP_MU_MIN`` of friction's worth; 0 before any). A sum below that is
+        no direction: torque noise around an ABS or TCS release, on a launch of wheels
+        spun up after the TCS cut the drive, flipped the event reference between the
+        fastest and the slowest wheel from one sample to the next."""
         tq = self.torque_nm
         tsum = tq[0] + tq[1] + tq[2] + tq[3]
         lim = self._slip_torque_nm
@@ -698,7 +699,6 @@ class Engine:
             self._torque_sign = 1.0
         elif tsum != 0.0 and tsum <= -lim:
             self._torque_sign = -1.0
-        return self._torque_sign
 
     def _sensor_test(self, i: int, t: float, omega: float, in_event: bool) -> bool:
         """The plausibility of wheel ``i``'s speed sample ``omega`` at ``t`` (module doc,
@@ -723,7 +723,7 @@ class Engine:
             return self._implausible[i] or bad[i]  # nothing to compare with
         ref = med = total - lo - hi if n == 3 else 0.5 * total
         tq = self.torque_nm
-        sign = self._event_sign()
+        sign = self._torque_sign
         if in_event and sign != 0.0:
             # in a vehicle event the median is no reference (two driven wheels spinning
             # put it at their speed): the wheel nearest the car's speed is, as for the
@@ -828,7 +828,7 @@ class Engine:
             n_live = 1
             total = lo = hi = omega
         ref = (total - lo - hi) / (n_live - 2) if n_live >= 3 else total / n_live
-        sign = self._event_sign()  # 1: the car brakes, -1: it drives; 0: no torque yet
+        sign = self._torque_sign  # 1: the car brakes, -1: it drives; 0: no torque yet
         if n_live >= 3 and sign != 0.0:
             # In a vehicle event the median is no reference: with two wheels in an ABS
             # cycle it is the mean of a slipping and a rolling one. A braked wheel turns
