@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import math
+from collections.abc import Callable, Sequence
+from typing import Literal
 
 import numpy as np
 import pytest
@@ -16,6 +19,7 @@ from tfdaemon.core.params import GRAVITY_M_S2, PASSENGER_CAR, ModelParams
 from tfdaemon.core.types import WheelInputs
 from tfdaemon.sim.plant import (
     Drive,
+    DriverSpec,
     IntegratorOptions,
     PlantCase,
     SensorSpec,
@@ -27,17 +31,22 @@ from tfdaemon.sim.plant import (
     simulate_batch,
 )
 from tfdaemon.sim.profiles import (
+    SPEED_FACTOR_TOL,
     Hold,
     Jump,
+    PathSpec,
     PiecewiseLinear,
+    ProfileError,
     Pulse,
     Ramp,
     RoadVariation,
     Step,
     ThetaSpec,
+    Turn,
     first_exit,
     road_profile,
     segments,
+    wheel_speed_factors,
 )
 
 CAR = PASSENGER_CAR
@@ -79,37 +88,50 @@ _W0 = (_V0 + 1.0) / R
 _D = 1.5
 
 
-def _reference() -> tuple[np.ndarray, np.ndarray]:
+def _solve_reference(
+    tq: tuple[PL, ...], th: tuple[PL, ...], k_of_t: Callable[[float], np.ndarray],
+    y0: np.ndarray, duration: float, extra_knots: Sequence[float] = (),
+) -> tuple[np.ndarray, np.ndarray]:
+    """An independent scalar right-hand side (vr_i = k_i(t) v - r omega_i, m vdot =
+    sum k_i F_i - sigma_v m g v) integrated by LSODA piecewise between the input knots,
+    on the 1 kHz truth grid: columns v, omega (4), z (4)."""
     tire, veh = CAR.tire, CAR.vehicle
     m, J, sv = veh.mass_kg, veh.wheel_inertia_kg_m2, veh.sigma_v
     fn = m * GRAVITY_M_S2 / 4
 
     def f(t: float, y: np.ndarray) -> np.ndarray:
         v, om, z = y[0], y[1:5], y[5:9]
+        k = k_of_t(t)
         dv = -sv * GRAVITY_M_S2 * v
         dom, dz = np.empty(4), np.empty(4)
         for i in range(4):
-            vr = v - R * om[i]
-            zd = -vr - float(_TH[i](t)) * tire.sigma0_per_m * abs(vr) / stribeck_g(tire, vr) * z[i]
+            vr = k[i] * v - R * om[i]
+            zd = -vr - float(th[i](t)) * tire.sigma0_per_m * abs(vr) / stribeck_g(tire, vr) * z[i]
             mu = tire.sigma0_per_m * z[i] + tire.sigma1_s_per_m * zd - tire.sigma2_s_per_m * vr
             dz[i] = zd
-            dom[i] = (-R * mu * fn - float(_TQ[i](t))) / J
-            dv += mu * fn / m
+            dom[i] = (-R * mu * fn - float(tq[i](t))) / J
+            dv += k[i] * mu * fn / m
         return np.concatenate([[dv], dom, dz])
 
-    knots = np.unique(np.concatenate([p.breakpoints() for p in _TQ + _TH] + [np.array([0, _D])]))
-    knots = knots[knots <= _D]
-    tt = np.arange(0, round(_D * 1000) + 1) / 1000.0
+    knots = np.unique(np.concatenate([p.breakpoints() for p in tq + th]
+                                     + [np.array([0, duration, *extra_knots])]))
+    knots = knots[knots <= duration]
+    tt = np.arange(0, round(duration * 1000) + 1) / 1000.0
     out = np.empty((tt.size, 9))
-    y = np.concatenate([[_V0], [_W0, _V0 / R, _V0 / R, _V0 / R], np.zeros(4)])
+    y = y0
     for a, b in itertools.pairwise(knots):
-        sel = (tt >= a) & ((tt < b) if b < _D else (tt <= b))
+        sel = (tt >= a) & ((tt < b) if b < duration else (tt <= b))
         grid = np.concatenate([tt[sel], [b]]) if tt[sel].size == 0 or tt[sel][-1] != b else tt[sel]
         sol = solve_ivp(f, (a, b), y, method="LSODA", rtol=1e-9, atol=1e-12, t_eval=grid)
         assert sol.success
         out[sel] = sol.y.T[: sel.sum()]
         y = sol.y[:, -1]
     return tt, out
+
+
+def _reference() -> tuple[np.ndarray, np.ndarray]:
+    y0 = np.concatenate([[_V0], [_W0, _V0 / R, _V0 / R, _V0 / R], np.zeros(4)])
+    return _solve_reference(_TQ, _TH, lambda t: np.ones(4), y0, _D)
 
 
 @pytest.fixture(scope="module")
@@ -169,6 +191,258 @@ def test_engines_agree() -> None:
         assert np.allclose(a.truth.omega_rad_s, d.truth.omega_rad_s, atol=1e-5)
         assert np.allclose(a.truth.v_m_s, d.truth.v_m_s, atol=1e-6)
     assert np.array_equal(a.speed.t_s, c.speed.t_s)
+
+
+# The same manoeuvre at 8 m/s in a left turn: the curvature of the rear axle centre's
+# path ramps to 1/12 m over 0.2-0.8 s, holds and ramps back over 1.8-2.4 s. FL (the
+# inner front wheel) spins, the others brake and stay stuck, each at its own ground
+# speed. The reference has its own exact kinematics (no PathSpec, no piecewise-linear k).
+_TURN = Turn(at_s=0.2, duration_s=2.2, radius_m=12.0, direction="left", ramp_s=0.6)
+_TURN_KINKS = (0.2, 0.8, 1.8, 2.4)
+_TV0 = 8.0
+_TD = 2.5
+
+
+def _k_exact(t: float, track: float = 1.55, wheelbase: float = 2.7) -> np.ndarray:
+    ramp = min((t - _TURN.at_s) / _TURN.ramp_s, (_TURN.at_s + _TURN.duration_s - t) / _TURN.ramp_s)
+    kappa = min(max(ramp, 0.0), 1.0) / _TURN.radius_m
+    u, y = kappa * track / 2, kappa * wheelbase
+    return np.array([math.hypot(1 - u, y), math.hypot(1 + u, y), 1 - u, 1 + u])
+
+
+def _turn_case() -> PlantCase:
+    th = (ThetaSpec(_TH[0]), ThetaSpec(_TH[1]), ThetaSpec(_TH[2]), ThetaSpec(_TH[3]))
+    w0 = (_TV0 + 1.0) / R
+    return PlantCase(CAR, _TD, _TV0, th, torque_nm=_TQ,
+                     omega0_rad_s=(w0, _TV0 / R, _TV0 / R, _TV0 / R), path=PathSpec((_TURN,)))
+
+
+@pytest.fixture(scope="module")
+def turn_reference() -> tuple[np.ndarray, np.ndarray]:
+    w0 = (_TV0 + 1.0) / R
+    y0 = np.concatenate([[_TV0], [w0, _TV0 / R, _TV0 / R, _TV0 / R], np.zeros(4)])
+    return _solve_reference(_TQ, _TH, _k_exact, y0, _TD, _TURN_KINKS)
+
+
+@pytest.mark.parametrize("engine", ["python", "numpy"])
+def test_turn_matches_solve_ivp_with_documented_tolerance(
+    turn_reference: Ref, engine: Literal["python", "numpy"]
+) -> None:
+    """Default options (rtol 1e-5), both engines: |dv| <= 5e-5 m/s; |d omega| <= 5e-3
+    rad/s on the sliding wheel and <= 3e-3 rad/s on the stuck ones, <= 5e-4 rad/s away
+    from the curvature's kinks (a kink of k_i excites a 0.6 ms transient of the wheel's
+    stiff mode, about k_i' v / (r 1790) = 1.6e-3 rad/s at 2.4 s, that the L-stable
+    step goes over, as at a torque kink); |d z| sigma0 <= 1e-4. The piecewise-linear
+    k_i (within 1e-5 of the formula) is part of the error."""
+    d = simulate(_turn_case(), IntegratorOptions(engine=engine))
+    tt, out = turn_reference
+    ev, ew, ez = _errors(d, turn_reference)
+    tr = d.truth
+    assert abs(tr.vr_m_s[-1, 0]) > 30  # FL really slides
+    assert np.abs(tr.vr_m_s[:, 1:]).max() < 0.05  # the others are stuck
+    assert np.allclose(tr.speed_factor, np.array([_k_exact(t) for t in tt]), atol=SPEED_FACTOR_TOL)
+    assert ev <= 5e-5
+    assert ew[0] <= 5e-3
+    assert np.all(ew[1:] <= 3e-3)
+    away = np.all(np.abs(tt[:, None] - np.asarray(_TURN_KINKS)[None, :]) > 0.01, axis=1)
+    assert np.abs(tr.omega_rad_s[away, 1:] - out[away, 2:5]).max() <= 5e-4
+    assert np.all(ez <= 1e-4)
+
+
+def test_turn_error_shrinks_with_tolerance(turn_reference: Ref) -> None:
+    tight = IntegratorOptions(rtol=1e-6, atol_z_m=1e-8, atol_omega_rad_s=1e-5, atol_v_m_s=1e-6)
+    e_def = _errors(simulate(_turn_case()), turn_reference)
+    e_tight = _errors(simulate(_turn_case(), tight), turn_reference)
+    assert e_tight[0] < e_def[0] / 2
+    assert np.all(e_tight[1] < e_def[1] / 3)
+
+
+def test_engines_agree_in_a_turn() -> None:
+    case = _turn_case()
+    a = simulate(case, IntegratorOptions(engine="python"))
+    b = simulate_batch([case, dataclasses.replace(case, path=None)],
+                       IntegratorOptions(engine="numpy"))[0]
+    assert np.allclose(a.truth.omega_rad_s, b.truth.omega_rad_s, atol=1e-5)
+    assert np.allclose(a.truth.v_m_s, b.truth.v_m_s, atol=1e-6)
+    assert np.array_equal(a.truth.speed_factor, b.truth.speed_factor)
+
+
+# ---------------------------------------------------------------------------
+# Curves
+# ---------------------------------------------------------------------------
+
+
+def test_steady_coasting_turn_rolls_every_wheel_at_its_ground_speed() -> None:
+    """No torque, no rolling resistance, a 10 m left turn at 8 m/s: in the held part of
+    the curve every wheel rolls at its kinematic speed (r omega_i = k_i v, true slip
+    about 0), the outer front wheel turns faster than the inner rear one by the
+    geometric factor, and the kinetic energy of body and wheels is kept (the wheels
+    speed up and slow down through their own friction, which does work at k_i v)."""
+    turn = Turn(at_s=1.0, duration_s=6.0, radius_m=10.0, direction="left", ramp_s=1.5)
+    case = PlantCase(no_sigma_v(), 8.0, 8.0, const_theta(1.0), torque_nm=torque4(PL.constant(0.0)),
+                     path=PathSpec((turn,)))
+    d = simulate(case, IntegratorOptions(truth_rate_hz=100))
+    tr = d.truth
+    assert np.allclose(tr.omega_rad_s[0], 8.0 / R)  # free rolling straight at the start
+    hold = (tr.t_s > 3.0) & (tr.t_s < 5.5)
+    u, y = 1.55 / 2 / 10.0, 2.7 / 10.0
+    k = np.array([math.hypot(1 - u, y), math.hypot(1 + u, y), 1 - u, 1 + u])
+    assert np.allclose(tr.speed_factor[hold], k, atol=SPEED_FACTOR_TOL)
+    assert np.allclose(R * tr.omega_rad_s[hold], k * tr.v_m_s[hold, None], rtol=1e-5)
+    assert np.abs(tr.vr_m_s[hold]).max() < 1e-4
+    assert np.abs(tr.vr_m_s).max() < 2e-3  # also while the curvature ramps
+    ratio = tr.omega_rad_s[hold, 1] / tr.omega_rad_s[hold, 2]  # outer front / inner rear
+    assert np.allclose(ratio, math.hypot(1 + u, y) / (1 - u), rtol=1e-5)
+    assert ratio.min() > 1.18  # 18 % apart, while neither slips
+    m, J = CAR.vehicle.mass_kg, CAR.vehicle.wheel_inertia_kg_m2
+    energy = 0.5 * m * tr.v_m_s**2 + 0.5 * J * (tr.omega_rad_s**2).sum(axis=1)
+    assert np.abs(energy / energy[0] - 1).max() < 1e-6  # sum F_i instead of sum k_i F_i: 2e-4
+    assert np.allclose(tr.omega_rad_s[-1], tr.v_m_s[-1] / R, rtol=1e-5)  # straight again
+
+
+class _InACurve(PathSpec):
+    """A drive that starts in a held 15 m right curve (a Turn always ramps from 0)."""
+
+    def speed_factors(self, duration_s: float) -> tuple[PL, PL, PL, PL]:
+        k = [PL.constant(float(x)) for x in wheel_speed_factors(-1 / 15, self.track_m,
+                                                                 self.wheelbase_m)]
+        return (k[0], k[1], k[2], k[3])
+
+
+def test_free_rolling_start_in_a_curve() -> None:
+    """Without omega0 the wheels start rolling free at their own ground speed k_i(0) v0
+    (the right wheels inner in a right curve), so nothing slips, not even at the start."""
+    case = PlantCase(no_sigma_v(), 2.0, 10.0, const_theta(1.0),
+                     torque_nm=torque4(PL.constant(0.0)), path=_InACurve())
+    tr = simulate(case).truth
+    k = np.asarray(wheel_speed_factors(-1 / 15, 1.55, 2.7))
+    assert np.allclose(tr.speed_factor, k)
+    assert np.allclose(R * tr.omega_rad_s[0], k * 10.0)
+    om = tr.omega_rad_s[0]
+    assert om[1] < om[0] and om[3] < om[2]
+    assert np.abs(tr.vr_m_s).max() < 1e-9
+    assert abs(tr.v_m_s[-1] - 10.0) < 1e-9
+
+
+def test_slip_control_does_not_engage_in_a_steady_turn() -> None:
+    """The driver holds 6 m/s (front-wheel drive, torque on) through a 8 m junction turn
+    with ABS/TCS on: measured against the vehicle speed the outer front wheel would
+    "spin" by 15 %, past slip_release, but against its own ground speed it does not
+    slip, so the slip control neither releases nor even ticks faster: the drive is
+    bit for bit the one without slip control."""
+    turn = Turn(at_s=1.0, duration_s=6.0, radius_m=8.0, direction="left", ramp_s=1.5)
+    drv = DriverSpec(target_speed_m_s=PL.constant(6.0), driven_axle="front")
+    case = PlantCase(CAR, 8.0, 6.0, const_theta(1.0), driver=drv, path=PathSpec((turn,)),
+                     slip_control=SlipControl())
+    with_sc = simulate(case, IntegratorOptions(truth_rate_hz=100))
+    without = simulate(dataclasses.replace(case, slip_control=None),
+                       IntegratorOptions(truth_rate_hz=100))
+    tr = with_sc.truth
+    assert np.all(tr.torque_nm[tr.t_s > 0.5, :2] < -5.0)  # driving against rolling resistance
+    naive = (tr.v_m_s[:, None] - R * tr.omega_rad_s) / tr.v_m_s[:, None]
+    assert -naive[:, 1].min() > SlipControl().slip_release
+    assert np.abs(tr.vr_m_s / (tr.speed_factor * tr.v_m_s[:, None])).max() < 1e-3
+    assert with_sc.stats["steps"] == without.stats["steps"]
+    for f in ("omega_rad_s", "v_m_s", "torque_nm"):
+        assert np.array_equal(getattr(tr, f), getattr(without.truth, f)), f
+
+
+def test_a_path_without_turns_is_the_straight_road() -> None:
+    """PathSpec() (k = 1 everywhere, through the path code) gives the drive of
+    path=None exactly."""
+    for case in (_case(), _sensor_case(seed=3, noise_rad_s=0.02)):
+        a = simulate(case)
+        b = simulate(dataclasses.replace(case, path=PathSpec()))
+        assert np.array_equal(b.truth.speed_factor, np.ones_like(b.truth.omega_rad_s))
+        for f in ("v_m_s", "omega_rad_s", "vr_m_s", "z_m", "mu", "torque_nm", "speed_factor"):
+            assert np.array_equal(getattr(a.truth, f), getattr(b.truth, f)), f
+        assert np.array_equal(a.speed.omega_rad_s, b.speed.omega_rad_s)
+
+
+@pytest.mark.parametrize("direction", ["left", "right"])
+@pytest.mark.parametrize(("radius", "ramp", "track", "wheelbase"),
+                         [(3.0, 0.3, 1.55, 2.7), (8.0, 1.5, 1.55, 2.7), (15.0, 1.0, 1.7, 3.1),
+                          (60.0, 2.5, 1.45, 2.5)])
+def test_speed_factors_follow_the_exact_formula(
+    direction: str, radius: float, ramp: float, track: float, wheelbase: float
+) -> None:
+    """The piecewise-linear k_i(t) are within SPEED_FACTOR_TOL (1e-5) of the formula
+    everywhere (rear: exact), including a turn straight after another and a turn with
+    no hold (duration 2 ramp_s)."""
+    turns = (Turn(0.5, 2 * ramp + 1.0, radius, direction, ramp),  # type: ignore[arg-type]
+             Turn(2 * ramp + 1.5, 2 * ramp, radius, "left", ramp),
+             Turn(4 * ramp + 1.5, 2 * ramp + 0.3, 2 * radius, "right", ramp))
+    path = PathSpec(turns, track_m=track, wheelbase_m=wheelbase)
+    T = 6 * ramp + 3.0
+    kappa = path.curvature(T)
+    t = np.linspace(0.0, T, 200_001)
+    exact = wheel_speed_factors(kappa(t), track, wheelbase)
+    kf = path.speed_factors(T)
+    for i in range(4):
+        err = np.abs(kf[i](t) - exact[i]).max()
+        assert err < SPEED_FACTOR_TOL, (i, err)
+    assert np.abs(kf[2](t) - exact[2]).max() < 1e-12  # rear: exact with the curvature knots
+    sign = 1.0 if direction == "left" else -1.0
+    held = 0.5 + ramp + 0.5
+    assert float(kappa(held)) == pytest.approx(sign / radius)
+    u, y = sign * track / 2 / radius, wheelbase / radius
+    assert float(kf[0](held)) == pytest.approx(math.hypot(1 - u, y), abs=1e-12)
+    assert float(kf[3](held)) == pytest.approx(1 + u, abs=1e-12)
+    assert float(kappa(0.25)) == 0.0 and float(kf[1](T)) == pytest.approx(1.0)
+
+
+def test_curvature_ramps_hold_and_return() -> None:
+    path = PathSpec((Turn(2.0, 5.0, 10.0, "right", 1.0),))
+    kap = path.curvature(10.0)
+    assert [float(kap(t)) for t in (1.9, 2.5, 3.0, 5.0, 6.0, 6.5, 7.0, 9.0)] == pytest.approx(
+        [0.0, -0.05, -0.1, -0.1, -0.1, -0.05, 0.0, 0.0])
+    assert kap.steps() == []  # continuous
+    # a turn starting after the drive is left out; one running past its end is kept
+    late = PathSpec((Turn(2.0, 5.0, 10.0, "left"), Turn(8.0, 4.0, 10.0, "left")))
+    assert late.curvature(6.0).knot_times.max() == pytest.approx(7.0)
+    assert late.curvature(9.0).knot_times.max() == pytest.approx(12.0)
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda: Turn(-1.0, 3.0, 10.0, "left"), "at_s must be >= 0, got -1.0"),
+        (lambda: Turn(1.0, 1.5, 10.0, "left"), "duration_s must be >= 2 ramp_s = 2"),
+        (lambda: Turn(1.0, 3.0, 10.0, "left", ramp_s=0.0), "ramp_s must be > 0, got 0.0"),
+        (lambda: Turn(1.0, 3.0, 2.5, "left"), "radius_m must be >= 3 m, got 2.5"),
+        (lambda: Turn(1.0, 3.0, math.nan, "left"), "radius_m must be >= 3 m, got nan"),
+        (lambda: Turn(1.0, 3.0, 10.0, "up"),  # type: ignore[arg-type]
+         "direction must be left or right, got 'up'"),
+        (lambda: PathSpec(track_m=0.0), "track_m must be > 0, got 0.0"),
+        (lambda: PathSpec(wheelbase_m=-2.7), "wheelbase_m must be > 0, got -2.7"),
+        (lambda: PathSpec((Turn(1.0, 3.0, 3.0, "left"),), track_m=6.5),
+         "turns[0]: radius_m 3 m is not larger than half the track (track_m / 2 = 3.25 m)"),
+        (lambda: PathSpec((Turn(1.0, 3.0, 10.0, "left"), Turn(3.5, 3.0, 10.0, "right"))),
+         "turns[1]: starts at 3.5 s, before the previous turn ends (at_s + duration_s = 4 s)"),
+        (lambda: PathSpec((Turn(5.0, 3.0, 10.0, "left"), Turn(1.0, 3.0, 10.0, "right"))),
+         "turns must be in time order"),
+        (lambda: PathSpec(("left",)), "turns[0] must be a Turn"),  # type: ignore[arg-type]
+        (lambda: PathSpec(None),  # type: ignore[arg-type]
+         "turns must be a tuple of Turn, got None"),
+    ],
+)
+def test_path_validation_errors(make: Callable[[], object], message: str) -> None:
+    with pytest.raises(ProfileError) as ei:
+        make()
+    assert message in str(ei.value)
+
+
+def test_plant_case_path_type_and_touching_turns() -> None:
+    with pytest.raises(ValueError, match="path must be a PathSpec or None"):
+        PlantCase(CAR, 1.0, 10.0, const_theta(1.0), torque_nm=torque4(PL.constant(0.0)),
+                  path=(Turn(0.0, 2.0, 10.0, "left"),))  # type: ignore[arg-type]
+    # an S-bend: one turn starts where the other ends; a list is taken as a tuple
+    bends = [Turn(0.0, 2.0, 10.0, "left"), Turn(2.0, 2.0, 10.0, "right")]
+    s_bend = PathSpec(bends)  # type: ignore[arg-type]
+    assert isinstance(s_bend.turns, tuple)
+    kap = s_bend.curvature(4.0)
+    assert float(kap(2.0)) == 0.0 and float(kap(1.0)) == pytest.approx(0.1)
+    assert float(kap(3.0)) == pytest.approx(-0.1)
 
 
 # ---------------------------------------------------------------------------

@@ -13,6 +13,7 @@ import yaml
 from tfdaemon.core.types import WHEELS
 from tfdaemon.errors import ConfigError
 from tfdaemon.sim.plant import Drive
+from tfdaemon.sim.profiles import PathSpec, Turn, wheel_speed_factors
 from tfdaemon.sim.scenario import (
     SCENARIO_DIR,
     Scenario,
@@ -23,7 +24,8 @@ from tfdaemon.sim.scenario import (
     scenario_from_dict,
 )
 
-SHIPPED = ["brake-accel", "dry-wet-snow", "highway-1h", "paper-jump", "paper-shift"]
+SHIPPED = ["brake-accel", "city-junctions", "dry-wet-snow", "highway-1h", "paper-jump",
+           "paper-shift"]
 SLIP = 0.05  # |vr| [m/s] above which a wheel counts as slipping (excited)
 STUCK = 1e-3  # |vr| [m/s] below which a wheel counts as stuck
 
@@ -141,6 +143,76 @@ def test_scenario_error_is_a_config_error() -> None:
 def test_errors_name_the_key_path(change: dict[str, Any], expected: str) -> None:
     got = problems(doc(**change))
     assert any(expected in p for p in got), got
+
+
+def turn(**changes: Any) -> dict[str, Any]:
+    t: dict[str, Any] = {"at_s": 0.5, "duration_s": 1.0, "radius_m": 10, "direction": "left",
+                         "ramp_s": 0.4}
+    t.update(changes)
+    return t
+
+
+def test_path_section_loads() -> None:
+    sc = scenario_from_dict(doc(path={"track_m": 1.6, "turns": [
+        turn(), {"at_s": 1.5, "duration_s": 0.5, "radius_m": 3, "direction": "right",
+                 "ramp_s": 0.25}]}))
+    assert sc.case.path == PathSpec((Turn(0.5, 1.0, 10.0, "left", 0.4),
+                                     Turn(1.5, 0.5, 3.0, "right", 0.25)), track_m=1.6)
+    assert scenario_from_dict(doc()).case.path is None
+    assert scenario_from_dict(doc(path={"turns": []})).case.path == PathSpec()
+    plain = {k: v for k, v in turn(duration_s=2.0).items() if k != "ramp_s"}
+    p = scenario_from_dict(doc(path={"turns": [plain]})).case.path
+    assert p is not None and p.turns[0].ramp_s == 1.0  # the default ramp
+
+
+@pytest.mark.parametrize(
+    ("path", "expected"),
+    [
+        ([turn()], "x.yaml: path: must be a mapping, got a list"),
+        ({}, "x.yaml: path.turns: is required"),
+        ({"turns": "none"}, "x.yaml: path.turns: must be a list, got a string ('none')"),
+        ({"turns": [], "wheelbase": 2.7},
+         "x.yaml: path.wheelbase: unknown key (expected one of: track_m, wheelbase_m, turns)"),
+        ({"turns": [], "track_m": 0}, "x.yaml: path.track_m: must be > 0, got 0"),
+        ({"turns": [], "wheelbase_m": "long"},
+         "x.yaml: path.wheelbase_m: must be a number, got a string ('long')"),
+        ({"turns": [3]}, "x.yaml: path.turns[0]: must be a mapping, got int (3)"),
+        ({"turns": [{"at_s": 0.5, "radius_m": 10, "direction": "left"}]},
+         "x.yaml: path.turns[0].duration_s: is required"),
+        ({"turns": [turn(angle=90)]},
+         "x.yaml: path.turns[0].angle: unknown key (expected one of: at_s, duration_s, "
+         "radius_m, direction, ramp_s)"),
+        ({"turns": [turn(radius_m=2)]}, "x.yaml: path.turns[0].radius_m: must be >= 3, got 2"),
+        ({"turns": [turn(direction="up")]},
+         "x.yaml: path.turns[0].direction: must be one of left, right, got 'up'"),
+        ({"turns": [turn(at_s=-1)]}, "x.yaml: path.turns[0].at_s: must be >= 0, got -1"),
+        ({"turns": [turn(ramp_s=0)]}, "x.yaml: path.turns[0].ramp_s: must be > 0, got 0"),
+        ({"turns": [turn(ramp_s=0.6)]},
+         "x.yaml: path.turns[0]: duration_s must be >= 2 ramp_s = 1.2 (a ramp in and a ramp "
+         "out), got 1.0"),
+        ({"turns": [turn(at_s=2.0)]}, "x.yaml: path.turns[0].at_s: 2 is not before duration_s 2"),
+        ({"turns": [turn(), turn(at_s=1.2)]},
+         "x.yaml: path.turns[1]: starts at 1.2 s, before the previous turn ends (at_s + "
+         "duration_s = 1.5 s); turns must be in time order and must not overlap"),
+        ({"track_m": 7, "turns": [turn(radius_m=3)]},
+         "x.yaml: path.turns[0]: radius_m 3 m is not larger than half the track (track_m / 2 "
+         "= 3.5 m): the inner rear wheel would not roll forward"),
+    ],
+)
+def test_path_errors_name_the_key_path(path: Any, expected: str) -> None:
+    got = problems(doc(path=path))
+    assert expected in got, got
+
+
+def test_several_path_problems_at_once() -> None:
+    got = problems(doc(duration_s=0, path={"track_m": -1, "turns": [
+        turn(radius_m="tight"), turn(direction="straight"), turn(at_s=1.0)]}))
+    text = "\n".join(got)
+    assert "duration_s: must be > 0" in text
+    assert "path.track_m: must be > 0" in text
+    assert "path.turns[0].radius_m: must be a number" in text
+    assert "path.turns[1].direction: must be one of left, right" in text
+    assert len(got) == 4, got
 
 
 def test_missing_keys_are_all_reported() -> None:
@@ -344,6 +416,37 @@ def test_highway_full_hour() -> None:
     assert d.speed.t_s.size > 350_000
     assert np.abs(tr.vr_m_s).max() < 0.05
     assert d.stats["wall_s"] < 60.0
+
+
+def test_city_junctions_rolls_every_wheel_on_its_own_path() -> None:
+    """Fault-free and unexcited in tight turns: the wheel speeds differ by the curve's
+    geometry (up to 27 %, 0.75 m/s from the vehicle's speed), the true slip against each
+    wheel's own ground speed stays below 0.08 m/s; the junction exits have drive torque
+    on, and the bend is braked with the curvature held."""
+    sc = load_scenario("city-junctions")
+    assert sc.expect.fault_free and not sc.expect.excited
+    path = sc.case.path
+    assert path is not None and len(path.turns) == 8
+    assert min(t.radius_m for t in path.turns) == 8.0
+    tr = drive("city-junctions").truth
+    r = sc.params.vehicle.wheel_radius_m
+    # stuck: the micro-slip of torque changes only, as on a straight road (brake-accel)
+    assert np.abs(tr.vr_m_s).max() < 0.08
+    assert np.median(np.abs(tr.vr_m_s)) < 1e-4 and (np.abs(tr.vr_m_s) < 0.03).mean() > 0.98
+    assert np.abs(tr.v_m_s[:, None] - r * tr.omega_rad_s).max() > 0.7  # against the vehicle
+    j2 = window(tr, 28.0, 29.0)  # the R 8 m left junction, curvature held
+    u, y = 1.55 / 2 / 8.0, 2.7 / 8.0
+    _, k_fr, k_rl, _ = wheel_speed_factors(1 / 8.0, 1.55, 2.7)
+    assert np.allclose(tr.speed_factor[j2, 1], k_fr) and np.allclose(tr.speed_factor[j2, 2], k_rl)
+    ratio = tr.omega_rad_s[j2, 1] / tr.omega_rad_s[j2, 2]  # outer front / inner rear
+    # the geometric 1.27 (the driven FR's micro-slip after the 28 s speed knot: 1 %)
+    assert np.allclose(ratio, np.hypot(1 + u, y) / (1 - u), rtol=0.015)
+    assert ratio.min() > 1.25
+    for t_exit in (10.5, 29.5, 93.0, 107.0):  # accelerating out of each junction
+        assert np.all(tr.torque_nm[window(tr, t_exit, t_exit + 0.3), :2] < -100.0), t_exit
+    bend = window(tr, 70.3, 71.8)
+    assert np.all(tr.torque_nm[bend] > 100.0)
+    assert np.allclose(tr.speed_factor[bend, 2], 1 - 1.55 / 2 / 25.0)
 
 
 def test_speed_sensor_failures_read_zero_or_freeze_and_bad_ones_are_named() -> None:

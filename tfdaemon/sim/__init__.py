@@ -2,7 +2,7 @@
 
 - :mod:`tfdaemon.sim.plant`: the vehicle and wheel plant (its own integrator, independent
   code from the observer in :mod:`tfdaemon.core.observer`), sensor models;
-- :mod:`tfdaemon.sim.profiles`: torque, speed and theta profiles of a drive;
+- :mod:`tfdaemon.sim.profiles`: torque, speed and theta profiles of a drive, and its curves;
 - :mod:`tfdaemon.sim.scenario`: scenario YAML files -> validated :class:`Scenario` objects,
   the shipped library in ``tfdaemon/sim/scenarios/``;
 - :mod:`tfdaemon.sim.drive`: a simulated drive -> CAN frames through the configured DBC -> logs;

@@ -9,13 +9,33 @@ Physics (eqs. 1-5, sign conventions of ``paper-notes.md``)
 State: vehicle speed ``v`` [m/s], per wheel ``omega_i`` [rad/s] and bristle
 deflection ``z_i`` [m], wheels in the order FL, FR, RL, RR::
 
-    vr_i    = v - r omega_i                         (> 0 braking)
+    vr_i    = k_i(t) v - r omega_i                  (> 0 braking)
     zdot_i  = -vr_i - theta_i(t) sigma0 |vr_i| / g(vr_i) z_i
     mu_i    = sigma0 z_i + sigma1 zdot_i - sigma2 vr_i,     F_i = mu_i Fn,  Fn = m g / 4
-    m vdot  = sum_i F_i - sigma_v m g v
+    m vdot  = sum_i k_i(t) F_i - sigma_v m g v
     J omega_i_dot = -r F_i - T_i          (T_i brake torque: > 0 brakes, < 0 drives)
 
-With four equal wheels this is eq. (4)-(5): ``m vdot = 4F - sigma_v m g v``.
+On a straight road every speed factor ``k_i`` is 1 and with four equal wheels this is
+eq. (4)-(5): ``m vdot = 4F - sigma_v m g v``.
+
+Curves (:class:`~tfdaemon.sim.profiles.PathSpec`, ``PlantCase.path``): ``v`` is the
+speed of the rear axle centre along its path, and in a curve of curvature ``kappa``
+(> 0 left) wheel ``i``'s ground speed is ``k_i v`` by Ackermann kinematics without
+slip angles (the car turns about a point on its rear axle line; ``u = kappa track/2``)::
+
+    k_RL = 1 - u,   k_RR = 1 + u,   k_FL,FR = sqrt((1 -+ u)^2 + (kappa wheelbase)^2)
+
+so a free-rolling wheel turns at ``omega_i = k_i v / r`` (the initial free rolling
+too) and the slip the tire sees is ``vr_i`` above. Wheel ``i``'s force acts along its
+heading and does work at its ground speed ``k_i v``; with the body's kinetic energy
+taken as ``m v^2 / 2`` (yaw inertia neglected) that gives the ``m vdot`` line. The
+``k_i(t)`` are piecewise linear in time (exact for the rear wheels, within 1e-5 of the
+formula for the front ones; see :meth:`~tfdaemon.sim.profiles.PathSpec.speed_factors`),
+knots of the input like theta's. Not modelled: lateral load transfer (every wheel
+still carries ``m g / 4``), lateral tire forces and combined slip (the cornering force
+takes no share of the friction), steering dynamics (the curvature is prescribed), and
+the body's yaw inertia and side slip. The ABS/TCS slip is ``vr_i / (k_i v)``, the
+wheel's slip against its own ground speed. ``Truth.speed_factor`` records the ``k_i``.
 
 Physical limits (documented choices):
 
@@ -47,9 +67,12 @@ L-stability handles the stiff modes (the passenger car's eigenvalue near
 -1790 1/s and the bristle decay ``theta sigma0 |vr| / g`` that reaches 1e4 1/s
 when a wheel slides) at any step; an embedded first-order solution gives a local
 error estimate and the step adapts between ``h_min_s`` and ``h_max_s``. Steps stop
-exactly at every input knot (torque/theta kinks and steps) and controller tick.
-Dense output (cubic Hermite from states and derivatives at the step ends) gives
-the state at the exact sensor sampling instants and on the truth grid.
+exactly at every input knot (torque/theta/speed-factor kinks and steps) and
+controller tick. The speed factors also enter with their time derivative (ROS2 in
+its non-autonomous form), so a wheel following its moving ground speed on a
+curvature ramp costs no small steps (the notes above :class:`_Kernel`). Dense output
+(cubic Hermite from states and derivatives at the step ends) gives the state at the
+exact sensor sampling instants and on the truth grid.
 
 An L-stable method also damps *unstable* modes when ``h * rate >> 1`` (it would
 keep a wheel stuck whose friction limit has dropped below the demand), so the step
@@ -70,7 +93,8 @@ Per-wheel torque profiles (:class:`~tfdaemon.sim.profiles.PiecewiseLinear`), or 
 :class:`DriverSpec` (PI speed controller), optionally through :class:`SlipControl`
 (a simple ABS/TCS). Controllers run at a fixed period; the applied torque ramps
 linearly to each new command over one period (actuator with one period of delay),
-so it stays continuous. theta per wheel from :class:`~tfdaemon.sim.profiles.ThetaSpec`.
+so it stays continuous. theta per wheel from :class:`~tfdaemon.sim.profiles.ThetaSpec`;
+the road's curves from :class:`~tfdaemon.sim.profiles.PathSpec` (optional).
 
 Sensors (separate from the physics)
 -----------------------------------
@@ -100,7 +124,7 @@ import numpy.typing as npt
 
 from tfdaemon.core.params import GRAVITY_M_S2, ModelParams
 from tfdaemon.core.types import WHEELS, WheelInputs
-from tfdaemon.sim.profiles import PiecewiseLinear, ThetaSpec
+from tfdaemon.sim.profiles import PathSpec, PiecewiseLinear, ThetaSpec
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -153,7 +177,8 @@ class DriverSpec:
 class SlipControl:
     """A simple per-wheel ABS (braking) / TCS (driving) modulator.
 
-    Slip ``lambda = vr / v`` (active above ``min_speed_m_s``). In the direction of the
+    Slip ``lambda = vr / (k v)``, against the wheel's own ground speed ``k v`` in a
+    curve (active above ``min_speed_m_s`` of ``v``). In the direction of the
     commanded torque: slip above ``slip_release`` releases torque at
     ``release_rate_nm_s``; after a release the torque is held while slip is above
     ``slip_reapply`` and re-applied at ``apply_rate_nm_s`` below it, until it is back
@@ -332,8 +357,9 @@ class PlantCase:
         slip_control: optional ABS/TCS on top of either.
         sensor: sensor models.
         seed: seeds road variation and sensors.
-        omega0_rad_s: initial wheel speeds (default free rolling, v0 / r).
+        omega0_rad_s: initial wheel speeds (default free rolling, ``k_i(0) v0 / r``).
         z0_m: initial bristle deflections (default 0).
+        path: the road's curves (None: straight, every speed factor ``k_i`` is 1).
     """
 
     params: ModelParams
@@ -347,6 +373,7 @@ class PlantCase:
     seed: int = 0
     omega0_rad_s: tuple[float, float, float, float] | None = None
     z0_m: tuple[float, float, float, float] | None = None
+    path: PathSpec | None = None
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.duration_s) and self.duration_s > 0):
@@ -361,6 +388,8 @@ class PlantCase:
             raise ValueError("torque_nm needs 4 wheels")
         if self.seed < 0:
             raise ValueError("seed must be >= 0")
+        if self.path is not None and not isinstance(self.path, PathSpec):
+            raise ValueError(f"path must be a PathSpec or None, got {self.path!r}")
 
     @property
     def online_torque(self) -> bool:
@@ -397,7 +426,12 @@ class TorqueSamples:
 
 @dataclass(frozen=True)
 class Truth:
-    """The true state on a regular grid (``t_s`` (k,), per-wheel arrays (k, 4))."""
+    """The true state on a regular grid (``t_s`` (k,), per-wheel arrays (k, 4)).
+
+    ``vr_m_s`` is each wheel's slip against its own ground speed,
+    ``speed_factor * v - r omega`` (``speed_factor``: the ``k_i``, all 1 on a straight
+    road), so a wheel's true free-rolling reference speed is ``speed_factor * v``.
+    """
 
     t_s: FloatArray
     v_m_s: FloatArray
@@ -407,6 +441,7 @@ class Truth:
     theta: FloatArray
     mu: FloatArray
     torque_nm: FloatArray
+    speed_factor: FloatArray
 
 
 @dataclass(frozen=True)
@@ -511,13 +546,26 @@ def _mu_of(par: _Par, z: FloatArray, vr: FloatArray, theta: FloatArray) -> Float
 # ---------------------------------------------------------------------------
 #
 # Jacobian of f = (fz_i, fw_i, fv) with respect to (z_i, omega_i, v), using
-# d/d omega_i = -r d/d vr_i and d/d v = d/d vr:
+# d/d omega_i = -r d/d vr_i and d/d v = k_i d/d vr_i (vr_i = k_i v - r omega_i):
 #   a  = theta sigma0 |vr| / g,   a' = d a / d vr,   p = d fz / d vr = -1 - a' z
 #   mz = d mu / d z = sigma0 - sigma1 a,   mv = d mu / d vr = sigma1 p - sigma2
 #   wheel block [[-a, -r p], [-c mz, c r mv]] (c = r Fn / J), border column
-#   d(fz, fw)/dv = [p, -c mv], border row d fv/d(z_i, omega_i) = q [mz, -r mv]
-#   (q = Fn / m = g / 4) and d fv / dv = q sum(mv) - sigma_v g.
+#   d(fz, fw)/dv = k [p, -c mv], border row d fv/d(z_i, omega_i) = q k [mz, -r mv]
+#   (q = Fn / m = g / 4; fv = q sum(k mu) - sigma_v g v) and
+#   d fv / dv = q sum(k^2 mv) - sigma_v g. The speed factors k_i (``sf``, None on a
+#   straight road: all 1, and the arithmetic is the one without them) are inputs.
 # (I - gamma h J) is solved by a 2x2 inverse per wheel and a Schur complement in v.
+#
+# The time derivative the speed factors give f (their slope k' = ``sfd`` on the table
+# interval of the step; d vr_i / dt = k'_i v):
+#   ft = (p k' v, -c mv k' v, q sum(k' mu + k mv k' v)),
+# enters ROS2 as in its non-autonomous form (ROS2 on the autonomous system with t as a
+# state, whose Jacobian column for t is ft): (I - gamma h J) k1 = f + gamma h ft and
+# (I - gamma h J) k2 = f2 - 2 k1 - gamma h ft. A stiff mode whose equilibrium an input
+# moves (a wheel in a curve of growing curvature) is then followed exactly on a linear
+# ramp; without ft the error estimate stays O(1) there and the step falls to ~0.3 ms.
+# Torque and theta enter without it (their ramps cost steps too, but that is the
+# behaviour on a straight road and stays as it was).
 
 
 class _Kernel:
@@ -536,23 +584,26 @@ class _Kernel:
         sign, minimum_reduce, maximum_reduce = np.sign, np.minimum.reduce, np.maximum.reduce
 
         def rhs(
-            z: FloatArray, w: FloatArray, v: FloatArray, th: FloatArray, T: FloatArray
+            z: FloatArray, w: FloatArray, v: FloatArray, th: FloatArray, T: FloatArray,
+            sf: FloatArray | None,
         ) -> tuple[FloatArray, FloatArray, FloatArray]:
-            vr = v[:, None] - r * w
+            vr = (v[:, None] if sf is None else v[:, None] * sf) - r * w
             avr = fabs(vr)
             az = (th * s0) * avr / (muc + dmu * exp(-sqrt(avr * ivs))) * z
             fz = -vr - az
             mu = s0 * z - s1 * az - s12 * vr
             fw = negc * mu - invJ * T
             fw = where(w > 0.0, fw, maximum(fw, 0.0))
-            fv = q * (mu @ ones) - svg * v
+            fv = q * ((mu if sf is None else mu * sf) @ ones) - svg * v
             fv = where(v > 0.0, fv, maximum(fv, 0.0))
             return fz, fw, fv
 
         def jac(
-            z: FloatArray, w: FloatArray, v: FloatArray, th: FloatArray, T: FloatArray
-        ) -> tuple[FloatArray, FloatArray, FloatArray, tuple[FloatArray | None, ...], float]:
-            vr = v[:, None] - r * w
+            z: FloatArray, w: FloatArray, v: FloatArray, th: FloatArray, T: FloatArray,
+            sf: FloatArray | None, sfd: FloatArray | None,
+        ) -> tuple[FloatArray, FloatArray, FloatArray, tuple[FloatArray | None, ...], float,
+                   tuple[FloatArray, FloatArray, FloatArray] | None]:
+            vr = (v[:, None] if sf is None else v[:, None] * sf) - r * w
             avr = fabs(vr)
             s = sqrt(avr * ivs)
             e = dmu * exp(-s)
@@ -563,7 +614,7 @@ class _Kernel:
             fz = -vr - az
             mu = s0 * z - s1 * az - s12 * vr
             fw = negc * mu - invJ * T
-            fv = q * (mu @ ones) - svg * v
+            fv = q * ((mu if sf is None else mu * sf) @ ones) - svg * v
             # d a / d vr = k sgn(vr) (g - |vr| g') / g^2, |vr| g' = -(mu_s - mu_c) e^-s s / 2
             ap = k * sign(vr) * (ginv + (0.5 * e * s) * (ginv * ginv))
             p = -1.0 - ap * z
@@ -578,19 +629,28 @@ class _Kernel:
             else:
                 free_w = None
                 free_v = None
-            # largest growth rate of a wheel's (z, omega) block: an L-stable method damps a
-            # physically unstable mode (slide onset, Stribeck runaway) when h * rate >> 1,
-            # so the step is limited by it
+            # largest growth rate of a wheel's (z, omega) block (k does not enter it): an
+            # L-stable method damps a physically unstable mode (slide onset, Stribeck
+            # runaway) when h * rate >> 1, so the step is limited by it
             cm = cr * mv if free_w is None else (cr * free_w) * mv
             crp = cr * p if free_w is None else (cr * free_w) * p
             tr = cm - a
             disc = 0.25 * tr * tr + (a * cm + crp * mz)
             grow = 0.5 * tr + sqrt(maximum(disc, 0.0))
             rate = float(maximum_reduce(grow, axis=None))
-            return fz, fw, fv, (a, p, mz, mv, free_w, free_v), rate
+            ft = None
+            if sf is not None and sfd is not None:
+                gv = sfd * v[:, None]  # d vr / dt
+                ftw = negc * mv * gv
+                ftv = q * ((sfd * mu + sf * mv * gv) @ ones)
+                if free_w is not None and free_v is not None:
+                    ftw = ftw * free_w
+                    ftv = ftv * free_v
+                ft = (p * gv, ftw, ftv)
+            return fz, fw, fv, (a, p, mz, mv, free_w, free_v, sf), rate, ft
 
         def factor(pieces: tuple[FloatArray | None, ...], hg: float) -> tuple[FloatArray, ...]:
-            a, p, mz, mv, free_w, free_v = pieces
+            a, p, mz, mv, free_w, free_v, sf = pieces
             assert a is not None and p is not None and mz is not None and mv is not None
             M00 = 1.0 + hg * a
             M01 = (hg * r) * p
@@ -601,15 +661,23 @@ class _Kernel:
             qf = hg * q4 if free_v is None else (hg * q4) * free_v[:, None]
             ez = -qf * mz
             ew = (qf * r) * mv
-            dd = (hg * q) * (mv @ ones) - hg * svg
+            # border column b = (-hg p, bw), both times k, as the border row (ez, ew)
+            bz = -hg * p
+            smv = mv
+            if sf is not None:
+                bz = bz * sf
+                bw = bw * sf
+                ez = ez * sf
+                ew = ew * sf
+                smv = mv * (sf * sf)
+            dd = (hg * q) * (smv @ ones) - hg * svg
             d = 1.0 - (dd if free_v is None else dd * free_v)
             idet = 1.0 / (M00 * M11 - M01 * M10)
             A1 = M11 * idet
             A2 = M01 * idet
             A3 = M10 * idet
             A4 = M00 * idet
-            # border column b = (-hg p, bw); W = M^-1 b
-            bz = -hg * p
+            # W = M^-1 b
             Wz = A1 * bz - A2 * bw
             Ww = A4 * bw - A3 * bz
             iS = 1.0 / (d - (ez * Wz + ew * Ww) @ ones)
@@ -645,6 +713,7 @@ class _NumpyEngine:
         self.kern = _Kernel(par)
         self.r = par.r
         self.pieces: tuple[FloatArray | None, ...] = ()
+        self.ft: tuple[FloatArray, FloatArray, FloatArray] | None = None
         self.fac: tuple[FloatArray, ...] = ()
         self.hg = -1.0
 
@@ -667,26 +736,40 @@ class _NumpyEngine:
     def stack1(self, items: list[Any]) -> FloatArray:
         return np.asarray(items, dtype=float)
 
-    # numerics --------------------------------------------------------------
-    def point(self, z: Any, w: Any, v: Any, th: Any, T: Any) -> tuple[Any, Any, Any, float]:
-        fz, fw, fv, self.pieces, grow = self.kern.jac(z, w, v, th, T)
+    def array4(self, x: Any) -> FloatArray:
+        return np.asarray(x, dtype=float)
+
+    # numerics (sf, sfd: the speed factors k_i and their slope, None on a straight road)
+    def point(
+        self, z: Any, w: Any, v: Any, th: Any, T: Any, sf: Any, sfd: Any
+    ) -> tuple[Any, Any, Any, float]:
+        fz, fw, fv, self.pieces, grow, self.ft = self.kern.jac(z, w, v, th, T, sf, sfd)
         self.hg = -1.0
         return fz, fw, fv, grow
 
-    def rhs(self, z: Any, w: Any, v: Any, th: Any, T: Any) -> tuple[Any, Any, Any]:
-        return self.kern.rhs(z, w, v, th, T)
+    def rhs(self, z: Any, w: Any, v: Any, th: Any, T: Any, sf: Any) -> tuple[Any, Any, Any]:
+        return self.kern.rhs(z, w, v, th, T, sf)
 
     def step(
-        self, z: Any, w: Any, v: Any, fz: Any, fw: Any, fv: Any, h: float, th1: Any, T1: Any
+        self, z: Any, w: Any, v: Any, fz: Any, fw: Any, fv: Any, h: float, th1: Any, T1: Any,
+        sf1: Any,
     ) -> tuple[Any, Any, Any, float, float, float]:
         hg = _GAMMA * h
         if hg != self.hg:
             self.fac = self.kern.factor(self.pieces, hg)
             self.hg = hg
         solve = self.kern.solve
-        k1z, k1w, k1v = solve(self.fac, fz, fw, fv)
-        f2z, f2w, f2v = self.kern.rhs(z + h * k1z, w + h * k1w, v + h * k1v, th1, T1)
-        k2z, k2w, k2v = solve(self.fac, f2z - 2.0 * k1z, f2w - 2.0 * k1w, f2v - 2.0 * k1v)
+        ft = self.ft
+        if ft is None:
+            k1z, k1w, k1v = solve(self.fac, fz, fw, fv)
+        else:
+            k1z, k1w, k1v = solve(self.fac, fz + hg * ft[0], fw + hg * ft[1], fv + hg * ft[2])
+        f2z, f2w, f2v = self.kern.rhs(z + h * k1z, w + h * k1w, v + h * k1v, th1, T1, sf1)
+        if ft is None:
+            k2z, k2w, k2v = solve(self.fac, f2z - 2.0 * k1z, f2w - 2.0 * k1w, f2v - 2.0 * k1v)
+        else:
+            k2z, k2w, k2v = solve(self.fac, f2z - 2.0 * k1z - hg * ft[0],
+                                  f2w - 2.0 * k1w - hg * ft[1], f2v - 2.0 * k1v - hg * ft[2])
         hh = 0.5 * h
         dz = k1z + k2z
         dw = k1w + k2w
@@ -714,9 +797,10 @@ class _NumpyEngine:
         return (float(mx(np.abs(z), axis=None)), float(mx(w, axis=None)),
                 float(mx(v, axis=None)))
 
-    def slip_exceeds(self, w: Any, v: Any, watch: FloatArray) -> bool:
-        vr = np.abs(v[:, None] - self.r * w)
-        return bool(np.any(vr > watch * np.maximum(v, 1.0)[:, None]))
+    def slip_exceeds(self, w: Any, v: Any, watch: FloatArray, sf: Any) -> bool:
+        vg = v[:, None] if sf is None else v[:, None] * sf  # the wheels' ground speeds
+        vr = np.abs(vg - self.r * w)
+        return bool(np.any(vr > watch * np.maximum(vg, 1.0)))
 
 
 class _ScalarEngine:
@@ -743,7 +827,9 @@ class _ScalarEngine:
         self.muc = f(par.mu_c)
         self.dmu = f(par.dmu)
         self.ivs = f(par.inv_vs)
-        self.pieces: list[tuple[float, float, float, float, float]] = []
+        self.pieces: list[tuple[float, float, float, float, float, float]] = []
+        self.sf: list[float] | None = None
+        self.ft: tuple[list[float], list[float], float] | None = None
         self.free_v = 1.0
         self.hg = -1.0
         self.fac: list[tuple[float, float, float, float, float, float, float, float]] = []
@@ -769,8 +855,13 @@ class _ScalarEngine:
     def stack1(self, items: list[Any]) -> FloatArray:
         return np.asarray(items, dtype=float).reshape(len(items), 1)
 
-    # numerics --------------------------------------------------------------
-    def point(self, z: Any, w: Any, v: Any, th: Any, T: Any) -> tuple[Any, Any, Any, float]:
+    def array4(self, x: Any) -> FloatArray:
+        return np.asarray(x, dtype=float).reshape(1, 4)
+
+    # numerics (sf, sfd: the speed factors k_i and their slope, None on a straight road)
+    def point(
+        self, z: Any, w: Any, v: Any, th: Any, T: Any, sf: Any, sfd: Any
+    ) -> tuple[Any, Any, Any, float]:
         r, c, invJ, s0, s1, s2 = self.r, self.c, self.invJ, self.s0, self.s1, self.s2
         s12 = s1 + s2
         muc, dmu, ivs = self.muc, self.dmu, self.ivs
@@ -783,7 +874,7 @@ class _ScalarEngine:
         grow = -math.inf
         for i in range(4):
             zi = z[i]
-            vr = v - r * w[i]
+            vr = (v if sf is None else sf[i] * v) - r * w[i]
             avr = vr if vr >= 0.0 else -vr
             s = sqrt(avr * ivs)
             e = dmu * exp(-s)
@@ -793,7 +884,7 @@ class _ScalarEngine:
             az = a * zi
             fz[i] = -vr - az
             mu = s0 * zi - s1 * az - s12 * vr
-            smu += mu
+            smu += mu if sf is None else sf[i] * mu
             fwi = -c * mu - invJ * T[i]
             free = 1.0
             if w[i] <= 0.0 and fwi <= 0.0:
@@ -805,7 +896,7 @@ class _ScalarEngine:
             p = -1.0 - ap * zi
             mz = s0 - s1 * a
             mv = s1 * p - s2
-            pieces.append((a, p, mz, mv, free))
+            pieces.append((a, p, mz, mv, free, mu))
             cm = cr * free * mv
             tr = cm - a
             disc = 0.25 * tr * tr + (a * cm + cr * free * p * mz)
@@ -818,10 +909,26 @@ class _ScalarEngine:
             fv = 0.0
             self.free_v = 0.0
         self.pieces = pieces
+        self.sf = sf
+        self.ft = None if sf is None or sfd is None else self._ft(v, sf, sfd)
         self.hg = -1.0
         return fz, fw, fv, grow
 
-    def rhs(self, z: Any, w: Any, v: Any, th: Any, T: Any) -> tuple[Any, Any, Any]:
+    def _ft(self, v: float, sf: Any, sfd: Any) -> tuple[list[float], list[float], float]:
+        """The time derivative of f the speed factors give (see the Jacobian notes)."""
+        c = self.c
+        ftz = [0.0, 0.0, 0.0, 0.0]
+        ftw = [0.0, 0.0, 0.0, 0.0]
+        acc = 0.0
+        for i in range(4):
+            _, p, _, mv, free, mu = self.pieces[i]
+            gv = sfd[i] * v  # d vr / dt
+            ftz[i] = p * gv
+            ftw[i] = -c * mv * gv * free
+            acc += sfd[i] * mu + sf[i] * mv * gv
+        return ftz, ftw, self.q * acc * self.free_v
+
+    def rhs(self, z: Any, w: Any, v: Any, th: Any, T: Any, sf: Any) -> tuple[Any, Any, Any]:
         r, c, invJ, s0, s1 = self.r, self.c, self.invJ, self.s0, self.s1
         s12 = s1 + self.s2
         muc, dmu, ivs = self.muc, self.dmu, self.ivs
@@ -831,12 +938,12 @@ class _ScalarEngine:
         smu = 0.0
         for i in range(4):
             zi = z[i]
-            vr = v - r * w[i]
+            vr = (v if sf is None else sf[i] * v) - r * w[i]
             avr = vr if vr >= 0.0 else -vr
             az = th[i] * s0 * avr / (muc + dmu * exp(-sqrt(avr * ivs))) * zi
             fz[i] = -vr - az
             mu = s0 * zi - s1 * az - s12 * vr
-            smu += mu
+            smu += mu if sf is None else sf[i] * mu
             fwi = -c * mu - invJ * T[i]
             if w[i] <= 0.0 and fwi < 0.0:
                 fwi = 0.0
@@ -852,7 +959,9 @@ class _ScalarEngine:
         fac = []
         smv = 0.0
         seW = 0.0
-        for a, p, mz, mv, free in self.pieces:
+        sf = self.sf
+        for i in range(4):
+            a, p, mz, mv, free, _ = self.pieces[i]
             M00 = 1.0 + hg * a
             M01 = hg * r * p
             cf = hg * c * free
@@ -868,9 +977,17 @@ class _ScalarEngine:
             A3 = M10 * idet
             A4 = M00 * idet
             bz = -hg * p
+            if sf is None:
+                smv += mv
+            else:  # the border row and column of wheel i scale by k_i (d vr_i / d v = k_i)
+                ki = sf[i]
+                ez *= ki
+                ew *= ki
+                bz *= ki
+                bw *= ki
+                smv += ki * ki * mv
             Wz = A1 * bz - A2 * bw
             Ww = A4 * bw - A3 * bz
-            smv += mv
             seW += ez * Wz + ew * Ww
             fac.append((A1, A2, A3, A4, Wz, Ww, ez, ew))
         d = 1.0 - hg * fv_ * (q * smv - svg)
@@ -898,20 +1015,34 @@ class _ScalarEngine:
         return uz, uw, xv
 
     def step(
-        self, z: Any, w: Any, v: Any, fz: Any, fw: Any, fv: Any, h: float, th1: Any, T1: Any
+        self, z: Any, w: Any, v: Any, fz: Any, fw: Any, fv: Any, h: float, th1: Any, T1: Any,
+        sf1: Any,
     ) -> tuple[Any, Any, Any, float, float, float]:
         hg = _GAMMA * h
         if hg != self.hg:
             self._factor(hg)
-        k1z, k1w, k1v = self._solve(fz, fw, fv)
+        ft = self.ft
+        if ft is None:
+            k1z, k1w, k1v = self._solve(fz, fw, fv)
+        else:
+            ftz, ftw, ftv = ft
+            k1z, k1w, k1v = self._solve([fz[i] + hg * ftz[i] for i in range(4)],
+                                        [fw[i] + hg * ftw[i] for i in range(4)], fv + hg * ftv)
         z2 = [z[i] + h * k1z[i] for i in range(4)]
         w2 = [w[i] + h * k1w[i] for i in range(4)]
-        f2z, f2w, f2v = self.rhs(z2, w2, v + h * k1v, th1, T1)
-        k2z, k2w, k2v = self._solve(
-            [f2z[i] - 2.0 * k1z[i] for i in range(4)],
-            [f2w[i] - 2.0 * k1w[i] for i in range(4)],
-            f2v - 2.0 * k1v,
-        )
+        f2z, f2w, f2v = self.rhs(z2, w2, v + h * k1v, th1, T1, sf1)
+        if ft is None:
+            k2z, k2w, k2v = self._solve(
+                [f2z[i] - 2.0 * k1z[i] for i in range(4)],
+                [f2w[i] - 2.0 * k1w[i] for i in range(4)],
+                f2v - 2.0 * k1v,
+            )
+        else:
+            k2z, k2w, k2v = self._solve(
+                [f2z[i] - 2.0 * k1z[i] - hg * ftz[i] for i in range(4)],
+                [f2w[i] - 2.0 * k1w[i] - hg * ftw[i] for i in range(4)],
+                f2v - 2.0 * k1v - hg * ftv,
+            )
         hh = 0.5 * h
         zn = [0.0, 0.0, 0.0, 0.0]
         wn = [0.0, 0.0, 0.0, 0.0]
@@ -938,11 +1069,13 @@ class _ScalarEngine:
     def magnitudes(self, z: Any, w: Any, v: Any) -> tuple[float, float, float]:
         return max(abs(x) for x in z), max(w), v
 
-    def slip_exceeds(self, w: Any, v: Any, watch: FloatArray) -> bool:
-        lim = max(v, 1.0)
+    def slip_exceeds(self, w: Any, v: Any, watch: FloatArray, sf: Any) -> bool:
         wl = watch.reshape(-1)
         r = self.r
-        return any(abs(v - r * w[i]) > wl[i] * lim for i in range(4))
+        if sf is None:
+            lim = max(v, 1.0)
+            return any(abs(v - r * w[i]) > wl[i] * lim for i in range(4))
+        return any(abs(sf[i] * v - r * w[i]) > wl[i] * max(sf[i] * v, 1.0) for i in range(4))
 
 
 class _Table:
@@ -991,7 +1124,9 @@ class _Controllers:
     Ticks lie on the grid ``k * P`` (``P = control_period_s``). While no slip control
     is engaged the controllers tick every ``m_slow`` grid points (the driver period);
     when a slip-controlled wheel slips (or is being modulated) they tick every grid
-    point. Profile knots of slip-controlled torque profiles force a tick.
+    point. Profile knots of slip-controlled torque profiles force a tick. A wheel's slip
+    is measured against its own ground speed ``k_i v`` (``sf``: the speed factors at
+    the tick, None on a straight road).
     """
 
     def __init__(
@@ -1069,14 +1204,15 @@ class _Controllers:
                     self._cmd[:, b, i] = c.torque_nm[i](t)
         self._block_start = k0
 
-    def slipping(self, v: FloatArray, w: FloatArray) -> bool:
+    def slipping(self, v: FloatArray, w: FloatArray, sf: FloatArray | None) -> bool:
         """True when some slip-controlled wheel slips noticeably (tick fast)."""
         if not self.any_slip:
             return False
         if self.limited.any():
             return True
-        vr = np.abs(v[:, None] - self.par.r * w)
-        return bool(np.any(vr > self.watch * np.maximum(v, 1.0)[:, None]))
+        vg = v[:, None] if sf is None else v[:, None] * sf  # the wheels' ground speeds
+        vr = np.abs(vg - self.par.r * w)
+        return bool(np.any(vr > self.watch * np.maximum(vg, 1.0)))
 
     def next_index(self, k: int, fast: bool) -> int:
         nxt = k + (1 if fast else self.m_slow)
@@ -1089,7 +1225,7 @@ class _Controllers:
 
     def command(
         self, k: int, k_next: int, dt_since: float, v: FloatArray, w: FloatArray,
-        T_now: FloatArray,
+        T_now: FloatArray, sf: FloatArray | None,
     ) -> FloatArray:
         """The applied torque to reach at grid point k_next, from the state at point k."""
         if not (self._block_start <= k and k_next < self._block_start + self._block_len):
@@ -1112,14 +1248,18 @@ class _Controllers:
             drv = np.where(tot >= 0, -tot * self.drive_share, -tot * self.brake_share)
             cmd = np.where(self.has_driver[:, None], drv, cmd)
         if self.any_slip:
-            cmd = self._slip(cmd, v, w, T_now)
+            cmd = self._slip(cmd, v, w, T_now, sf)
         return np.asarray(cmd, dtype=float)
 
-    def _slip(self, cmd: FloatArray, v: FloatArray, w: FloatArray, T_now: FloatArray) -> FloatArray:
+    def _slip(
+        self, cmd: FloatArray, v: FloatArray, w: FloatArray, T_now: FloatArray,
+        sf: FloatArray | None,
+    ) -> FloatArray:
         par = self.par
         active = (v > self.vmin)[:, None] & self.has_slip[:, None]
-        vr = v[:, None] - par.r * w
-        lam = vr / np.maximum(v, 1e-9)[:, None]
+        vg = v[:, None] if sf is None else v[:, None] * sf  # the wheels' ground speeds
+        vr = vg - par.r * w
+        lam = vr / np.maximum(vg, 1e-9)
         s = np.sign(cmd)
         slip = s * lam
         if not self.limited.any() and not np.any(active & (slip > self.s_rel)):
@@ -1135,6 +1275,16 @@ class _Controllers:
         mag = np.where(reapply, np.minimum(mag_cur + self.d_app, mag_cmd), mag)
         self.limited = limited & (mag < mag_cmd)
         return np.asarray(s * mag, dtype=float)
+
+
+def compile_speed_factors(cases: Sequence[PlantCase]) -> list[list[PiecewiseLinear]] | None:
+    """k_i(t) per case and wheel, exactly as :func:`simulate_batch` uses them (None when
+    no case has a path; a case without one gets constant 1 in a batch with paths)."""
+    if all(c.path is None for c in cases):
+        return None
+    one = PiecewiseLinear.constant(1.0)
+    return [[one, one, one, one] if c.path is None else list(c.path.speed_factors(c.duration_s))
+            for c in cases]
 
 
 def compile_thetas(cases: Sequence[PlantCase]) -> list[list[PiecewiseLinear]]:
@@ -1254,6 +1404,9 @@ def simulate_batch(
     for b in range(B):
         if np.any(th_tab.val[:, b] <= 0) or np.any(th_end[:, b] <= 0):
             raise ValueError(f"case {b}: theta must stay > 0")
+    # the speed factors k_i: their own table, knots breaks like theta's (None: straight)
+    sf_profiles = compile_speed_factors(cases)
+    sf_tab = None if sf_profiles is None else _Table(sf_profiles, t_end)
 
     P = opt.control_period_s
     m_slow = max(1, round(opt.slow_control_period_s / P))
@@ -1268,8 +1421,14 @@ def simulate_batch(
     v = np.array([c.v0_m_s for c in cases], dtype=float)
     w = np.empty((B, 4))
     z = np.zeros((B, 4))
+    sf_init = None if sf_tab is None else sf_tab.val[0]
     for b, c in enumerate(cases):
-        w[b] = c.omega0_rad_s if c.omega0_rad_s is not None else c.v0_m_s / par.r1[b]
+        if c.omega0_rad_s is not None:
+            w[b] = c.omega0_rad_s
+        elif sf_init is None:
+            w[b] = c.v0_m_s / par.r1[b]
+        else:  # free rolling on each wheel's own ground speed
+            w[b] = sf_init[b] * c.v0_m_s / par.r1[b]
         if c.z0_m is not None:
             z[b] = c.z0_m
 
@@ -1385,6 +1544,20 @@ def simulate_batch(
     th_slopes = [eng.native(th_tab.slope[k]) for k in range(n_th)]
     jth = 0
     jtq = 0
+    jsf = 0
+    sf_tb: list[float] = []
+    n_sf = 0
+    sf_rows: list[Any] = []
+    sf_slopes: list[Any] = []
+    sf_val: Any = None
+    sf_slope: Any = None
+    sf_t0 = 0.0
+    if sf_tab is not None:
+        sf_tb = sf_tab.tb_list
+        n_sf = len(sf_tb) - 1
+        sf_rows = [eng.native(sf_tab.val[k]) for k in range(n_sf)]
+        sf_slopes = [eng.native(sf_tab.slope[k]) for k in range(n_sf)]
+        sf_val, sf_slope = sf_rows[0], sf_slopes[0]
     k_tick = 0
     k_next = 0
     fast = False
@@ -1398,9 +1571,9 @@ def simulate_batch(
         for b, c in enumerate(cases):
             if c.torque_nm is not None:
                 T_arr[b] = [float(p(0.0)) for p in c.torque_nm]
-        fast = ctrl.slipping(v, w)
+        fast = ctrl.slipping(v, w, sf_init)
         k_next = ctrl.next_index(0, fast)
-        T_next = ctrl.command(0, k_next, 0.0, v, w, T_arr)
+        T_next = ctrl.command(0, k_next, 0.0, v, w, T_arr, sf_init)
         S_arr = (T_next - T_arr) / (k_next * P)
         tick_t.append(0.0)
         tick_T.append(T_arr)
@@ -1417,6 +1590,8 @@ def simulate_batch(
 
     def next_break() -> float:
         nb = min(th_tb[jth + 1], t_end)
+        if sf_tab is not None:
+            nb = min(nb, sf_tb[jsf + 1])
         if tq_tab is not None:
             return min(nb, tq_tb[jtq + 1])
         return min(nb, next_tick)
@@ -1425,7 +1600,8 @@ def simulate_batch(
     Z, W, V = eng.state(z, w, v)
     t = 0.0
     th_val, th_slope, th_t0 = th_rows[0], th_slopes[0], 0.0
-    fz, fw, fv, grow = eng.point(Z, W, V, th_val, T_val)
+    sf0 = sf1 = sf_val
+    fz, fw, fv, grow = eng.point(Z, W, V, th_val, T_val, sf0, sf_slope)
     rt.append(t)
     rz.append(Z)
     rw.append(W)
@@ -1462,7 +1638,9 @@ def simulate_batch(
         t1 = tb_next if hits else t + h_try
         th1 = affine(th_val, th_slope, t1 - th_t0)
         T1 = affine(T_val, T_slope, t1 - T_t0)
-        zn, wn, vn, ez, ew, ev = step_fn(Z, W, V, fz, fw, fv, h_try, th1, T1)
+        if sf_tab is not None:
+            sf1 = affine(sf_val, sf_slope, t1 - sf_t0)
+        zn, wn, vn, ez, ew, ev = step_fn(Z, W, V, fz, fw, fv, h_try, th1, T1, sf1)
         # ROS2 is y + h (3 k1 + k2) / 2; the embedded first-order y + h k1 differs by
         # h (k1 + k2) / 2: the local error estimate
         err = 0.5 * h_try * max(ez / scz, ew / scw, ev / scv)
@@ -1493,11 +1671,18 @@ def simulate_batch(
                 while jtq + 1 < n_tq and tq_tb[jtq + 1] <= t:
                     jtq += 1
                     jump = jump or bool(tq_tab.disc[jtq])
+            if sf_tab is not None:
+                while jsf + 1 < n_sf and sf_tb[jsf + 1] <= t:
+                    jsf += 1
+                    jump = jump or bool(sf_tab.disc[jsf])
             if jump:
                 # the inputs jump here: keep the derivative from the left for dense output
-                left_over[len(rt)] = eng.rhs(Z, W, V, th1, T1)
+                left_over[len(rt)] = eng.rhs(Z, W, V, th1, T1, sf1)
             th_val, th_slope, th_t0 = th_rows[jth], th_slopes[jth], th_tb[jth]
             th0 = affine(th_val, th_slope, t - th_t0)
+            if sf_tab is not None:
+                sf_val, sf_slope, sf_t0 = sf_rows[jsf], sf_slopes[jsf], sf_tb[jsf]
+                sf0 = affine(sf_val, sf_slope, t - sf_t0)
             if tq_tab is not None:
                 T_val, T_slope, T_t0 = tq_rows[jtq], tq_slopes[jtq], tq_tb[jtq]
                 T0 = affine(T_val, T_slope, t - T_t0)
@@ -1505,11 +1690,12 @@ def simulate_batch(
                 dt_since = (k_next - k_tick) * P
                 k_tick = k_next
                 _, wa, va = eng.arrays(Z, W, V)
+                sfa = None if sf_tab is None else eng.array4(sf0)
                 T_here = tick_T[-1] + (t - tick_t[-1]) * tick_s[-1]
                 T_here = np.where(np.abs(T_here) < 1e-9, 0.0, T_here)
-                fast = ctrl.slipping(va, wa)
+                fast = ctrl.slipping(va, wa, sfa)
                 k_next = ctrl.next_index(k_tick, fast)
-                T_next = ctrl.command(k_tick, k_next, dt_since, va, wa, T_here)
+                T_next = ctrl.command(k_tick, k_next, dt_since, va, wa, T_here, sfa)
                 S_arr = (T_next - T_here) / ((k_next - k_tick) * P)
                 tick_t.append(t)
                 tick_T.append(T_here)
@@ -1521,8 +1707,8 @@ def simulate_batch(
                 T0 = T1
             tb_next = next_break()
         else:
-            th0, T0 = th1, T1
-            if watch_slip and not fast and eng.slip_exceeds(W, V, watch):
+            th0, T0, sf0 = th1, T1, sf1
+            if watch_slip and not fast and eng.slip_exceeds(W, V, watch, sf0):
                 # a wheel starts to slip between slow ticks: tick at the next grid point
                 k_soon = math.floor(t / P + 1e-9) + 1
                 if k_soon < k_next:
@@ -1530,7 +1716,7 @@ def simulate_batch(
                     next_tick = k_next * P
                     fast = True
                     tb_next = next_break()
-        fz, fw, fv, grow = eng.point(Z, W, V, th0, T0)
+        fz, fw, fv, grow = eng.point(Z, W, V, th0, T0, sf0, sf_slope)
         rt.append(t)
         rz.append(Z)
         rw.append(W)
@@ -1544,6 +1730,7 @@ def simulate_batch(
 
     # -- assemble per-vehicle drives ----------------------------------------------
     th_truth = th_tab.at(t_truth)
+    sf_truth = None if sf_tab is None else sf_tab.at(t_truth)
     drives = []
     for b, c in enumerate(cases):
         r_b = float(par.r1[b])
@@ -1553,12 +1740,13 @@ def simulate_batch(
         torque = measure_torque(c.sensor.torque, t_torque, out_torque[:, b],
                                 np.random.default_rng(trq_seed))
         zt, wt, vt, tht = out_truth_z[:, b], out_truth_w[:, b], out_truth_v[:, b], th_truth[:, b]
-        vr_t = vt[:, None] - r_b * wt
+        sft = np.ones_like(wt) if sf_truth is None else sf_truth[:, b]
+        vr_t = (vt[:, None] if sf_truth is None else sft * vt[:, None]) - r_b * wt
         mu = _mu_of(_Par([c]), zt, vr_t, tht)
         truth = Truth(
             t_s=_ro(t_truth.copy()), v_m_s=_ro(vt.copy()), omega_rad_s=_ro(wt.copy()),
             vr_m_s=_ro(vr_t), z_m=_ro(zt.copy()), theta=_ro(tht.copy()), mu=_ro(mu),
-            torque_nm=_ro(out_truth_T[:, b].copy()),
+            torque_nm=_ro(out_truth_T[:, b].copy()), speed_factor=_ro(sft.copy()),
         )
         stats = {"steps": float(steps), "rejected": float(rejected), "forced": float(forced),
                  "growth_limited": float(growth_limited), "wall_s": wall, "batch": float(B),

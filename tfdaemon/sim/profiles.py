@@ -15,6 +15,9 @@ Builders:
   :class:`RoadVariation` (``|theta_dot| <= tau``, ``|variation| <= amplitude``)
   and faults (:class:`Jump`, :class:`Drift`); :meth:`ThetaSpec.compile` gives
   the theta(t) the plant uses.
+* :class:`PathSpec` -- the road's curves (:class:`Turn`: curvature ramps, holds and
+  ramps back); :meth:`PathSpec.speed_factors` gives each wheel's ground speed over the
+  vehicle's, ``k_i(t)``, the plant uses (:func:`wheel_speed_factors`: the kinematics).
 
 Pure numpy; no I/O. Time is in seconds everywhere.
 """
@@ -25,6 +28,7 @@ import itertools
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -506,3 +510,203 @@ def first_exit(
                     return float(t0)
                 return float(t0 + (bound - v0) / (v1 - v0) * (t1 - t0))
     return None
+
+
+# ---------------------------------------------------------------------------
+# The path: curves and the wheels' speed factors
+# ---------------------------------------------------------------------------
+
+#: The tightest turn radius of the rear axle centre's path [m]: a passenger car at full
+#: lock puts its rear axle centre on about 4 m, and the inner rear wheel needs
+#: ``radius_m > track_m / 2`` to roll forward at all.
+MIN_TURN_RADIUS_M = 3.0
+
+#: The largest error of the piecewise-linear speed factors against the exact formula
+#: (:meth:`PathSpec.speed_factors`); the ramps are subdivided for half of it.
+SPEED_FACTOR_TOL = 1e-5
+
+
+def wheel_speed_factors(
+    kappa_per_m: npt.ArrayLike, track_m: float, wheelbase_m: float
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The exact speed factors ``(k_FL, k_FR, k_RL, k_RR)`` at curvature ``kappa_per_m``.
+
+    Ackermann kinematics without slip angles: the car turns about a point on its rear
+    axle line, ``v`` is the speed of the rear axle centre, and with
+    ``u = kappa track / 2`` (> 0 turning left: the left wheels are inner)::
+
+        k_RL = 1 - u,   k_RR = 1 + u,
+        k_FL = sqrt((1 - u)^2 + (kappa L)^2),   k_FR = sqrt((1 + u)^2 + (kappa L)^2).
+
+    A free-rolling wheel ``i`` has the ground speed ``k_i v``. Any array shape.
+    """
+    kap = np.asarray(kappa_per_m, dtype=float)
+    u = kap * (0.5 * track_m)
+    y2 = (kap * wheelbase_m) ** 2
+    lo = 1.0 - u
+    hi = 1.0 + u
+    return (np.sqrt(lo * lo + y2), np.sqrt(hi * hi + y2), lo, hi)
+
+
+@dataclass(frozen=True)
+class Turn:
+    """One curve of the path.
+
+    The curvature of the rear axle centre's path ramps linearly from 0 to
+    ``+-1 / radius_m`` over ``ramp_s`` from ``at_s`` (a clothoid entry), holds, and
+    ramps back to 0 over ``ramp_s`` ending at ``at_s + duration_s``. Left turns have a
+    positive curvature.
+
+    Attributes:
+        at_s: when the curvature starts to build [s].
+        duration_s: the whole turn, both ramps included [s] (>= 2 ramp_s).
+        radius_m: the radius of the rear axle centre's path while the curvature holds
+            [m] (>= :data:`MIN_TURN_RADIUS_M`).
+        direction: ``left`` or ``right``.
+        ramp_s: the time the curvature takes to build up and to go back to 0 [s] (> 0).
+    """
+
+    at_s: float
+    duration_s: float
+    radius_m: float
+    direction: Literal["left", "right"]
+    ramp_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.at_s) and self.at_s >= 0):
+            raise ProfileError(f"at_s must be >= 0, got {self.at_s!r}")
+        if not (math.isfinite(self.ramp_s) and self.ramp_s > 0):
+            raise ProfileError(f"ramp_s must be > 0, got {self.ramp_s!r}")
+        if not (math.isfinite(self.duration_s) and self.duration_s >= 2 * self.ramp_s):
+            raise ProfileError(
+                f"duration_s must be >= 2 ramp_s = {2 * self.ramp_s:g} (a ramp in and a "
+                f"ramp out), got {self.duration_s!r}"
+            )
+        if not (math.isfinite(self.radius_m) and self.radius_m >= MIN_TURN_RADIUS_M):
+            raise ProfileError(
+                f"radius_m must be >= {MIN_TURN_RADIUS_M:g} m, got {self.radius_m!r}"
+            )
+        if self.direction not in ("left", "right"):
+            raise ProfileError(f"direction must be left or right, got {self.direction!r}")
+
+    @property
+    def curvature_per_m(self) -> float:
+        """The held curvature [1/m] (> 0 left)."""
+        return (1.0 if self.direction == "left" else -1.0) / self.radius_m
+
+    @property
+    def end_s(self) -> float:
+        return self.at_s + self.duration_s
+
+
+def turn_problem(turn: Turn, previous: Turn | None, track_m: float) -> str | None:
+    """What is wrong with ``turn`` after ``previous`` (None: the first) on a car of track
+    ``track_m`` in a :class:`PathSpec`; None if nothing."""
+    if turn.radius_m <= 0.5 * track_m:
+        return (f"radius_m {turn.radius_m:g} m is not larger than half the track "
+                f"(track_m / 2 = {0.5 * track_m:g} m): the inner rear wheel would not roll "
+                "forward")
+    if previous is not None and turn.at_s < previous.end_s:
+        return (f"starts at {turn.at_s:g} s, before the previous turn ends (at_s + duration_s "
+                f"= {previous.end_s:g} s); turns must be in time order and must not overlap")
+    return None
+
+
+@dataclass(frozen=True)
+class PathSpec:
+    """The path of a drive: straight road with :class:`Turn` curves.
+
+    The plant uses it through the wheels' speed factors ``k_i(t)``
+    (:func:`wheel_speed_factors`): wheel ``i`` rolls free at ``r omega_i = k_i v``.
+
+    Attributes:
+        turns: the curves, in time order, not overlapping (one may start where the
+            previous one ends).
+        track_m: the distance between the wheels of an axle [m].
+        wheelbase_m: the distance between the axles [m].
+    """
+
+    turns: tuple[Turn, ...] = ()
+    track_m: float = 1.55
+    wheelbase_m: float = 2.7
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.turns, (tuple, list)):
+            raise ProfileError(f"turns must be a tuple of Turn, got {self.turns!r}")
+        object.__setattr__(self, "turns", tuple(self.turns))
+        for name in ("track_m", "wheelbase_m"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ProfileError(f"{name} must be > 0, got {v!r}")
+        for i, tr in enumerate(self.turns):
+            if not isinstance(tr, Turn):
+                raise ProfileError(f"turns[{i}] must be a Turn, got {tr!r}")
+            problem = turn_problem(tr, self.turns[i - 1] if i else None, self.track_m)
+            if problem is not None:
+                raise ProfileError(f"turns[{i}]: {problem}")
+
+    def _knots(self, duration_s: float) -> list[tuple[float, float, bool]]:
+        """Curvature knots ``(t, kappa, a ramp follows)`` of the turns that start before
+        ``duration_s`` (a turn running past it is kept whole)."""
+        out: list[tuple[float, float, bool]] = [(0.0, 0.0, False)]
+        for tr in self.turns:
+            if tr.at_s >= duration_s:
+                break
+            kap = tr.curvature_per_m
+            t_in = tr.at_s + tr.ramp_s
+            t_out = max(t_in, tr.end_s - tr.ramp_s)  # no inversion by rounding at 2 ramp_s
+            for t, k, ramp in ((tr.at_s, 0.0, True), (t_in, kap, False), (t_out, kap, True),
+                               (tr.end_s, 0.0, False)):
+                if out[-1][0] == t and out[-1][1] == k:
+                    out[-1] = (t, k, ramp or out[-1][2])  # one knot (a hold of 0 s)
+                else:
+                    out.append((t, k, ramp))
+        return out
+
+    def curvature(self, duration_s: float) -> PiecewiseLinear:
+        """The curvature of the rear axle centre's path [1/m] (> 0 left), exact on
+        ``[0, duration_s]``."""
+        kn = self._knots(duration_s)
+        return PiecewiseLinear(tuple(t for t, _, _ in kn), tuple(k for _, k, _ in kn))
+
+    def speed_factors(
+        self, duration_s: float
+    ) -> tuple[PiecewiseLinear, PiecewiseLinear, PiecewiseLinear, PiecewiseLinear]:
+        """``k_i(t)`` for FL, FR, RL, RR on ``[0, duration_s]`` (:func:`wheel_speed_factors`).
+
+        The rear factors are linear in the curvature, so exact with the curvature's
+        knots. The front ones are not (``sqrt``): on each ramp they are sampled at ``n``
+        equal time steps, ``n`` from the interpolation error bound
+        ``max |k''| dkappa^2 / (8 n^2) <= SPEED_FACTOR_TOL / 2`` (``dkappa`` the ramp's
+        curvature change, ``k'' = L^2 / Q^(3/2)`` with ``Q`` the radicand, at its
+        smallest on the ramp), so each piecewise-linear front factor differs from the
+        exact formula by less than ``SPEED_FACTOR_TOL`` (1e-5) everywhere.
+        """
+        kn = self._knots(duration_s)
+        b, L = self.track_m, self.wheelbase_m
+        tol = 0.5 * SPEED_FACTOR_TOL
+        t_rear = tuple(t for t, _, _ in kn)
+        _, _, k_rl, k_rr = wheel_speed_factors([k for _, k, _ in kn], b, L)
+        front: list[PiecewiseLinear] = []
+        for wheel, a in ((0, 0.5 * b), (1, -0.5 * b)):  # FL (inner turning left), FR
+            ts: list[float] = []
+            kaps: list[float] = []
+            for j, (t, k, ramp) in enumerate(kn):
+                ts.append(t)
+                kaps.append(k)
+                if not ramp or j + 1 == len(kn):
+                    continue
+                t1, k1 = kn[j + 1][0], kn[j + 1][1]
+                lo, hi = min(k, k1), max(k, k1)
+                # the radicand Q = (1 - a kappa)^2 + (L kappa)^2 is smallest at a / (a^2 + L^2)
+                kq = min(hi, max(lo, a / (a * a + L * L)))
+                d2 = L * L / ((1.0 - a * kq) ** 2 + (L * kq) ** 2) ** 1.5
+                n = max(1, math.ceil(math.sqrt(d2 / (8.0 * tol)) * (hi - lo)))
+                for m in range(1, n):
+                    s = m / n
+                    ts.append(t + s * (t1 - t))
+                    kaps.append(k + s * (k1 - k))
+            kf = wheel_speed_factors(kaps, b, L)[wheel]
+            front.append(PiecewiseLinear(tuple(ts), tuple(kf.tolist())))
+        return (front[0], front[1], PiecewiseLinear(t_rear, tuple(k_rl.tolist())),
+                PiecewiseLinear(t_rear, tuple(k_rr.tolist())))

@@ -693,6 +693,52 @@ class _V:
                 out.append(got)
         return tuple(out) if ok else None
 
+    def road_path(self, x: Any, path: str, duration: float | None) -> pr.PathSpec:
+        """``path``: {track_m, wheelbase_m, turns: [{at_s, duration_s, radius_m, direction,
+        ramp_s}, ...]}; each turn must start before ``duration`` (when it is known)."""
+        m = self.mapping(x, path, ("track_m", "wheelbase_m", "turns"), ("turns",))
+        kw = self.fields(m, path, {"track_m": {"gt": 0.0}, "wheelbase_m": {"gt": 0.0}})
+        ok = len(kw) == len(m) - 1
+        track = kw.get("track_m", pr.PathSpec().track_m)
+        tp = _join(path, "turns")
+        raw = self.guard(lambda: self.seq(m["turns"], tp))
+        if raw is None:
+            raise _Bad()
+        keys = ("at_s", "duration_s", "radius_m", "direction", "ramp_s")
+        spec: dict[str, dict[str, Any]] = {
+            "at_s": {"min": 0.0}, "duration_s": {"gt": 0.0},
+            "radius_m": {"min": pr.MIN_TURN_RADIUS_M},
+            "direction": {"kind": "str", "choices": ("left", "right")}, "ramp_s": {"gt": 0.0}}
+        turns: list[pr.Turn] = []
+        for i, item in enumerate(raw):
+            ip = f"{tp}[{i}]"
+            tm = self.guard(self.mapping, item, ip, keys, keys[:4])
+            if tm is None:
+                ok = False
+                continue
+            tkw = self.fields(tm, ip, spec)
+            if len(tkw) != len(tm):
+                ok = False
+                continue
+            if duration is not None and tkw["at_s"] >= duration:
+                self.bad(_join(ip, "at_s"), f"{tkw['at_s']:g} is not before duration_s "
+                                            f"{duration:g}")
+                ok = False
+                continue
+            got = self.guard(lambda tkw=tkw, ip=ip: self.construct(pr.Turn, tkw, ip))
+            if got is None:
+                ok = False
+                continue
+            problem = pr.turn_problem(got, turns[-1] if turns else None, track)
+            if problem is not None:
+                self.bad(ip, problem)
+                ok = False
+                continue
+            turns.append(got)
+        if not ok:
+            raise _Bad()
+        return self.construct(pr.PathSpec, {"turns": tuple(turns), **kw}, path)
+
     def sim(self, x: Any, path: str) -> IntegratorOptions:
         names = [f.name for f in dataclasses.fields(IntegratorOptions)]
         m = self.mapping(x, path, names)
@@ -764,7 +810,7 @@ class _V:
     # -- the whole document ------------------------------------------------------
     def scenario(self, doc: Any) -> Scenario | None:
         top = ("name", "description", "duration_s", "seed", "vehicle", "initial", "inputs",
-               "theta", "sensor", "sim", "expect")
+               "theta", "path", "sensor", "sim", "expect")
         m = self.guard(lambda: self.mapping(
             doc, "", top, ("name", "description", "duration_s", "initial", "inputs", "theta",
                            "expect")))
@@ -820,6 +866,9 @@ class _V:
             return tuple(per[wn] for wn in WHEELS)
 
         thetas = self.guard(theta)
+        road = None
+        if "path" in m:
+            road = self.guard(lambda: self.road_path(m["path"], "path", duration))
         sensor = self.guard(lambda: self.sensor(m.get("sensor", {}), "sensor"))
         options = self.guard(lambda: self.sim(m.get("sim", {}), "sim"))
         expect = self.guard(lambda: self.expect(m["expect"], "expect"))
@@ -836,7 +885,7 @@ class _V:
                 theta=(thetas[0], thetas[1], thetas[2], thetas[3]),
                 torque_nm=None if torque is None else (torque[0], torque[1], torque[2], torque[3]),
                 driver=driver, slip_control=slip, sensor=sensor, seed=seed,
-                omega0_rad_s=init[1],
+                omega0_rad_s=init[1], path=road,
             )
         except ValueError as e:
             self.bad("", str(e))
