@@ -27,6 +27,7 @@ from setuptools.errors import CCompilerError
 COMPILED = [
     "tfdaemon/core/observer.py",
     "tfdaemon/core/rules.py",
+    "tfdaemon/core/kinematics.py",
     "tfdaemon/core/engine.py",
     "tfdaemon/core/types.py",
     "tfdaemon/canio/checksums.py",

@@ -52,6 +52,8 @@ vehicle:
   wheel_radius_m: 0.35           # 225/65R17 (unloaded 0.362 m), rolling radius
   wheel_inertia_kg_m2: 1.2
   sigma_v: 0.0005
+  track_m: 1.57                  # XA40: 1570 mm front and rear
+  wheelbase_m: 2.66              # XA40: 2660 mm
 
 # tire, band, observer, rules: the passenger-car defaults (see config/tfdaemon.yaml).
 

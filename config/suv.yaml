@@ -45,3 +45,5 @@ vehicle:
   wheel_radius_m: 0.37
   wheel_inertia_kg_m2: 1.8
   sigma_v: 0.0005
+  track_m: 1.65
+  wheelbase_m: 2.9

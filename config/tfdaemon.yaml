@@ -73,6 +73,8 @@ vehicle:
   wheel_radius_m: 0.3           # rolling radius r (also converts km/h and m/s to rad/s)
   wheel_inertia_kg_m2: 1.0      # wheel + driveline share inertia J
   sigma_v: 0.0005               # rolling-resistance coefficient [s/m], eq. (4)
+  track_m: 1.55                 # distance between the wheels of an axle [m] (curves)
+  wheelbase_m: 2.7              # distance between the axles [m] (curves)
 
 # LuGre tire/road parameters (TireParams); defaults: Canudas-de-Wit passenger-car set.
 tire:

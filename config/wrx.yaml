@@ -37,6 +37,8 @@ vehicle:
   wheel_radius_m: 0.31           # 235/45R17 (unloaded 0.322 m), rolling radius
   wheel_inertia_kg_m2: 1.0
   sigma_v: 0.0005
+  track_m: 1.53                  # VA: 1530 mm front, 1540 mm rear
+  wheelbase_m: 2.65              # VA: 2650 mm
 
 alarm:
   enabled: true

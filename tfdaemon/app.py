@@ -47,7 +47,9 @@ def _design_key(cfg: Config) -> str:
     blob = json.dumps(
         {
             "tire": cfg.tire.__dict__,
-            "vehicle": cfg.vehicle.__dict__,
+            # (the geometry sets no gain: a car's track or wheelbase shares its design)
+            "vehicle": {k: v for k, v in cfg.vehicle.__dict__.items()
+                        if k not in ("track_m", "wheelbase_m")},
             "band": cfg.band.__dict__,
             "gamma1": cfg.observer.gamma1,
             "objective": cfg.observer.design_objective,
@@ -183,7 +185,8 @@ def build_engine(
         rules = cfg.rules.to_rule_params(gains.theory_threshold_rad_s)
     except ValueError as err:
         raise ConfigError([f"rules: {err}"]) from err
-    eng = Engine(model, cfg.band, rules, theta0=cfg.observer.theta_init)
+    eng = Engine(model, cfg.band, rules, theta0=cfg.observer.theta_init,
+                 track_m=cfg.vehicle.track_m, wheelbase_m=cfg.vehicle.wheelbase_m)
     return eng, gains
 
 

@@ -1726,7 +1726,8 @@ def parse_config(
         "vehicle",
         VehicleParams,
         car.vehicle,
-        {"mass_kg": ">0", "wheel_radius_m": ">0", "wheel_inertia_kg_m2": ">0", "sigma_v": ">=0"},
+        {"mass_kg": ">0", "wheel_radius_m": ">0", "wheel_inertia_kg_m2": ">0", "sigma_v": ">=0",
+         "track_m": ">0", "wheelbase_m": ">0"},
     )
     tire = _physical(
         ck,

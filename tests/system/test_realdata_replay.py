@@ -142,3 +142,35 @@ def test_a_dead_wheel_speed_sensor_on_the_real_rav4_log_is_a_sensor_fault(
     # FR's slips are not judged while its axle mate is blind (a driven-axle slip would
     # look like FR slipping alone): 1.7 s of them were, before that rule
     assert s["judged_s"]["FR"] == 0.0
+
+
+@pytest.mark.parametrize("car", sorted(CARS))
+def test_the_curves_read_from_the_real_wheel_speeds_are_roads(car: str) -> None:
+    """The curvature the engine reads from the wheel speeds (core/kinematics.py) on the
+    real drives: the WRX's drive has bends down to a 30-40 m radius, the RAV4's highway
+    gentle curves; every curve read is one a road car drives (below 0.5 g of lateral
+    acceleration, measured 3.9 m/s^2 at the most), and the curve speed differences are
+    what the plain median of the four wheels mistook for slip (up to 0.23 m/s on the
+    WRX: half the excitation threshold)."""
+    folder, dbc, log = CARS[car]
+    log_path = REAL / folder / log
+    if not log_path.is_file():
+        pytest.skip(f"{log_path} absent: real-vehicle data lives in ../shared/realdata/")
+    cfg = load_config(REPO / "config" / f"{car}.yaml", overrides={"dbc": str(REAL / folder / dbc)})
+    eng, _ = build_engine(cfg)
+    r = cfg.vehicle.wheel_radius_m
+    seen: list[tuple[float, float]] = []  # (|kappa|, v)
+
+    def probe(_t: float) -> None:
+        om = [w for w in eng.omega_last if w is not None]
+        if len(om) == 4:
+            seen.append((abs(eng.curvature_per_m), r * sum(om) / 4))
+
+    replay_log(log_path, Codec.from_config(cfg), eng, channel=cfg.bus.channel, after_frame=probe)
+    lateral = max(k * v * v for k, v in seen)
+    tightest = 1.0 / max(k for k, _v in seen)
+    assert lateral < 0.5 * 9.81, lateral
+    if car == "wrx":
+        assert 25.0 < tightest < 50.0 and lateral > 2.0, (tightest, lateral)
+    else:
+        assert 80.0 < tightest < 300.0, tightest

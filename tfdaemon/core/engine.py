@@ -22,8 +22,9 @@ sample of a wheel it is 0 N m.
 
 Excitation is measured, not estimated: a wheel is excited while it slips against
 the others, ``|r (omega_ref - omega_i)| >= excitation_min_slip_m_s`` with
-``omega_ref`` the reference speed: the median of the latest speeds of the live
-wheels, and in a vehicle event (below) the wheel nearest the vehicle's speed, the
+``omega_ref`` the wheel's reference speed: the median of the latest speeds of the live
+wheels (each normalised by its speed factor in the curve the car is in, "Curves"
+below), and in a vehicle event (below) the wheel nearest the vehicle's speed, the
 fastest while the car brakes (the wheel torques sum > 0) and the slowest while it
 drives. A braked wheel turns no faster than the car, a driven one no slower, and ABS
 and TCS cycle the wheels out of phase, so one of them is always near the car's speed
@@ -183,9 +184,28 @@ drives); healthy wheels driven past their grip alone at most 0.998 (seed 2, 300
 ``limit`` drives, 2883 lone slips); in vehicle events healthy slips read up to 1.23
 (ABS on snow), so the test judges lone slips only.
 
-A tire fault shows exactly as one wheel slipping against the others. Cornering
-makes inner and outer wheels differ by about track/radius: the slip threshold
-must sit above that for the vehicle's tightest fast corner.
+A tire fault shows exactly as one wheel slipping against the others.
+
+Curves
+------
+In a curve the wheels roll on paths of different lengths: at a junction turn (9 m
+radius, 5 m/s) the outer front wheel turns 1.13 times the rear axle centre's speed and
+the inner rear one 0.91 times, so against the median of the four the outer front wheel
+"slipped" 0.55 m/s, above the excitation threshold, and its grip reading (a high
+theta: it carried little friction) stepped against its reference. Each wheel is
+therefore compared with its own reference speed, ``k_i`` times the median of the
+normalised speeds ``omega_k / k_k`` (and the event reference, the fastest or slowest
+of them), with the speed factors ``k_i`` of :mod:`tfdaemon.core.kinematics` for the
+curve the wheel speeds show: the side ratio ``u = kappa b / 2`` is read once per frame
+from each axle whose wheels both roll (neither slipped within ``common_mode_hold_s``)
+at half ``min_speed_m_s`` or more, bounded by a road car's cornering (1.2 g, a 3 m
+radius); of the two axles' readings the one nearer the last (a wheel that slips moves
+its own axle's reading at once, a curve moves both, gradually); a reading further from
+the last than a driver can steer in the time since (0.5 1/(m s) of curvature) is a
+slip starting on the axle read, not a curve; held while neither axle rolls (an ABS
+stop in a bend). On a straight road ``u`` is the wheel speeds' noise
+(about 1e-3: 5 mm/s at 5 m/s). ``track_m`` and ``wheelbase_m`` are the vehicle's
+(config ``vehicle``).
 
 Wheel-speed sensors
 -------------------
@@ -237,6 +257,13 @@ import math
 from collections import Counter
 from typing import Any, Final
 
+from .kinematics import (
+    side_ratio_front,
+    side_ratio_max,
+    side_ratio_rate_max,
+    side_ratio_rear,
+    speed_factors,
+)
 from .observer import ObserverModel, WheelObserver
 from .params import GRAVITY_M_S2, RuleParams, ThetaBand
 from .rules import WheelRules
@@ -417,7 +444,13 @@ class Engine:
         *,
         theta0: float | None = None,
         resync_gap_s: float = 0.5,
+        track_m: float = 1.55,
+        wheelbase_m: float = 2.7,
     ) -> None:
+        if not (track_m > 0.0 and wheelbase_m > 0.0 and math.isfinite(track_m)
+                and math.isfinite(wheelbase_m)):
+            raise ValueError(f"track_m and wheelbase_m must be > 0, got {track_m!r}, "
+                             f"{wheelbase_m!r}")
         self.model = model
         self.band = band
         self.rule_params = rules
@@ -433,6 +466,15 @@ class Engine:
         self._torque_dt = [0.0] * len(WHEELS)
         #: per wheel, speed samples whose torque was stale (no friction measured)
         self.torque_stale_samples = [0] * len(WHEELS)
+        # Curves (tfdaemon.core.kinematics): the side ratio u = kappa b / 2 the wheel
+        # speeds last showed, and each wheel's speed factor k_i for it
+        self._track_m = float(track_m)
+        self._lam = float(wheelbase_m) / float(track_m)
+        #: the side ratio of the curve the car is in (kappa track / 2; > 0 turning left)
+        self.side_ratio = 0.0
+        self._kin = [1.0, 1.0, 1.0, 1.0]
+        self._u_rate = side_ratio_rate_max(self._track_m)  # its fastest change [1/s]
+        self._curve_t = -math.inf  # when it was last read
         self.t_last: list[float | None] = [None] * len(WHEELS)
         self.omega_last: list[float | None] = [None] * len(WHEELS)
         self.common_mode = False
@@ -645,6 +687,7 @@ class Engine:
         if accepted == 0:
             return events
         self._update_event_sign()  # (once per frame: the torques are the frame's now)
+        self._update_curve(t)
         for i in range(4):
             if accepted & (1 << i):
                 om = omegas[i]
@@ -699,6 +742,65 @@ class Engine:
             self._torque_sign = 1.0
         elif tsum != 0.0 and tsum <= -lim:
             self._torque_sign = -1.0
+
+    @property
+    def curvature_per_m(self) -> float:
+        """The curvature of the car's path the wheel speeds show [1/m] (> 0: left)."""
+        return 2.0 * self.side_ratio / self._track_m
+
+    def _update_curve(self, t: float) -> None:
+        """The side ratio ``u`` and the speed factors from the latest wheel speeds
+        (module doc, "Curves"): read from each axle whose wheels both roll (live, and
+        neither slipped within ``common_mode_hold_s``), bounded by physics; of two
+        readings the one nearer the last; a reading further from the last than a
+        driver can steer since then is no curve; held when there is none."""
+        om = self.omega_last
+        bad = self.sensor_bad
+        rules = self.rules
+        last = self._last_slip_s
+        hold = self._common_hold_s
+        ok = [False, False, False, False]
+        total = 0.0
+        n = 0
+        for k in range(4):
+            w = om[k]
+            if w is not None and not bad[k] and not rules[k].stale:
+                total += w
+                n += 1
+                ok[k] = not (last[k] <= t and t - last[k] <= hold)
+        if n == 0:
+            return
+        v = self.model.r_m * total / n
+        if v < 0.5 * self._min_speed_m_s:
+            return  # too slow to read a curve (it is held until the car moves again)
+        u_max = side_ratio_max(v, self._track_m)
+        u_f = u_r = math.nan
+        w0, w1, w2, w3 = om[0], om[1], om[2], om[3]
+        if ok[0] and ok[1] and w0 is not None and w1 is not None:
+            u_f = side_ratio_front(w0, w1, self._lam)
+        if ok[2] and ok[3] and w2 is not None and w3 is not None:
+            u_r = side_ratio_rear(w2, w3)
+        f_ok = abs(u_f) <= u_max  # (False for nan)
+        r_ok = abs(u_r) <= u_max
+        cur = self.side_ratio
+        if f_ok and r_ok:
+            # a slip moves its own axle's reading at once, a curve both and gradually
+            u = u_f if abs(u_f - cur) < abs(u_r - cur) else u_r
+        elif f_ok:
+            u = u_f
+        elif r_ok:
+            u = u_r
+        else:
+            return
+        dt = t - self._curve_t
+        if dt >= 0.0 and abs(u - cur) > self._u_rate * dt:
+            return  # faster than any steering: a slip starting on the axle read
+        # (dt < 0: the time base went backwards; the first reading: dt is inf)
+        self._curve_t = t
+        if u != cur:
+            self.side_ratio = u
+            kf = speed_factors(u, self._lam)
+            self._kin = [kf[0], kf[1], kf[2], kf[3]]
 
     def _sensor_test(self, i: int, t: float, omega: float, in_event: bool) -> bool:
         """The plausibility of wheel ``i``'s speed sample ``omega`` at ``t`` (module doc,
@@ -805,11 +907,14 @@ class Engine:
         if was_bad and dt > 0.0 and t_prev is not None:
             self.sensor_fault_time_s[i] += min(dt, 0.1)
 
-        # The reference speed: the median of the latest speeds of the live wheels.
-        # (At most four values: the median is (sum - min - max) / (n - 2) for n = 3, 4,
-        # the mean for n = 1, 2; no sort.)
+        # The reference speed: the median of the latest speeds of the live wheels, each
+        # over its speed factor in the curve the car is in (``omega_k / k_k``: the speed
+        # of the rear axle centre that wheel shows; module doc, "Curves"); this wheel's
+        # reference is k_i times it. (At most four values: the median is
+        # (sum - min - max) / (n - 2) for n = 3, 4, the mean for n = 1, 2; no sort.)
         rules = self.rules
         omega_last = self.omega_last
+        kin = self._kin
         live = 0  # bit k: wheel k is live
         n_live = 0
         total = 0.0
@@ -821,12 +926,13 @@ class Engine:
             if w is not None and not sensor_bad[k] and (k == i or not rules[k].stale):
                 live |= 1 << k
                 n_live += 1
+                w = w / kin[k]
                 total += w
                 lo = w if w < lo else lo
                 hi = w if w > hi else hi
         if n_live == 0:  # (only this wheel, in SENSOR_FAULT: no reference)
             n_live = 1
-            total = lo = hi = omega
+            total = lo = hi = omega / kin[i]
         ref = (total - lo - hi) / (n_live - 2) if n_live >= 3 else total / n_live
         sign = self._torque_sign  # 1: the car brakes, -1: it drives; 0: no torque yet
         if n_live >= 3 and sign != 0.0:
@@ -846,8 +952,9 @@ class Engine:
         thr = self._slip_thr_m_s
         moving = r * ref >= self._min_speed_m_s  # near standstill nothing is judged
         rolling = False
+        ref_i = kin[i] * ref  # this wheel's reference speed [rad/s]
         if n_live >= 3:
-            meas = r * (ref - omega)
+            meas = r * (ref_i - omega)
             excited = moving and abs(meas) >= thr
             rolling = moving and not excited  # a rolling wheel bounds theta (observer)
             # A vehicle event (ABS/TCS, pulling away): common_mode_wheels or more wheels
@@ -860,7 +967,7 @@ class Engine:
             for k in range(4):
                 if live & (1 << k):
                     w = omega_last[k]
-                    if w is not None and abs(ref - w) >= lim:
+                    if w is not None and abs(kin[k] * ref - w) >= lim:
                         last[k] = t
                 lk = last[k]
                 if lk > t:
@@ -869,7 +976,7 @@ class Engine:
                     n_recent += 1
             common = n_recent >= self._common_mode_wheels
             quiet = n_recent == 0  # no wheel slipped within common_mode_hold_s
-            vref: float | None = r * ref
+            vref: float | None = r * ref_i
         else:
             meas = 0.0
             excited = moving and obs is not None and abs(obs.x3_m_s) >= thr

@@ -63,16 +63,22 @@ class VehicleParams:
         wheel_inertia_kg_m2: wheel (plus driveline share) inertia J [kg m^2].
         sigma_v: rolling-resistance coefficient sigma_v [s/m], as in eq. (4)
             (``m vdot = 4F - sigma_v m g v``).
+        track_m, wheelbase_m: the distance between the wheels of an axle and between
+            the axles [m]. Not in the paper's quarter car: they fix how much faster the
+            outer wheels turn in a curve (:mod:`tfdaemon.core.kinematics`).
     """
 
     mass_kg: float
     wheel_radius_m: float
     wheel_inertia_kg_m2: float
     sigma_v: float = 0.0
+    track_m: float = 1.55
+    wheelbase_m: float = 2.7
 
     def __post_init__(self) -> None:
         problems = []
-        for name in ("mass_kg", "wheel_radius_m", "wheel_inertia_kg_m2"):
+        for name in ("mass_kg", "wheel_radius_m", "wheel_inertia_kg_m2", "track_m",
+                     "wheelbase_m"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 problems.append(f"{name} must be > 0, got {v!r}")

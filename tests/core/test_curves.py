@@ -1,0 +1,141 @@
+"""Curves: each wheel's reference speed follows the curve the wheel speeds show.
+
+The kinematics (:mod:`tfdaemon.core.kinematics`) are checked against an independent
+construction (the distances of the four wheels from the turn's centre); the engine is
+fed exact kinematic wheel speeds of a turn (10 ms frames, all four wheels in each)
+and must read the curve, excite no wheel, and still see one wheel that slips in it.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from tfdaemon.app import Gains, build_engine, resolve_gains
+from tfdaemon.config import ConfigError, load_config
+from tfdaemon.core import kinematics as kin
+from tfdaemon.core.engine import Engine
+from tfdaemon.core.types import WheelInputs
+
+CONFIG = Path(__file__).resolve().parents[2] / "config" / "tfdaemon.yaml"
+R_M = 0.3  # config/tfdaemon.yaml vehicle.wheel_radius_m
+TRACK_M = 1.55  # ... vehicle.track_m
+BASE_M = 2.7  # ... vehicle.wheelbase_m
+DT_S = 0.01
+THR_M_S = 0.5  # ... rules.excitation_min_slip_m_s
+
+
+def wheel_speeds_by_geometry(v_m_s: float, radius_m: float, left: bool) -> list[float]:
+    """Ground speeds of FL, FR, RL, RR [m/s] from the wheels' distances to the turn's
+    centre (on the rear axle's line, ``radius_m`` from the axle centre): independent of
+    the side-ratio algebra of the module under test."""
+    yaw = v_m_s / radius_m
+    inner, outer = radius_m - TRACK_M / 2, radius_m + TRACK_M / 2
+    front_in, front_out = math.hypot(inner, BASE_M), math.hypot(outer, BASE_M)
+    if left:
+        return [yaw * front_in, yaw * front_out, yaw * inner, yaw * outer]
+    return [yaw * front_out, yaw * front_in, yaw * outer, yaw * inner]
+
+
+@pytest.mark.parametrize("radius_m", [4.0, 9.0, 50.0, 800.0])
+@pytest.mark.parametrize("left", [True, False])
+def test_speed_factors_match_the_geometry_and_invert(radius_m: float, left: bool) -> None:
+    ground = wheel_speeds_by_geometry(1.0, radius_m, left)
+    u = (1 if left else -1) * TRACK_M / (2 * radius_m)
+    k = kin.speed_factors(u, BASE_M / TRACK_M)
+    assert k == pytest.approx(ground, rel=1e-12)
+    # each axle reads the side ratio back
+    assert kin.side_ratio_rear(ground[2], ground[3]) == pytest.approx(u, rel=1e-12)
+    assert kin.side_ratio_front(ground[0], ground[1], BASE_M / TRACK_M) == pytest.approx(
+        u, rel=1e-9)
+
+
+def test_a_straight_road_is_exactly_one_and_junk_is_no_curve() -> None:
+    assert kin.speed_factors(0.0, 1.7) == (1.0, 1.0, 1.0, 1.0)
+    # a dead sensor (0) reads |u| = 1, beyond any curve at any speed
+    assert abs(kin.side_ratio_rear(0.0, 20.0)) == 1.0
+    assert kin.side_ratio_max(0.0, TRACK_M) == pytest.approx(TRACK_M / 2 / kin.RADIUS_MIN_M)
+    assert math.isnan(kin.side_ratio_front(0.0, 20.0, BASE_M / TRACK_M))
+    assert math.isnan(kin.side_ratio_rear(0.0, 0.0))
+    # 1.2 g at 30 m/s is a 76 m radius at the least
+    v = 30.0
+    assert kin.side_ratio_max(v, TRACK_M) == pytest.approx(
+        TRACK_M / 2 * kin.LATERAL_G_MAX * kin.GRAVITY / v**2)
+
+
+@pytest.fixture(scope="module")
+def gains() -> Gains:
+    return resolve_gains(load_config(CONFIG))
+
+
+def engine(gains: Gains) -> Engine:
+    cfg = load_config(CONFIG, overrides={"rules.arm_learning_s": 0.0})
+    assert (cfg.vehicle.wheel_radius_m, cfg.vehicle.track_m, cfg.vehicle.wheelbase_m) == (
+        R_M, TRACK_M, BASE_M)
+    return build_engine(cfg, gains=gains)[0]
+
+
+def turn(v_m_s: float, radius_of_t, t_end_s: float, slip: tuple[int, float, float, float]
+         | None = None):
+    """Frames at 100 Hz of a car at ``v_m_s`` on a path of radius ``radius_of_t(t)``
+    (None: straight; > 0 left); ``slip``: (wheel, t0, t1, m/s) one wheel faster."""
+    for n in range(round(t_end_s / DT_S)):
+        t = round(n * DT_S, 6)
+        rad = radius_of_t(t)
+        ground = ([v_m_s] * 4 if rad is None
+                  else wheel_speeds_by_geometry(v_m_s, abs(rad), rad > 0))
+        if slip is not None and slip[1] <= t < slip[2]:
+            ground[slip[0]] += slip[3]
+        yield WheelInputs(t, tuple(g / R_M for g in ground), (-20.0, -20.0, 0.0, 0.0))
+
+
+def test_a_junction_turn_excites_no_wheel(gains: Gains) -> None:
+    v = 5.0
+    # against the plain median the outer front wheel would "slip" (the test can fail)
+    ground = wheel_speeds_by_geometry(v, 9.0, left=True)
+    med = sorted(ground)[1:3]
+    assert ground[1] - sum(med) / 2 > THR_M_S
+    eng = engine(gains)
+    # straight 2 s, turn-in over 1 s to a 9 m radius, 4 s in the turn, out over 1 s
+    def radius(t: float) -> float | None:
+        if t < 2.0 or t >= 8.0:
+            return None
+        ramp = min(1.0, t - 2.0, 8.0 - t)
+        return 9.0 / max(ramp, 1e-3)
+    seen_kappa = []
+    for inp in turn(v, radius, 10.0):
+        eng.on_inputs(inp)
+        if 3.5 <= inp.t_s < 6.5:
+            seen_kappa.append(eng.curvature_per_m)
+    assert eng.excited_s == [0.0, 0.0, 0.0, 0.0]
+    assert sum(eng.lone_slips.values()) == 0
+    assert min(seen_kappa) == pytest.approx(1 / 9, rel=1e-6)
+    assert max(seen_kappa) == pytest.approx(1 / 9, rel=1e-6)
+    assert eng.curvature_per_m == pytest.approx(0.0, abs=1e-12)
+
+
+def test_a_wheel_slipping_in_a_turn_is_seen_and_leaves_the_curve_alone(gains: Gains) -> None:
+    eng = engine(gains)
+    kappa = []
+    # a steady right turn, 30 m at 10 m/s; the inner front wheel (FR) spins 1.5 m/s
+    for inp in turn(10.0, lambda t: -30.0, 6.0, slip=(1, 3.0, 3.5, 1.5)):
+        eng.on_inputs(inp)
+        if 2.0 <= inp.t_s < 4.0:
+            kappa.append(eng.curvature_per_m)
+    assert eng.lone_slips["confirmed"] == 1
+    assert eng.excited_s[1] == pytest.approx(0.5, abs=0.02)
+    assert eng.excited_s[0] == eng.excited_s[2] == eng.excited_s[3] == 0.0
+    assert min(kappa) == pytest.approx(-1 / 30, rel=1e-6)
+    assert max(kappa) == pytest.approx(-1 / 30, rel=1e-6)
+
+
+def test_the_geometry_is_validated(gains: Gains) -> None:
+    with pytest.raises(ConfigError) as err:
+        load_config(CONFIG, overrides={"vehicle.track_m": 0.0})
+    assert "vehicle.track_m" in str(err.value)
+    eng = engine(gains)
+    # the constructor's own guard, for callers without a config
+    with pytest.raises(ValueError, match="track_m and wheelbase_m must be > 0"):
+        Engine(eng.model, eng.band, eng.rule_params, wheelbase_m=-1.0)
