@@ -264,6 +264,9 @@ class Replayer:
             # lost): the friction of those intervals was not measured
             "torque_stale_samples": {w: self.engine.torque_stale_samples[i]
                                      for i, w in enumerate(WHEELS)},
+            # the largest lateral acceleration of the curves read from the wheel speeds
+            # (v^2 |kappa|): above 1.2 g on a road car, track_m or the mapping is wrong
+            "lateral_max_m_s2": round(self.engine.lateral_max_m_s2, 3),
             "duration_s": round(t1 - t0, 6),
             "alarms": alarms,
             # of the jump alarms, those the breakaway step raised (not rule 1's residual)

@@ -65,6 +65,9 @@ def test_the_engine_reads_the_curves_and_sees_no_slip(drive: Drive) -> None:
             errs.append(abs(eng.curvature_per_m - float(kappa_true(inp.t_s)))
                         * cfg.vehicle.track_m / 2 * v_true[k])
     assert max(errs) < 0.2 * cfg.rules.excitation_min_slip_m_s, max(errs)
+    # the replay summary's lateral_max_m_s2: the plant's largest v^2 |kappa|
+    lateral = np.asarray(v_true) ** 2 * np.abs(kappa_true(tt))
+    assert eng.lateral_max_m_s2 == pytest.approx(float(lateral.max()), rel=0.03)
     assert eng.excited_s == [0.0, 0.0, 0.0, 0.0]
     assert eng.judged_s == [0.0, 0.0, 0.0, 0.0]
     assert sum(eng.lone_slips.values()) == 0

@@ -170,6 +170,7 @@ def test_the_curves_read_from_the_real_wheel_speeds_are_roads(car: str) -> None:
     lateral = max(k * v * v for k, v in seen)
     tightest = 1.0 / max(k for k, _v in seen)
     assert lateral < 0.5 * 9.81, lateral
+    assert eng.lateral_max_m_s2 == pytest.approx(lateral, rel=0.1)
     if car == "wrx":
         assert 25.0 < tightest < 50.0 and lateral > 2.0, (tightest, lateral)
     else:

@@ -475,6 +475,9 @@ class Engine:
         self._kin = [1.0, 1.0, 1.0, 1.0]
         self._u_rate = side_ratio_rate_max(self._track_m)  # its fastest change [1/s]
         self._curve_t = -math.inf  # when it was last read
+        #: the largest lateral acceleration of a curve read, v^2 |kappa| [m/s^2] (a
+        #: check of track_m and of the speed mapping: a road car stays below 1.2 g)
+        self.lateral_max_m_s2 = 0.0
         self.t_last: list[float | None] = [None] * len(WHEELS)
         self.omega_last: list[float | None] = [None] * len(WHEELS)
         self.common_mode = False
@@ -797,6 +800,9 @@ class Engine:
             return  # faster than any steering: a slip starting on the axle read
         # (dt < 0: the time base went backwards; the first reading: dt is inf)
         self._curve_t = t
+        lateral = abs(u) * 2.0 / self._track_m * v * v
+        if lateral > self.lateral_max_m_s2:
+            self.lateral_max_m_s2 = lateral
         if u != cur:
             self.side_ratio = u
             kf = speed_factors(u, self._lam)
