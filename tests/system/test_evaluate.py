@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 from typing import Any
 
@@ -460,3 +461,43 @@ def test_profile_full_turns_on_the_new_drive_kinds(capsys: pytest.CaptureFixture
     (row,) = rep["drives"]
     assert row["kind"] == "jump-first" and row["fault"]["placement"] == "first-slip"
     assert set(row["fault"]) >= {"identifiable", "carried_ratio_before", "last_read_before_s"}
+
+
+def test_the_matrix_drives_curves_from_their_own_stream(cfg: Config) -> None:
+    """``MatrixSpec.curves`` (module doc, "The matrix"): a city trip turns at every
+    pull-away from a stop (a junction, 8-12 m or wider at speed) and bends between, each
+    within its style's lateral acceleration at the fastest target speed inside it; the
+    simulated car's geometry is within 3 % of the configured one; and the curves come
+    from their own random stream, so everything else of a drive is what it was on a
+    straight road."""
+    from tfdaemon.sim.evaluate import CURVES, JUNCTION_RADIUS_M
+
+    params = ModelParams(tire=cfg.tire, vehicle=cfg.vehicle, name="config")
+    seen_junction = 0
+    cities = 0
+    for index in range(40):
+        on = draw_drive(MatrixSpec(seed=SEED), params, 0.5, 4.5, "none", index)
+        if on.style == "city":
+            cities += 1
+        elif index >= 6:
+            continue
+        off = draw_drive(MatrixSpec(seed=SEED, curves=False), params, 0.5, 4.5, "none", index)
+        assert off.case.path is None
+        path = on.case.path
+        assert path is not None and path.turns
+        assert dataclasses.replace(on.case, path=None) == off.case
+        assert abs(path.track_m / cfg.vehicle.track_m - 1) <= 0.03
+        assert abs(path.wheelbase_m / cfg.vehicle.wheelbase_m - 1) <= 0.03
+        target = on.case.driver.target_speed_m_s if on.case.driver else None
+        assert target is not None
+        a_max = CURVES[on.style][1]
+        for tr in path.turns:
+            v = float(np.max(target(np.linspace(tr.at_s, tr.end_s, 33))))
+            assert max(v, 1.0) ** 2 / tr.radius_m <= a_max + 1e-9
+            if tr.radius_m <= JUNCTION_RADIUS_M[1]:
+                assert on.style == "city"
+                seen_junction += 1
+        assert all(b.at_s >= a.end_s for a, b in itertools.pairwise(path.turns))
+        if cities >= 2:
+            break
+    assert cities >= 2 and seen_junction >= 10

@@ -17,6 +17,16 @@ is reproducible on its own):
   another surface at 0.05/s, plus a per-wheel bounded road variation (amplitude 0.2,
   |theta_dot| <= 0.05/s): together |theta_dot| <= tau = 0.1 and theta inside the band,
   the paper's modelled disturbance;
+* the curves (``MatrixSpec.curves``, on by default; not in ``jump-first`` and
+  ``limit`` drives): bends at exponential gaps (mean 45 s on the highway, 30 s in the
+  city and on ``braking`` trips) of 6-25 s / 3-8 s / 4-12 s, each with the radius that
+  gives a drawn lateral acceleration (up to 2 / 3 / 3 m/s^2, and at most 0.6 of the
+  road's grip) at the highest target speed inside it, and no tighter than 150 / 25 /
+  20 m; in the city also a junction turn of 8-12 m as the car pulls away from each
+  stop, with the drive torque on, until it reaches the speed of a drawn lateral
+  acceleration there (3.5-6 m/s on a dry road: the case that raised false alarms on a
+  plant with curves). The simulated car's track and wheelbase are drawn within
+  3 % of the configured ones (the engine's belief), from the route's own random stream;
 * the sensors: speed noise 0 / 0.01 / 0.03 rad/s, resolution 0.01 or 0.05 km/h, jitter
   0 / 0.3 / 1 ms, dropped frames 0 / 0.1 / 1 %, torque noise 0 / 1 / 5 N m;
 * for fault drives: the wheel, the onset (85 % inside a braking or acceleration
@@ -36,11 +46,12 @@ On the truth grid, with the engine's own settings (``rules.excitation_min_slip_m
 ``rules.min_speed_m_s``, ``rules.common_mode_wheels``), a wheel ``i`` is *excited alone*
 at time t when
 
-    ref = median_k omega_k(t),   s_i = r (ref - omega_i(t)),
+    ref = median_k omega_k(t) / k_k(t),   s_i = r (k_i(t) ref - omega_i(t)),
     |s_i| >= excitation_min_slip,   r ref >= min_speed,
     #{k : |s_k| >= excitation_min_slip} < common_mode_wheels
 
-(the engine's excitation test, on the true wheel speeds). A fault is **observable**
+(the engine's excitation test, on the true wheel speeds; ``k_i`` is wheel i's true
+speed factor in a curve, 1 on a straight road). A fault is **observable**
 when its wheel is excited alone for at least ``min_excited_s`` (0.1 s) in total within
 ``[t_ref, t_ref + window_s]``: ``t_ref`` is the onset and ``window_s`` 0.5 s for a jump
 (the jump itself must make the wheel slip, "occurring while excited"); ``t_ref`` is the
@@ -87,6 +98,7 @@ Scoring
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 import os
 import time
@@ -182,6 +194,8 @@ class MatrixSpec:
         jump_window_s, shift_window_s, min_excited_s: the observability label (module doc).
         abs_variety: draw each vehicle's ABS/TCS modulator (thresholds, release and
             re-apply rates) instead of the plant's default one.
+        curves: drive the trips through curves (module doc, "The matrix"); off, every
+            road is straight (the matrix before curves).
     """
 
     seed: int = 1
@@ -198,6 +212,7 @@ class MatrixSpec:
     shift_window_s: float = 2.0
     min_excited_s: float = 0.1
     abs_variety: bool = False
+    curves: bool = True
 
     def __post_init__(self) -> None:
         for name in ("jump_drives", "limit_jump_drives", "shift_drives",
@@ -344,6 +359,62 @@ def _speed_profile(style: str, duration: float, rng: np.random.Generator,
         acc.append(a_up)
         t = t3 + float(rng.uniform(5.0, 20.0))
     return knots[0][1], knots, man, 9.0, acc
+
+
+#: Curves by driving style (``_path``): the tightest radius [m], the largest lateral
+#: acceleration the driver takes [m/s^2] (at most 0.6 of the road's grip), the mean gap
+#: between curves [s] and their duration range [s].
+CURVES: dict[str, tuple[float, float, float, tuple[float, float]]] = {
+    "highway": (150.0, 2.0, 45.0, (6.0, 25.0)),
+    "city": (25.0, 3.0, 30.0, (3.0, 8.0)),
+    "braking": (20.0, 3.0, 30.0, (4.0, 12.0)),
+}
+JUNCTION_RADIUS_M: Final = (8.0, 12.0)
+"""A city junction turn's radius of the rear axle centre [m] (drawn uniformly; wider
+when the car is faster than the road's lateral acceleration allows there)."""
+
+
+def _path(style: str, knots: list[tuple[float, float]], duration: float,
+          rng: np.random.Generator, grip_m_s2: float) -> tuple[pr.Turn, ...]:
+    """The curves of a trip (module doc, "The matrix"): bends at gaps drawn from an
+    exponential distribution, each with a radius the driver takes within a drawn lateral
+    acceleration at the highest target speed inside it; in the city, a junction turn of
+    8-12 m as the car pulls away from each stop, until it is at the speed that gives a
+    drawn lateral acceleration there (0.5-1 of the style's), then it accelerates on."""
+    r_min, a_max, gap, (d_lo, d_hi) = CURVES[style]
+    a_max = min(a_max, 0.6 * grip_m_s2)
+    prof = pr.PiecewiseLinear.from_knots(knots)
+
+    def v_max(t0: float, t1: float) -> float:
+        return max(float(np.max(prof(np.linspace(t0, t1, 33)))), 1.0)
+
+    cands: list[pr.Turn] = []
+    if style == "city":
+        for (ta, va), (tb, vb) in itertools.pairwise(knots):
+            if va == 0.0 and vb > 0.0:  # pulling away from a stop
+                # a junction: the driver takes the radius at a drawn lateral acceleration
+                # and accelerates on out of it
+                radius = float(rng.uniform(*JUNCTION_RADIUS_M))
+                a_y = float(rng.uniform(0.5, 1.0)) * a_max
+                ramp = float(rng.uniform(0.8, 1.5))
+                d = max(2.0 * ramp, math.sqrt(a_y * radius) / ((vb - va) / (tb - ta)))
+                radius = max(radius, v_max(ta, ta + d) ** 2 / a_max)
+                cands.append(pr.Turn(ta, d, radius, str(rng.choice(["left", "right"])),  # type: ignore[arg-type]
+                                     ramp))
+    t = float(rng.uniform(2.0, gap))
+    while t < duration - 2.0:
+        d = float(rng.uniform(d_lo, d_hi))
+        ramp = min(float(rng.uniform(0.8, 2.5)), d / 2.0)
+        a_y = float(rng.uniform(0.3, 1.0)) * a_max
+        radius = max(r_min, v_max(t, t + d) ** 2 / a_y)
+        cands.append(pr.Turn(t, d, radius, str(rng.choice(["left", "right"])),  # type: ignore[arg-type]
+                             ramp))
+        t += d + float(rng.exponential(gap))
+    turns: list[pr.Turn] = []
+    for c in sorted(cands, key=lambda c: c.at_s):
+        if c.at_s < duration and (not turns or c.at_s >= turns[-1].end_s):
+            turns.append(c)
+    return tuple(turns)
 
 
 def _clip_knots(knots: list[tuple[float, float]], duration: float) -> list[tuple[float, float]]:
@@ -533,6 +604,12 @@ def draw_drive(spec: MatrixSpec, params: ModelParams, band_low: float, band_high
         v0, knots, man, dmax, acc = _speed_profile(style, duration, trip,
                                                    a_brake_lim=grip / 1.4,
                                                    a_drive_lim=grip / 2.0)
+    turns: tuple[pr.Turn, ...] = ()
+    if spec.curves and kind not in ("jump-first", "limit"):
+        # the route's curves from their own stream (the trip's other draws stay as
+        # they were without them), the car's geometry within 3 % of the configured one
+        turns = _path(style, knots, duration,
+                      np.random.default_rng([spec.seed, _KIND_CODE[kind], index, 0, 7]), grip)
     sensor_d, sensor = _sensor(rng)
     axle = str(rng.choice(["front", "front", "rear", "all"]))
     f_brake = float(rng.uniform(0.55, 0.7))
@@ -607,11 +684,16 @@ def draw_drive(spec: MatrixSpec, params: ModelParams, band_low: float, band_high
         max_accel_m_s2=3.0,
         max_decel_m_s2=dmax,
     )
+    path = None
+    if turns:
+        geo = np.random.default_rng([spec.seed, _KIND_CODE[kind], index, vehicle, 7])
+        path = pr.PathSpec(turns, params.vehicle.track_m * float(geo.uniform(0.97, 1.03)),
+                           params.vehicle.wheelbase_m * float(geo.uniform(0.97, 1.03)))
     case = PlantCase(
         params=params, duration_s=duration, v0_m_s=v0,
         theta=(thetas[0], thetas[1], thetas[2], thetas[3]),
         driver=driver, slip_control=slip_control, sensor=sensor,
-        seed=int(rng.integers(2**31)),
+        seed=int(rng.integers(2**31)), path=path,
     )
     if fault is not None:
         prof = compile_thetas([case])[0][fault.wheel]
@@ -643,12 +725,15 @@ def draw_drive(spec: MatrixSpec, params: ModelParams, band_low: float, band_high
 
 
 def _truth_slipping(drive: Drive, slip_min_m_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """The reference speed (median wheel) [rad/s] and, (k, 4) bool, each wheel slipping
-    against it by at least ``slip_min_m_s``, on the truth grid (the engine's test)."""
+    """The reference speed (median wheel, each over its true speed factor in a curve)
+    [rad/s] and, (k, 4) bool, each wheel slipping against its reference (the speed
+    factor times it) by at least ``slip_min_m_s``, on the truth grid (the engine's
+    test, with the curve the plant drove instead of the one the engine reads)."""
     r = drive.params.vehicle.wheel_radius_m
     om = np.asarray(drive.truth.omega_rad_s)
-    ref = np.median(om, axis=1)
-    return ref, np.abs(r * (ref[:, None] - om)) >= slip_min_m_s
+    k = np.asarray(drive.truth.speed_factor)
+    ref = np.median(om / k, axis=1)
+    return ref, np.abs(r * (ref[:, None] * k - om)) >= slip_min_m_s
 
 
 def excited_alone(drive: Drive, slip_min_m_s: float, min_speed_m_s: float,
