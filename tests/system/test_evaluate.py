@@ -491,9 +491,10 @@ def test_the_matrix_drives_curves_from_their_own_stream(cfg: Config) -> None:
         target = on.case.driver.target_speed_m_s if on.case.driver else None
         assert target is not None
         a_max = CURVES[on.style][1]
+        kappa = path.curvature(on.case.duration_s)
         for tr in path.turns:
-            v = float(np.max(target(np.linspace(tr.at_s, tr.end_s, 33))))
-            assert max(v, 1.0) ** 2 / tr.radius_m <= a_max + 1e-9
+            t = np.linspace(tr.at_s, tr.end_s, 401)
+            assert np.max(target(t) ** 2 * np.abs(kappa(t))) <= 1.01 * a_max
             if tr.radius_m <= JUNCTION_RADIUS_M[1]:
                 assert on.style == "city"
                 seen_junction += 1

@@ -18,15 +18,16 @@ is reproducible on its own):
   |theta_dot| <= 0.05/s): together |theta_dot| <= tau = 0.1 and theta inside the band,
   the paper's modelled disturbance;
 * the curves (``MatrixSpec.curves``, on by default; not in ``jump-first`` and
-  ``limit`` drives): bends at exponential gaps (mean 45 s on the highway, 30 s in the
-  city and on ``braking`` trips) of 6-25 s / 3-8 s / 4-12 s, each with the radius that
-  gives a drawn lateral acceleration (up to 2 / 3 / 3 m/s^2, and at most 0.6 of the
-  road's grip) at the highest target speed inside it, and no tighter than 150 / 25 /
-  20 m; in the city also a junction turn of 8-12 m as the car pulls away from each
-  stop, with the drive torque on, until it reaches the speed of a drawn lateral
-  acceleration there (3.5-6 m/s on a dry road: the case that raised false alarms on a
-  plant with curves). The simulated car's track and wheelbase are drawn within
-  3 % of the configured ones (the engine's belief), from the route's own random stream;
+  ``limit`` drives), from the route's own random stream: bends at exponential gaps
+  (mean 45 s on the highway, 30 s in the city and on ``braking`` trips) of 6-25 s /
+  3-8 s / 4-12 s, each with the radius at which its peak lateral acceleration
+  ``v^2 kappa`` on the target speed is a drawn share of 2 / 3 / 3 m/s^2 (at most 0.6
+  of the road's grip), and no tighter than 150 / 25 / 20 m; in the city also a
+  junction turn of 8-12 m at each pull-away from a stop: steered in at the stop, held
+  with the drive torque on until the car reaches the speed of a drawn lateral
+  acceleration there (3.5-6 m/s on a dry road), steered out while it accelerates on
+  (the case that raised false alarms on a plant with curves). The simulated car's
+  track and wheelbase are drawn within 3 % of the configured ones (the engine's);
 * the sensors: speed noise 0 / 0.01 / 0.03 rad/s, resolution 0.01 or 0.05 km/h, jitter
   0 / 0.3 / 1 ms, dropped frames 0 / 0.1 / 1 %, torque noise 0 / 1 / 5 N m;
 * for fault drives: the wheel, the onset (85 % inside a braking or acceleration
@@ -377,38 +378,44 @@ when the car is faster than the road's lateral acceleration allows there)."""
 def _path(style: str, knots: list[tuple[float, float]], duration: float,
           rng: np.random.Generator, grip_m_s2: float) -> tuple[pr.Turn, ...]:
     """The curves of a trip (module doc, "The matrix"): bends at gaps drawn from an
-    exponential distribution, each with a radius the driver takes within a drawn lateral
-    acceleration at the highest target speed inside it; in the city, a junction turn of
-    8-12 m as the car pulls away from each stop, until it is at the speed that gives a
-    drawn lateral acceleration there (0.5-1 of the style's), then it accelerates on."""
+    exponential distribution, each with the radius at which its peak lateral acceleration
+    (``v^2 kappa`` on the target speed, ramps included) is a drawn share of the style's;
+    in the city, a junction turn of 8-12 m at each pull-away from a stop: steered in at
+    the stop, held until the car reaches the speed of a drawn lateral acceleration there,
+    steered out while it accelerates on."""
     r_min, a_max, gap, (d_lo, d_hi) = CURVES[style]
     a_max = min(a_max, 0.6 * grip_m_s2)
     prof = pr.PiecewiseLinear.from_knots(knots)
 
-    def v_max(t0: float, t1: float) -> float:
-        return max(float(np.max(prof(np.linspace(t0, t1, 33)))), 1.0)
+    def peak(t0: float, d: float, ramp: float) -> float:
+        """The largest ``v^2 kappa`` of a turn of radius 1 m at t0 (``* 1 / R``)."""
+        t = np.linspace(t0, t0 + d, 129)
+        shape = np.clip(np.minimum((t - t0) / ramp, (t0 + d - t) / ramp), 0.0, 1.0)
+        return max(float(np.max(np.asarray(prof(t)) ** 2 * shape)), 1.0)
+
+    def side() -> Literal["left", "right"]:
+        return "left" if rng.random() < 0.5 else "right"
 
     cands: list[pr.Turn] = []
     if style == "city":
+        t_prev = 0.0
         for (ta, va), (tb, vb) in itertools.pairwise(knots):
-            if va == 0.0 and vb > 0.0:  # pulling away from a stop
-                # a junction: the driver takes the radius at a drawn lateral acceleration
-                # and accelerates on out of it
+            if va == 0.0 and vb > 0.0 and ta > t_prev:  # pulling away from a stop
                 radius = float(rng.uniform(*JUNCTION_RADIUS_M))
                 a_y = float(rng.uniform(0.5, 1.0)) * a_max
-                ramp = float(rng.uniform(0.8, 1.5))
-                d = max(2.0 * ramp, math.sqrt(a_y * radius) / ((vb - va) / (tb - ta)))
-                radius = max(radius, v_max(ta, ta + d) ** 2 / a_max)
-                cands.append(pr.Turn(ta, d, radius, str(rng.choice(["left", "right"])),  # type: ignore[arg-type]
-                                     ramp))
+                ramp = min(float(rng.uniform(0.8, 1.5)), ta - t_prev)
+                hold = math.sqrt(a_y * radius) / ((vb - va) / (tb - ta))
+                t0, d = ta - ramp, 2.0 * ramp + hold
+                radius = max(radius, peak(t0, d, ramp) / a_max)
+                cands.append(pr.Turn(t0, d, radius, side(), ramp))
+            t_prev = ta
     t = float(rng.uniform(2.0, gap))
     while t < duration - 2.0:
         d = float(rng.uniform(d_lo, d_hi))
         ramp = min(float(rng.uniform(0.8, 2.5)), d / 2.0)
         a_y = float(rng.uniform(0.3, 1.0)) * a_max
-        radius = max(r_min, v_max(t, t + d) ** 2 / a_y)
-        cands.append(pr.Turn(t, d, radius, str(rng.choice(["left", "right"])),  # type: ignore[arg-type]
-                             ramp))
+        radius = max(r_min, peak(t, d, ramp) / a_y)
+        cands.append(pr.Turn(t, d, radius, side(), ramp))
         t += d + float(rng.exponential(gap))
     turns: list[pr.Turn] = []
     for c in sorted(cands, key=lambda c: c.at_s):
