@@ -273,6 +273,8 @@ def draft_yaml(d: Draft, dbc: str, strict: bool, log: str) -> str:
         "vehicle:                        # set the car's own values",
         "  mass_kg: 1600.0",
         "  wheel_radius_m: 0.3",
+        "  track_m: 1.55                 # between the wheels of an axle (curves)",
+        "  wheelbase_m: 2.7              # between the axles (curves)",
         "alarm:",
         "  enabled: false                # the vehicle's DBC has no tfdaemon alarm messages",
         "",
