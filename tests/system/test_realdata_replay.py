@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from tfdaemon.app import build_engine
@@ -144,34 +145,77 @@ def test_a_dead_wheel_speed_sensor_on_the_real_rav4_log_is_a_sensor_fault(
     assert s["judged_s"]["FR"] == 0.0
 
 
-@pytest.mark.parametrize("car", sorted(CARS))
-def test_the_curves_read_from_the_real_wheel_speeds_are_roads(car: str) -> None:
-    """The curvature the engine reads from the wheel speeds (core/kinematics.py) on the
-    real drives: the WRX's drive has bends down to a 30-40 m radius, the RAV4's highway
-    gentle curves; every curve read is one a road car drives (below 0.5 g of lateral
-    acceleration, measured 3.9 m/s^2 at the most), and the curve speed differences are
-    what the plain median of the four wheels mistook for slip (up to 0.23 m/s on the
-    WRX: half the excitation threshold)."""
+def _curves_against(car: str, refs: dict[str, tuple[str, str]]):
+    """Replay ``car``'s log; returns (the engine, per wheel-speed frame (t, the
+    curvature the engine read [1/m], the rear axle's speed [m/s]), and for each name of
+    ``refs`` (message, signal) the signal's (t, value) as decoded with cantools)."""
+    import cantools
+
+    from tfdaemon.logio import open_log
+
     folder, dbc, log = CARS[car]
     log_path = REAL / folder / log
     if not log_path.is_file():
         pytest.skip(f"{log_path} absent: real-vehicle data lives in ../shared/realdata/")
     cfg = load_config(REPO / "config" / f"{car}.yaml", overrides={"dbc": str(REAL / folder / dbc)})
+    db = cantools.database.load_file(str(REAL / folder / dbc), strict=False)
+    msgs = {name: (db.get_message_by_name(m), sig) for name, (m, sig) in refs.items()}
+    series: dict[str, list[tuple[float, float]]] = {name: [] for name in refs}
+    for f in open_log(log_path):
+        if f.channel != cfg.bus.channel:
+            continue
+        for name, (msg, sig) in msgs.items():
+            if f.arbitration_id == msg.frame_id:
+                series[name].append((f.t_s, msg.decode(f.data, decode_choices=False)[sig]))
     eng, _ = build_engine(cfg)
     r = cfg.vehicle.wheel_radius_m
-    seen: list[tuple[float, float]] = []  # (|kappa|, v)
+    seen: list[tuple[float, float, float]] = []
 
-    def probe(_t: float) -> None:
-        om = [w for w in eng.omega_last if w is not None]
-        if len(om) == 4:
-            seen.append((abs(eng.curvature_per_m), r * sum(om) / 4))
+    def probe(t: float) -> None:
+        om = eng.omega_last
+        if all(w is not None for w in om):
+            seen.append((t, eng.curvature_per_m, r * (om[2] + om[3]) / 2))  # type: ignore[operator]
 
     replay_log(log_path, Codec.from_config(cfg), eng, channel=cfg.bus.channel, after_frame=probe)
-    lateral = max(k * v * v for k, v in seen)
-    tightest = 1.0 / max(k for k, _v in seen)
-    assert lateral < 0.5 * 9.81, lateral
-    assert eng.lateral_max_m_s2 == pytest.approx(lateral, rel=0.1)
-    if car == "wrx":
-        assert 25.0 < tightest < 50.0 and lateral > 2.0, (tightest, lateral)
-    else:
-        assert 80.0 < tightest < 300.0, tightest
+    ref = {name: np.asarray(v).T for name, v in series.items()}
+    return cfg, eng, np.asarray(seen).T, ref
+
+
+def test_the_curves_read_on_the_wrx_follow_its_steering() -> None:
+    """The curvature the engine reads from the WRX's wheel speeds alone
+    (core/kinematics.py) against two signals it never sees: the steering wheel angle
+    (Steering 0x002) and the lateral acceleration sensor (G_Sensor 0x0D0). Measured: a
+    correlation of 0.94 and -0.93 (the sensor's sign is the DBC's), and 0.75 of the
+    curvature of a 13:1 steering ratio (the WRX's), as an understeering car turns
+    less than its wheels point; the reference speed the curve sets is within 0.12 m/s of
+    that steering's curve (0.08 at the 95th percentile): a quarter of the excitation
+    threshold. The drive bends to a 31 m radius at 3.9 m/s^2."""
+    cfg, eng, (t, kappa, v), ref = _curves_against(
+        "wrx", {"steer": ("Steering", "Steering_Angle"), "lat": ("G_Sensor", "Lateral")})
+    moving = v >= cfg.rules.min_speed_m_s
+    steer_deg = np.interp(t, *ref["steer"])[moving]
+    lateral = np.interp(t, *ref["lat"])[moving]
+    k = kappa[moving]
+    assert np.corrcoef(k, steer_deg)[0, 1] > 0.9
+    assert np.corrcoef(k, lateral)[0, 1] < -0.9
+    k_steer = np.tan(np.radians(steer_deg) / 13.0) / cfg.vehicle.wheelbase_m
+    slope = float(np.polyfit(k_steer, k, 1)[0])
+    assert 0.6 < slope < 1.0, slope
+    err = np.abs(k - k_steer) * cfg.vehicle.track_m / 2 * v[moving]
+    assert np.percentile(err, 95) < 0.15 and err.max() < 0.25, np.percentile(err, [95, 100])
+    assert 2.0 < eng.lateral_max_m_s2 < 0.5 * 9.81, eng.lateral_max_m_s2
+
+
+def test_the_curves_read_on_the_rav4_are_its_yaw_rates_within_noise() -> None:
+    """The RAV4's highway drive against its yaw-rate sensor (KINEMATICS 0x024, never
+    read by the engine): the road is nearly straight (|yaw rate| <= 2.3 deg/s, radii
+    above 500 m) and the wheel speeds' 0.3 % noise is most of the curvature read, but
+    the reference speed the curve read sets is within 0.13 m/s of the yaw rate's curve
+    (0.03 m/s at the 95th percentile), so a highway does not excite a wheel."""
+    cfg, eng, (t, kappa, v), ref = _curves_against("rav4", {"yaw": ("KINEMATICS", "YAW_RATE")})
+    moving = v >= cfg.rules.min_speed_m_s
+    k_yaw = np.radians(np.interp(t, *ref["yaw"]))[moving] / v[moving]
+    assert np.abs(ref["yaw"][1]).max() < 5.0  # deg/s (a highway)
+    err = np.abs(kappa[moving] - k_yaw) * cfg.vehicle.track_m / 2 * v[moving]
+    assert np.percentile(err, 95) < 0.06 and err.max() < 0.25, np.percentile(err, [95, 100])
+    assert eng.lateral_max_m_s2 < 0.5 * 9.81
