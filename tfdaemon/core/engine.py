@@ -203,9 +203,10 @@ radius); of the two axles' readings the one nearer the last (a wheel that slips 
 its own axle's reading at once, a curve moves both, gradually); a reading further from
 the last than a driver can steer in the time since (0.5 1/(m s) of curvature) is a
 slip starting on the axle read, not a curve; held while neither axle rolls (an ABS
-stop in a bend). On a straight road ``u`` is the wheel speeds' noise
-(about 1e-3: 5 mm/s at 5 m/s). ``track_m`` and ``wheelbase_m`` are the vehicle's
-(config ``vehicle``).
+stop in a bend). On a straight road ``u`` is the wheel speeds' noise: on the real RAV4
+highway log (0.3 % rms per wheel) it moved the references by 0.03 m/s at the 95th
+percentile against the yaw-rate sensor's curve, 0.13 at the most. ``track_m`` and
+``wheelbase_m`` are the vehicle's (config ``vehicle``).
 
 Wheel-speed sensors
 -------------------
