@@ -139,3 +139,29 @@ def test_the_geometry_is_validated(gains: Gains) -> None:
     # the constructor's own guard, for callers without a config
     with pytest.raises(ValueError, match="track_m and wheelbase_m must be > 0"):
         Engine(eng.model, eng.band, eng.rule_params, wheelbase_m=-1.0)
+
+
+def test_a_slip_growing_on_one_wheel_is_not_followed_as_a_curve(gains: Gains) -> None:
+    """Fresh seed 20261226, drive none-20.2: a driven front wheel's slip grew by 0.3 m/s
+    in 0.2 s on a straight highway (a TCS onset), within what steering can do. Choosing
+    the axle reading nearer the last followed it to an 80 m "curve", against which the
+    rolling wheels slipped, so no axle was read again and the wrong curve held: a
+    false JUMP_FAULT 57 s later. The two axles disagree there, so the curve is held
+    at the straight road's; once the wheel is flagged slipping, the rear axle reads it."""
+    eng = engine(gains)
+    v = 24.0
+    kappa = []
+    for n in range(round(8.0 / DT_S)):
+        t = round(n * DT_S, 6)
+        s = min(max(0.0, 1.5 * (t - 3.0)), 1.5) if t < 5.0 else 0.0  # FL: 0 -> 1.5 m/s
+        om = ((v + s) / R_M, v / R_M, v / R_M, v / R_M)
+        eng.on_inputs(WheelInputs(t, om, (-300.0, -300.0, 0.0, 0.0)))
+        kappa.append(abs(eng.curvature_per_m))
+    # while the slip is small the two readings agree and their mean takes half of it:
+    # at most half the agreement tolerance as reference speed
+    assert max(kappa) * TRACK_M / 2 * v <= 0.5 * 0.25 * THR_M_S + 1e-3, max(kappa)
+    assert kappa[-1] < 1e-6
+    assert eng.excited_s[1:] == [0.0, 0.0, 0.0]
+    # (from 0.5 m/s of slip on; the readings' mean takes a little of it before they
+    # disagree, so the excitation starts up to 0.1 s later)
+    assert 2.0 - 0.5 / 1.5 - 0.12 <= eng.excited_s[0] <= 2.0 - 0.5 / 1.5 + 0.02

@@ -950,10 +950,12 @@ def test_the_torque_check_reads_the_mappings_scale_from_the_vehicles_deceleratio
 
 
 def test_the_torque_check_counts_no_window_with_a_wheel_slipping(gains: Gains) -> None:
-    """FL slips from 1 s on (its 0.1 s ramp crosses the excitation threshold at 1.05 s):
-    from then no wheel rolls quietly, so no window and no rolling sample counts."""
+    """FL slips from 1 s on (its 0.1 s ramp crosses the excitation threshold at 1.05 s,
+    and against the curve read at 1.06 s: while the slip is small both axles' readings
+    of a curve agree and their mean takes a quarter of it): from then no wheel rolls
+    quietly, so no window and no rolling sample counts."""
     eng = engine(gains)
     for inp in braking([(0.0, 0.3)], [(1.0, math.inf)], 6.0, v0_m_s=30.0):
         eng.on_inputs(inp)
     assert eng.torque_fit()["brake"]["windows"] <= 2
-    assert eng.torque_rolling == [105, 105, 105, 105]
+    assert eng.torque_rolling == [106, 106, 106, 106]

@@ -197,13 +197,19 @@ therefore compared with its own reference speed, ``k_i`` times the median of the
 normalised speeds ``omega_k / k_k`` (and the event reference, the fastest or slowest
 of them), with the speed factors ``k_i`` of :mod:`tfdaemon.core.kinematics` for the
 curve the wheel speeds show: the side ratio ``u = kappa b / 2`` is read once per frame
-from each axle whose wheels both roll (neither slipped within ``common_mode_hold_s``)
-at half ``min_speed_m_s`` or more, bounded by a road car's cornering (1.2 g, a 3 m
-radius); of the two axles' readings the one nearer the last (a wheel that slips moves
-its own axle's reading at once, a curve moves both, gradually); a reading further from
-the last than a driver can steer in the time since (0.5 1/(m s) of curvature) is a
-slip starting on the axle read, not a curve; held while neither axle rolls (an ABS
-stop in a bend). On a straight road ``u`` is the wheel speeds' noise: on the real RAV4
+from each axle at half ``min_speed_m_s`` or more, bounded by a road car's cornering
+(1.2 g, a 3 m radius). A curve moves both axles' readings alike and a slip only its own
+axle's, so ``u`` is the two readings' mean where they agree (within
+``CURVE_AGREE_SLIP`` of the excitation threshold as reference speed, whatever the
+slips say: a wrong curve makes rolling wheels "slip"); the reading of the one axle
+whose wheels both roll (neither slipped within ``common_mode_hold_s``) while the
+other's do not (a driven axle spinning in a turn); and held otherwise: while the
+readings disagree with both axles rolling (a slip growing on one wheel: choosing the
+reading nearer the last followed a TCS slip onset on a straight highway to a 80 m
+"curve", against which the rolling wheels slipped and the curve was never read again;
+two false alarms of fresh seed 20261226), and while neither rolls (an ABS stop in a
+bend). A reading further from the last than a driver can steer in the time since (0.5
+1/(m s) of curvature) is a slip starting on the axle read, not a curve. On a straight road ``u`` is the wheel speeds' noise: on the real RAV4
 highway log (0.3 % rms per wheel) it moved the references by 0.03 m/s at the 95th
 percentile against the yaw-rate sensor's curve, 0.13 at the most. ``track_m`` and
 ``wheelbase_m`` are the vehicle's (config ``vehicle``).
@@ -310,6 +316,11 @@ over two lost frames of an ABS release put a mu of 0.7 into a snow stop's readin
 Not less: torque and speed frames of one period arrive in either order (their jitter),
 so a torque one period old is no loss. The interval that ends at the first lost frame
 still takes the held torque (at most half the torque's change over a period)."""
+
+CURVE_AGREE_SLIP: Final = 0.25
+"""The two axles' readings of a curve agree when they set the references within this
+fraction of ``excitation_min_slip_m_s`` of each other (``|u_f - u_r| v``): a curve
+moves both alike, a slip one of them (module doc, "Curves")."""
 
 PENDING_MAX_SAMPLES: Final = 1000
 """An unconfirmed lone slip holds at most this many rule-1 samples, then counts as
@@ -754,16 +765,17 @@ class Engine:
 
     def _update_curve(self, t: float) -> None:
         """The side ratio ``u`` and the speed factors from the latest wheel speeds
-        (module doc, "Curves"): read from each axle whose wheels both roll (live, and
-        neither slipped within ``common_mode_hold_s``), bounded by physics; of two
-        readings the one nearer the last; a reading further from the last than a
-        driver can steer since then is no curve; held when there is none."""
+        (module doc, "Curves"): the two axles' readings when they agree (a curve moves
+        both), else the reading of the one axle whose wheels both roll while the
+        other's do not; bounded by physics, and no faster than a driver can steer
+        since the last; held otherwise."""
         om = self.omega_last
         bad = self.sensor_bad
         rules = self.rules
         last = self._last_slip_s
         hold = self._common_hold_s
-        ok = [False, False, False, False]
+        live = [False, False, False, False]
+        roll = [False, False, False, False]
         total = 0.0
         n = 0
         for k in range(4):
@@ -771,7 +783,8 @@ class Engine:
             if w is not None and not bad[k] and not rules[k].stale:
                 total += w
                 n += 1
-                ok[k] = not (last[k] <= t and t - last[k] <= hold)
+                live[k] = True
+                roll[k] = not (last[k] <= t and t - last[k] <= hold)
         if n == 0:
             return
         v = self.model.r_m * total / n
@@ -780,22 +793,23 @@ class Engine:
         u_max = side_ratio_max(v, self._track_m)
         u_f = u_r = math.nan
         w0, w1, w2, w3 = om[0], om[1], om[2], om[3]
-        if ok[0] and ok[1] and w0 is not None and w1 is not None:
+        if live[0] and live[1] and w0 is not None and w1 is not None:
             u_f = side_ratio_front(w0, w1, self._lam)
-        if ok[2] and ok[3] and w2 is not None and w3 is not None:
+        if live[2] and live[3] and w2 is not None and w3 is not None:
             u_r = side_ratio_rear(w2, w3)
         f_ok = abs(u_f) <= u_max  # (False for nan)
         r_ok = abs(u_r) <= u_max
-        cur = self.side_ratio
-        if f_ok and r_ok:
-            # a slip moves its own axle's reading at once, a curve both and gradually
-            u = u_f if abs(u_f - cur) < abs(u_r - cur) else u_r
-        elif f_ok:
-            u = u_f
-        elif r_ok:
+        f_roll = roll[0] and roll[1]
+        r_roll = roll[2] and roll[3]
+        if f_ok and r_ok and abs(u_f - u_r) * v <= CURVE_AGREE_SLIP * self._slip_thr_m_s:
+            u = 0.5 * (u_f + u_r)  # both axles: a curve (whatever the slips say)
+        elif f_ok and f_roll and not r_roll:
+            u = u_f  # the rear axle slips (or is blind): the front's reading
+        elif r_ok and r_roll and not f_roll:
             u = u_r
         else:
-            return
+            return  # they disagree: a slip starting on one of them; or no reading
+        cur = self.side_ratio
         dt = t - self._curve_t
         if dt >= 0.0 and abs(u - cur) > self._u_rate * dt:
             return  # faster than any steering: a slip starting on the axle read
