@@ -31,14 +31,16 @@ signal needed), from either axle while both of its wheels roll:
 
 A wheel that slips moves its own axle's reading of ``u`` (by ``s / 2v`` for a slip
 ``s`` of one wheel, within one frame when the slip starts) but not the other axle's,
-while a curve moves both readings together and only as fast as the driver steers. So
-of two readings the engine keeps the one nearer its last estimate, and it takes no
-reading further from that than ``KAPPA_RATE_MAX`` allows in the time since
-(:func:`side_ratio_rate_max`): one wheel's slip cannot bend the others' references,
-even while its axle is the only one read. (Choosing the curve under which the four
-normalised speeds agree best, by their sum of absolute deviations, does not tell the
-two apart: one wheel off by ``s`` and two off by ``s / 2`` weigh the same. Tried: it
-bent a turn's reading the wrong way at a one-wheel spin.)
+while a curve moves both readings alike and only as fast as the driver steers. So the
+engine takes the two readings' mean where they agree, one axle's reading only while
+the other axle's wheels slip, and holds the curve otherwise; and it takes no reading
+further from its last than ``KAPPA_RATE_MAX`` allows in the time since
+(:func:`side_ratio_rate_max`): one wheel's slip cannot bend the others' references.
+(Tried and dropped: keeping, of two readings, the one nearer the last estimate, which
+followed a slip growing no faster than steering into a wrong curve; and the curve
+under which the four normalised speeds agree best by their sum of absolute
+deviations, under which one wheel off by ``s`` and two off by ``s / 2`` weigh the
+same.)
 
 A curve is also bounded by physics: no road car corners beyond ``LATERAL_G_MAX`` (so
 ``|kappa| <= LATERAL_G_MAX g / v^2``), nor tighter than ``RADIUS_MIN_M`` at the rear
