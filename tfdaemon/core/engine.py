@@ -205,13 +205,14 @@ slips say: a wrong curve makes rolling wheels "slip"); the reading of the one ax
 whose wheels both roll (neither slipped within ``common_mode_hold_s``) while the
 other's do not (a driven axle spinning in a turn); and held otherwise: while the
 readings disagree with both axles rolling (a slip growing on one wheel: choosing the
-reading nearer the last followed a TCS slip onset on a straight highway to a 80 m
+reading nearer the last followed a TCS slip onset on a straight highway to an 80 m
 "curve", against which the rolling wheels slipped and the curve was never read again;
 two false alarms of fresh seed 20261226), and while neither rolls (an ABS stop in a
 bend). A reading further from the last than a driver can steer in the time since (0.5
-1/(m s) of curvature) is a slip starting on the axle read, not a curve. On a straight road ``u`` is the wheel speeds' noise: on the real RAV4
-highway log (0.3 % rms per wheel) it moved the references by 0.03 m/s at the 95th
-percentile against the yaw-rate sensor's curve, 0.13 at the most. ``track_m`` and
+1/(m s) of curvature) is a slip starting on the axle read, not a curve. On a straight
+road ``u`` is the wheel speeds' noise: on the real RAV4 highway log (0.3 % rms per
+wheel) it moved the references by 0.03 m/s at the 95th percentile against the
+yaw-rate sensor's curve, 0.13 at the most. ``track_m`` and
 ``wheelbase_m`` are the vehicle's (config ``vehicle``).
 
 Wheel-speed sensors
