@@ -165,3 +165,30 @@ def test_a_slip_growing_on_one_wheel_is_not_followed_as_a_curve(gains: Gains) ->
     # (from 0.5 m/s of slip on; the readings' mean takes a little of it before they
     # disagree, so the excitation starts up to 0.1 s later)
     assert 2.0 - 0.5 / 1.5 - 0.12 <= eng.excited_s[0] <= 2.0 - 0.5 / 1.5 + 0.02
+
+
+def test_axles_that_agree_while_one_slips_are_no_curve(gains: Gains) -> None:
+    """Seed 20261227, drive none-27.5 (an ABS stop on snow, a straight road): the two
+    axles' readings agreed now and then while the front axle slipped, and each such
+    reading was taken for a curve of 13-80 m: against it the rear wheels "slipped",
+    and a breakaway step raised JUMP_FAULT. A curve is taken from both axles only
+    where it explains all four wheels."""
+    eng = engine(gains)
+    v = 20.0
+    u = 0.02  # what both axles read in the frames below (a 39 m "curve")
+    lam = BASE_M / TRACK_M
+    kf = kin.speed_factors(u, lam)
+    kappa = []
+    for n in range(round(3.0 / DT_S)):
+        t = round(n * DT_S, 6)
+        if 1.0 <= t < 1.5:  # an ABS stop: three wheels slip, no axle is read
+            ground = [v - 4.0, v - 4.0, v - 2.0, v - 1.0]
+        elif 1.5 <= t < 2.0:  # the front axle 4 m/s slow, and both axles read u
+            ground = [(v - 4.0) * kf[0], (v - 4.0) * kf[1], v * kf[2], v * kf[3]]
+        else:
+            ground = [v] * 4
+        eng.on_inputs(WheelInputs(t, tuple(g / R_M for g in ground), (400.0,) * 4))
+        kappa.append(abs(eng.curvature_per_m))
+    assert kin.side_ratio_rear(kf[2], kf[3]) == pytest.approx(u)
+    assert kin.side_ratio_front(kf[0], kf[1], lam) == pytest.approx(u)
+    assert max(kappa) < 1e-9, max(kappa)

@@ -120,7 +120,8 @@ def test_vehicle_events_hold_slips_of_other_wheels(cfg: Config) -> None:
     for w, (a, b) in ((1, (1.0, 1.1)), (0, (1.5, 1.7)), (0, (2.5, 2.7))):
         om[(t >= a) & (t < b), w] -= slip
     d: Any = SimpleNamespace(params=SimpleNamespace(vehicle=cfg.vehicle),
-                             truth=SimpleNamespace(t_s=t, omega_rad_s=om))
+                             truth=SimpleNamespace(t_s=t, omega_rad_s=om,
+                                                   speed_factor=np.ones_like(om)))
     alone = excited_alone(d, rp.excitation_min_slip_m_s, rp.min_speed_m_s,
                           rp.common_mode_wheels)
     held = outside_vehicle_events(d, alone, rp.excitation_min_slip_m_s,

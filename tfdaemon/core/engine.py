@@ -199,10 +199,13 @@ of them), with the speed factors ``k_i`` of :mod:`tfdaemon.core.kinematics` for 
 curve the wheel speeds show: the side ratio ``u = kappa b / 2`` is read once per frame
 from each axle at half ``min_speed_m_s`` or more, bounded by a road car's cornering
 (1.2 g, a 3 m radius). A curve moves both axles' readings alike and a slip only its own
-axle's, so ``u`` is the two readings' mean where they agree (within
-``CURVE_AGREE_SLIP`` of the excitation threshold as reference speed, whatever the
-slips say: a wrong curve makes rolling wheels "slip"); the reading of the one axle
-whose wheels both roll (neither slipped within ``common_mode_hold_s``) while the
+axle's, so ``u`` is the two readings' mean where it explains all four wheels (their
+speeds over its factors within ``CURVE_AGREE_SLIP`` of the excitation threshold of each
+other, whatever the slips say: a wrong curve makes rolling wheels "slip"; in an ABS
+stop on snow the two axles' readings agreed now and then while the front axle slipped,
+which read 13-80 m "curves" on a straight road and one false alarm of seed 20261227);
+the reading of the one axle whose wheels both roll (neither slipped within
+``common_mode_hold_s``) while the
 other's do not (a driven axle spinning in a turn); and held otherwise: while the
 readings disagree with both axles rolling (a slip growing on one wheel: choosing the
 reading nearer the last followed a TCS slip onset on a straight highway to an 80 m
@@ -319,9 +322,10 @@ so a torque one period old is no loss. The interval that ends at the first lost 
 still takes the held torque (at most half the torque's change over a period)."""
 
 CURVE_AGREE_SLIP: Final = 0.25
-"""The two axles' readings of a curve agree when they set the references within this
-fraction of ``excitation_min_slip_m_s`` of each other (``|u_f - u_r| v``): a curve
-moves both alike, a slip one of them (module doc, "Curves")."""
+"""A curve read from both axles is the car's when the two readings set the references
+within this fraction of ``excitation_min_slip_m_s`` of each other (``|u_f - u_r| v``)
+and the four wheels' speeds over its factors lie within it too: a curve moves both
+alike and explains every wheel, a slip moves one axle (module doc, "Curves")."""
 
 PENDING_MAX_SAMPLES: Final = 1000
 """An unconfirmed lone slip holds at most this many rule-1 samples, then counts as
@@ -766,10 +770,10 @@ class Engine:
 
     def _update_curve(self, t: float) -> None:
         """The side ratio ``u`` and the speed factors from the latest wheel speeds
-        (module doc, "Curves"): the two axles' readings when they agree (a curve moves
-        both), else the reading of the one axle whose wheels both roll while the
-        other's do not; bounded by physics, and no faster than a driver can steer
-        since the last; held otherwise."""
+        (module doc, "Curves"): the two axles' readings when they agree and explain all
+        four wheels (a curve moves both), else the reading of the one axle whose wheels
+        both roll while the other's do not; bounded by physics, and no faster than a
+        driver can steer since the last; held otherwise."""
         om = self.omega_last
         bad = self.sensor_bad
         rules = self.rules
@@ -802,8 +806,19 @@ class Engine:
         r_ok = abs(u_r) <= u_max
         f_roll = roll[0] and roll[1]
         r_roll = roll[2] and roll[3]
-        if f_ok and r_ok and abs(u_f - u_r) * v <= CURVE_AGREE_SLIP * self._slip_thr_m_s:
-            u = 0.5 * (u_f + u_r)  # both axles: a curve (whatever the slips say)
+        agree = False
+        um = 0.0
+        tol = CURVE_AGREE_SLIP * self._slip_thr_m_s
+        if f_ok and r_ok and abs(u_f - u_r) * v <= tol:
+            # one curve for both axles; it is the car's if it explains all four wheels
+            # (in an ABS stop the two axles' readings can agree while one axle slips)
+            um = 0.5 * (u_f + u_r)
+            kf0 = speed_factors(um, self._lam)
+            assert w0 is not None and w1 is not None and w2 is not None and w3 is not None
+            n0, n1, n2, n3 = w0 / kf0[0], w1 / kf0[1], w2 / kf0[2], w3 / kf0[3]
+            agree = self.model.r_m * (max(n0, n1, n2, n3) - min(n0, n1, n2, n3)) <= tol
+        if agree:
+            u = um  # a curve that explains every wheel (whatever the slip flags say)
         elif f_ok and f_roll and not r_roll:
             u = u_f  # the rear axle slips (or is blind): the front's reading
         elif r_ok and r_roll and not f_roll:

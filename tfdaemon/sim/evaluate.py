@@ -171,7 +171,7 @@ IDENT_READ_MARGIN = 0.5
 #: shifts were traced with the engine's internals. Fresh seeds for the README are fixed
 #: before a run.
 TUNING_SEEDS: frozenset[int] = frozenset({1, 2, 3, 11, 23, 20261220, 20261221, 20261222,
-                                          20261223, 20261224, 20261226})
+                                          20261223, 20261224, 20261226, 20261227})
 
 
 @dataclass(frozen=True)
