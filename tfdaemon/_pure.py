@@ -1,6 +1,6 @@
 """``TFDAEMON_PURE=1``: run the interpreted source even where the mypyc build exists.
 
-setup.py compiles the hot path (observer, rules, engine, codec, candump and TRC
+setup.py compiles the hot path (observer, rules, kinematics, engine, codec, candump and TRC
 parsers, pipeline, replay) ahead of time into C extension modules that sit next to their
 ``.py`` source; Python's import system prefers the extension. With
 ``TFDAEMON_PURE=1`` in the environment this finder, installed first on
@@ -81,8 +81,9 @@ def interpreted_module(name: str) -> ModuleType:
 #: The modules setup.py compiles (its ``COMPILED``; tests/test_build.py checks the two
 #: lists agree).
 HOT_PATH: tuple[str, ...] = (
-    "tfdaemon.core.observer", "tfdaemon.core.rules", "tfdaemon.core.engine",
-    "tfdaemon.core.types", "tfdaemon.canio.checksums", "tfdaemon.canio.codec",
+    "tfdaemon.core.observer", "tfdaemon.core.rules", "tfdaemon.core.kinematics",
+    "tfdaemon.core.engine", "tfdaemon.core.types", "tfdaemon.canio.checksums",
+    "tfdaemon.canio.codec",
     "tfdaemon.logio.frame", "tfdaemon.logio.candump", "tfdaemon.logio.trc", "tfdaemon.pipeline",
     "tfdaemon.replay",
 )

@@ -65,7 +65,7 @@ def test_every_frame_is_accounted_for(jump_logs, cfg, gains) -> None:
 
 
 LIBRARY = ["paper-jump", "paper-shift", "brake-accel", "dry-wet-snow", "demo", "sensor-fl-dead",
-           "launch-snow", pytest.param("highway-1h", marks=pytest.mark.slow)]
+           "launch-snow", "city-junctions", pytest.param("highway-1h", marks=pytest.mark.slow)]
 #: highway-1h on the virtual bus: its first 10 minutes (240,000 frames). The whole hour
 #: takes about 4 min through python-can's virtual bus on these machines; the whole hour
 #: is replayed offline by benchmarks/bench_replay.py.
