@@ -171,12 +171,17 @@ def test_matches_solve_ivp_with_documented_tolerance(reference: Ref) -> None:
     assert np.all(ez <= 1e-4)
 
 
-def test_error_shrinks_with_tolerance(reference: Ref) -> None:
+def _assert_error_shrinks(case: PlantCase, reference: Ref, v_factor: float) -> None:
+    """Tighter tolerances cut the error in v by ``v_factor`` and in omega by 3."""
     tight = IntegratorOptions(rtol=1e-6, atol_z_m=1e-8, atol_omega_rad_s=1e-5, atol_v_m_s=1e-6)
-    e_def = _errors(simulate(_case()), reference)
-    e_tight = _errors(simulate(_case(), tight), reference)
-    assert e_tight[0] < e_def[0] / 3
+    e_def = _errors(simulate(case), reference)
+    e_tight = _errors(simulate(case, tight), reference)
+    assert e_tight[0] < e_def[0] / v_factor
     assert np.all(e_tight[1] < e_def[1] / 3)
+
+
+def test_error_shrinks_with_tolerance(reference: Ref) -> None:
+    _assert_error_shrinks(_case(), reference, 3.0)
 
 
 def test_engines_agree() -> None:
@@ -250,11 +255,7 @@ def test_turn_matches_solve_ivp_with_documented_tolerance(
 
 
 def test_turn_error_shrinks_with_tolerance(turn_reference: Ref) -> None:
-    tight = IntegratorOptions(rtol=1e-6, atol_z_m=1e-8, atol_omega_rad_s=1e-5, atol_v_m_s=1e-6)
-    e_def = _errors(simulate(_turn_case()), turn_reference)
-    e_tight = _errors(simulate(_turn_case(), tight), turn_reference)
-    assert e_tight[0] < e_def[0] / 2
-    assert np.all(e_tight[1] < e_def[1] / 3)
+    _assert_error_shrinks(_turn_case(), turn_reference, 2.0)
 
 
 def test_engines_agree_in_a_turn() -> None:
