@@ -808,6 +808,7 @@ class Engine:
         r_roll = roll[2] and roll[3]
         agree = False
         um = 0.0
+        kf0 = (1.0, 1.0, 1.0, 1.0)
         tol = CURVE_AGREE_SLIP * self._slip_thr_m_s
         if f_ok and r_ok and abs(u_f - u_r) * v <= tol:
             # one curve for both axles; it is the car's if it explains all four wheels
@@ -836,7 +837,7 @@ class Engine:
             self.lateral_max_m_s2 = lateral
         if u != cur:
             self.side_ratio = u
-            kf = speed_factors(u, self._lam)
+            kf = kf0 if agree else speed_factors(u, self._lam)  # (agree: computed above)
             self._kin = [kf[0], kf[1], kf[2], kf[3]]
 
     def _sensor_test(self, i: int, t: float, omega: float, in_event: bool) -> bool:
