@@ -168,6 +168,31 @@ def test_a_dead_sensor_stays_in_sensor_fault_while_the_car_brakes(gains: Gains) 
     assert sum(eng.alarms.values()) == 0
 
 
+def test_a_brake_torque_from_before_a_gap_explains_no_lock_after_it(gains: Gains) -> None:
+    """A drive ends braking at 450 N m per wheel; the bus is silent for 5 minutes; the
+    next stream's first frame carries the speeds only (its torque frames come after,
+    0 N m) and FL reads 0 while the car cruises at 20 m/s. The old brake torque is no
+    lock now (``TORQUE_STALE_PERIODS``): FL is a dead sensor, in SENSOR_FAULT after
+    ``sensor_fault_s``, never a slip that is read or judged. (Found on the vcan tier:
+    the last torque of the replayed drive, held over the gap, made the dead-sensor
+    test's FL read as a lone slip, and offline it raised JUMP_FAULT.)"""
+    eng = engine(gains)
+    w = 20.0 / R_M
+    braking = [WheelInputs(round(k * DT_S, 6), (w, w, w, w), (450.0,) * 4) for k in range(200)]
+    for inp in braking:
+        eng.on_inputs(inp)
+    t0 = 300.0
+    events = []
+    for k in range(600):
+        t = round(t0 + k * DT_S, 6)
+        events += eng.on_inputs(WheelInputs(t, (0.0, w, w, w), (None,) * 4))
+        events += eng.on_inputs(WheelInputs(t + 0.002, (None,) * 4, (0.0,) * 4))
+    assert entered(events, WheelState.SENSOR_FAULT) == [(FL, t0 + 2.0)]
+    assert sum(eng.alarms.values()) == 0
+    assert eng.breakaway_theta[FL] == float("inf")  # no reading: no slip
+    assert eng.lone_slips["confirmed"] == 0, eng.lone_slips
+
+
 def test_an_abs_release_is_a_slip_not_an_implausible_sample(gains: Gains) -> None:
     """FL dips to 30 % of the car's speed under 800 N m of brake torque, then the ABS
     releases the brake (0 N m) and the road turns FL back to the car's speed over 0.4 s:

@@ -706,7 +706,7 @@ class Engine:
                 accepted |= (1 << i) | (status << (4 + i))
         if accepted == 0:
             return events
-        self._update_event_sign()  # (once per frame: the torques are the frame's now)
+        self._update_event_sign(t)  # (once per frame: the torques are the frame's now)
         self._update_curve(t)
         for i in range(4):
             if accepted & (1 << i):
@@ -748,15 +748,25 @@ class Engine:
                 n_recent += 1
         return n_recent >= self._common_mode_wheels
 
-    def _update_event_sign(self) -> None:
+    def _torque_acting(self, i: int, t: float) -> float:
+        """Wheel ``i``'s torque at ``t`` as evidence of what pushes the wheel [N m]: its
+        latest sample, or 0 once that is older than ``TORQUE_STALE_PERIODS`` of its
+        periods (``TORQUE_GAP_S`` while the period is not known): a brake torque held
+        over a gap in the torque frames (a bus off, the end of one drive and the start
+        of the next) is no brake that locks a wheel now."""
+        p = self._torque_dt[i]
+        limit = TORQUE_STALE_PERIODS * p if p > 0.0 else TORQUE_GAP_S
+        return self.torque_nm[i] if t - self._torque_t[i] <= limit else 0.0
+
+    def _update_event_sign(self, t: float) -> None:
         """``_torque_sign``: 1 if the car brakes, -1 if it drives: the sign of the wheels'
         torque sum when it last was at least the torque that locks or spins a wheel
         (``SENSOR_SLIP_MU_MIN`` of friction's worth; 0 before any). A sum below that is
         no direction: torque noise around an ABS or TCS release, on a launch of wheels
         spun up after the TCS cut the drive, flipped the event reference between the
         fastest and the slowest wheel from one sample to the next."""
-        tq = self.torque_nm
-        tsum = tq[0] + tq[1] + tq[2] + tq[3]
+        tsum = (self._torque_acting(0, t) + self._torque_acting(1, t)
+                + self._torque_acting(2, t) + self._torque_acting(3, t))
         lim = self._slip_torque_nm
         if tsum != 0.0 and tsum >= lim:
             self._torque_sign = 1.0
@@ -862,7 +872,6 @@ class Engine:
         if n < 2:
             return self._implausible[i] or bad[i]  # nothing to compare with
         ref = med = total - lo - hi if n == 3 else 0.5 * total
-        tq = self.torque_nm
         sign = self._torque_sign
         if in_event and sign != 0.0:
             # in a vehicle event the median is no reference (two driven wheels spinning
@@ -890,7 +899,7 @@ class Engine:
             frozen = (t_set <= t and t - t_set >= self._common_hold_s
                       and r * abs(med - self._held_med[i]) >= thr
                       and r * abs(ref - self._held_ref[i]) >= thr)
-        tq_i = tq[i]
+        tq_i = self._torque_acting(i, t)
         if tq_i >= self._slip_torque_nm:
             self._braked_t[i] = t
         elif tq_i <= -self._slip_torque_nm:
@@ -1060,7 +1069,7 @@ class Engine:
         if adapt and not self._slip_read[i]:
             # vr = v - r omega and the torque (> 0 brakes) have the same sign
             s_m_s = meas if n_live >= 3 else (obs.x3_m_s if obs is not None else 0.0)
-            if s_m_s * self.torque_nm[i] > 0.0:
+            if s_m_s * self._torque_acting(i, t) > 0.0:
                 self._slip_along[i] = True
         start = self._alone_since[i]
         if start is not None and t < start:  # the time base went backwards: start anew
