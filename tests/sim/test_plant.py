@@ -606,6 +606,20 @@ def test_quantisation_and_resolution() -> None:
     assert np.allclose(tq, np.round(tq))
 
 
+def test_a_tire_on_another_radius_reads_its_own_speed() -> None:
+    """A tire on ``r_i = ratio_i r`` turns at ``r / r_i`` times the plant wheel's speed
+    (the same ground speed and slip): the sensor reads the truth over ``ratio_i``; the
+    physics (truth) is that of identical tires."""
+    ratio = (1.01, 0.99, 1.0, 0.995)
+    plain = simulate(_sensor_case(resolution_km_h=0.0, jitter_s=0.0))
+    d = simulate(_sensor_case(resolution_km_h=0.0, jitter_s=0.0, radius_ratio=ratio))
+    assert np.array_equal(d.truth.omega_rad_s, plain.truth.omega_rad_s)
+    assert np.allclose(d.speed.omega_rad_s * np.asarray(ratio), plain.speed.omega_rad_s,
+                       rtol=1e-12)
+    with pytest.raises(ValueError, match="radius_ratio"):
+        SpeedSensorSpec(radius_ratio=(1.0, 1.0, 1.0, 1.2))
+
+
 def test_jitter_drop_and_noise_statistics() -> None:
     d = simulate(_sensor_case(jitter_s=0.0003, latency_s=0.001, drop_prob=0.1, noise_rad_s=0.05,
                               resolution_km_h=0.0))

@@ -68,6 +68,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--curves", action=argparse.BooleanOptionalAction, default=True,
                    help="drive the trips through curves and junction turns (default on; "
                    "--no-curves: straight roads, the matrix before curves)")
+    p.add_argument("--tire-spread", type=float, default=0.01,
+                   help="each tire's rolling radius within this fraction of the nominal "
+                   "(default 0.01; 0: identical tires)")
     p.add_argument("--fault-drive-s", type=float, default=40.0,
                    help="duration of a fault drive [s] (default 40)")
     p.add_argument("--free-drive-s", type=float, default=600.0,
@@ -97,7 +100,8 @@ def run(args: argparse.Namespace) -> int:
     sizes = {**PROFILES[args.profile], **{k: v for k, v in given.items() if v is not None}}
     try:
         spec = MatrixSpec(seed=args.seed, fault_drive_s=args.fault_drive_s,
-                          free_drive_s=args.free_drive_s, curves=args.curves, **sizes)
+                          free_drive_s=args.free_drive_s, curves=args.curves,
+                          tire_spread=args.tire_spread, **sizes)
     except ValueError as err:
         raise TfdError(f"evaluate: {err}") from err
     if args.seed < 0:

@@ -28,6 +28,10 @@ is reproducible on its own):
   acceleration there (3.5-6 m/s on a dry road), steered out while it accelerates on
   (the case that raised false alarms on a plant with curves). The simulated car's
   track and wheelbase are drawn within 3 % of the configured ones (the engine's);
+* the tires' rolling radii (``MatrixSpec.tire_spread``, 1 % by default): each wheel's
+  within +-1 % of the nominal radius (new beside worn, another make), from the
+  vehicle's own random stream; every drive's engine starts without the radii learnt
+  (a first drive on these tires), the pessimistic case;
 * the sensors: speed noise 0 / 0.01 / 0.03 rad/s, resolution 0.01 or 0.05 km/h, jitter
   0 / 0.3 / 1 ms, dropped frames 0 / 0.1 / 1 %, torque noise 0 / 1 / 5 N m;
 * for fault drives: the wheel, the onset (85 % inside a braking or acceleration
@@ -197,6 +201,8 @@ class MatrixSpec:
             re-apply rates) instead of the plant's default one.
         curves: drive the trips through curves (module doc, "The matrix"); off, every
             road is straight (the matrix before curves).
+        tire_spread: each tire's rolling radius within this fraction of the nominal
+            (module doc, "The matrix"); 0: four identical tires.
     """
 
     seed: int = 1
@@ -214,6 +220,7 @@ class MatrixSpec:
     min_excited_s: float = 0.1
     abs_variety: bool = False
     curves: bool = True
+    tire_spread: float = 0.01
 
     def __post_init__(self) -> None:
         for name in ("jump_drives", "limit_jump_drives", "shift_drives",
@@ -229,6 +236,8 @@ class MatrixSpec:
             raise ValueError("fault_drive_s must be >= 20 s (onsets lie in [8 s, T - 6 s])")
         if not (math.isfinite(self.hours) and self.hours >= 0):
             raise ValueError(f"hours must be >= 0, got {self.hours!r}")
+        if not (math.isfinite(self.tire_spread) and 0.0 <= self.tire_spread <= 0.05):
+            raise ValueError(f"tire_spread must be in [0, 0.05], got {self.tire_spread!r}")
 
     @property
     def free_drives(self) -> int:
@@ -618,6 +627,14 @@ def draw_drive(spec: MatrixSpec, params: ModelParams, band_low: float, band_high
         turns = _path(style, knots, duration,
                       np.random.default_rng([spec.seed, _KIND_CODE[kind], index, 0, 7]), grip)
     sensor_d, sensor = _sensor(rng)
+    if spec.tire_spread > 0.0:
+        # the tires from their own stream (the vehicle's other draws stay as they were)
+        tires = np.random.default_rng([spec.seed, _KIND_CODE[kind], index, vehicle, 8])
+        rr = tires.uniform(1.0 - spec.tire_spread, 1.0 + spec.tire_spread, 4)
+        radii = (float(rr[0]), float(rr[1]), float(rr[2]), float(rr[3]))
+        sensor = dataclasses.replace(
+            sensor, speed=dataclasses.replace(sensor.speed, radius_ratio=radii))
+        sensor_d["radius_spread"] = round(float(rr.max() - rr.min()), 5)
     axle = str(rng.choice(["front", "front", "rear", "all"]))
     f_brake = float(rng.uniform(0.55, 0.7))
     slip_control = _slip_control(rng) if spec.abs_variety else SlipControl()

@@ -104,7 +104,13 @@ that instant plus ``latency_s`` plus gaussian jitter (std ``jitter_s``, clipped 
 +-period/4 so frames keep their order); frames are dropped with ``drop_prob``;
 gaussian noise is added; values are quantised (wheel speed on its circumferential
 speed in km/h, as the DBC's 0.01 km/h signal; torque in N m). Wheel speed is
-unsigned (clamped at 0). A :class:`SensorFailure` makes a wheel's signal read 0 or
+unsigned (clamped at 0). Each tire's effective rolling radius may differ from the
+nominal ``r`` (``SpeedSensorSpec.radius_ratio``: tire-to-tire spread, wear, a
+space-saver): a wheel rolling on ``r_i`` at the plant wheel's ground speed and slip
+turns at ``omega r / r_i``, which is what the sensor reports. (Exact for the
+kinematics; the wheel's own dynamics keep ``r``, an error of ``r_i / r`` in its
+torque lever and ``(r / r_i)^2`` in its inertia, 1-2 % for a 1 % spread.)
+A :class:`SensorFailure` makes a wheel's signal read 0 or
 freeze for a while. Everything is seeded (``numpy.random.SeedSequence``
 children for road, speed and torque sensors), so a seed reproduces a drive.
 
@@ -239,11 +245,15 @@ class SpeedSensorSpec:
     resolution_km_h: float = 0.01
     max_km_h: float | None = None
     failures: tuple[SensorFailure, ...] = ()
+    radius_ratio: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
 
     def __post_init__(self) -> None:
         _check_sensor(self.period_s, self.phase_s, self.jitter_s, self.latency_s, self.drop_prob)
         if not (math.isfinite(self.noise_rad_s) and self.noise_rad_s >= 0):
             raise ValueError(f"noise_rad_s must be >= 0, got {self.noise_rad_s!r}")
+        rr = self.radius_ratio
+        if len(rr) != 4 or not all(math.isfinite(x) and 0.9 <= x <= 1.1 for x in rr):
+            raise ValueError(f"radius_ratio must be 4 values in [0.9, 1.1], got {rr!r}")
         if not (math.isfinite(self.resolution_km_h) and self.resolution_km_h >= 0):
             raise ValueError(f"resolution_km_h must be >= 0, got {self.resolution_km_h!r}")
 
@@ -1330,6 +1340,10 @@ def measure_speed(
     """Apply the wheel-speed sensor model to true samples; returns frames and quantum."""
     t_s, keep = _stamp(t_sample, spec.period_s, spec.jitter_s, spec.latency_s,
                        spec.drop_prob, rng)
+    if spec.radius_ratio != (1.0, 1.0, 1.0, 1.0):
+        # a tire rolling on r_i = radius_ratio_i r turns at r / r_i times the plant
+        # wheel's speed, at the same ground speed and slip (module doc, "Sensors")
+        omega = omega / np.asarray(spec.radius_ratio, dtype=float)
     meas = omega + rng.standard_normal(omega.shape) * spec.noise_rad_s
     res = spec.resolution_km_h / _KMH_PER_M_S / r_m if spec.resolution_km_h > 0 else 0.0
     if res > 0:
