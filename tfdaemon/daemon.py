@@ -504,6 +504,7 @@ class Daemon:
             synced[3] = held
         e = self.engine
         m = self.metrics
+        m.set_kinematics(e.radius_scale, e.curvature_per_m)
         if e.torque_fit_n != self._torque_windows_published:
             for k, f in enumerate(e.torque_fit().values()):
                 _count_up(m.torque_windows_counter(k), self._torque_windows_published, k,

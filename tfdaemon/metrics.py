@@ -118,6 +118,19 @@ class Metrics:
             ["wheel"],
             registry=r,
         )
+        self.rolling_radius = Gauge(
+            "tfdaemon_rolling_radius_ratio",
+            "The wheel's rolling radius over the four's geometric mean, learnt while"
+            " cruising (1 until learnt; a tire 1 % small reads 0.99).",
+            ["wheel"],
+            registry=r,
+        )
+        self.curvature = Gauge(
+            "tfdaemon_curvature_per_m",
+            "The curvature of the car's path the wheel speeds show [1/m] (> 0: left;"
+            " held while they cannot tell).",
+            registry=r,
+        )
         self.torque_fit_slope = Gauge(
             "tfdaemon_torque_fit_slope",
             "The torque check: slope of the wheels' mean measured friction against the"
@@ -269,6 +282,7 @@ class Metrics:
             self.bristle_friction.labels(w)
             self.grip_bounds.labels(w)
             self.breakaway_theta.labels(w).set(math.nan)
+            self.rolling_radius.labels(w).set(1.0)
             self.grip_consistent.labels(w)
             self.step_alarms.labels(w)
             self.band_alarms.labels(w)
@@ -310,6 +324,7 @@ class Metrics:
         self._judged_children = [self.judged.labels(w) for w in WHEELS]
         self._sensor_children = [self.sensor_faults.labels(w) for w in WHEELS]
         self._breakaway_children = [self.breakaway_theta.labels(w) for w in WHEELS]
+        self._radius_children = [self.rolling_radius.labels(w) for w in WHEELS]
         self._torque_slope_children = [self.torque_fit_slope.labels(d) for d in ("drive", "brake")]
         self._torque_window_children = [self.torque_fit_windows.labels(d)
                                         for d in ("drive", "brake")]
@@ -338,6 +353,11 @@ class Metrics:
 
     def set_breakaway(self, wheel: int, theta: float) -> None:
         self._breakaway_children[wheel].set(theta)
+
+    def set_kinematics(self, radius_scale: list[float], curvature_per_m: float) -> None:
+        for k, child in enumerate(self._radius_children):
+            child.set(radius_scale[k])
+        self.curvature.set(curvature_per_m)
 
     def torque_windows_counter(self, direction: int) -> Any:
         """The torque check's window counter; 0 drive, 1 brake (``Engine.torque_fit``)."""

@@ -267,6 +267,11 @@ class Replayer:
             # the largest lateral acceleration of the curves read from the wheel speeds
             # (v^2 |kappa|): above 1.2 g on a road car, track_m or the mapping is wrong
             "lateral_max_m_s2": round(self.engine.lateral_max_m_s2, 3),
+            # each wheel's rolling radius over the four's geometric mean, as learnt by
+            # the end, and the seconds of cruising it was learnt from
+            "rolling_radius": {w: round(self.engine.radius_scale[i], 6)
+                               for i, w in enumerate(WHEELS)},
+            "radius_learned_s": round(self.engine.radius_learned_s, 3),
             "duration_s": round(t1 - t0, 6),
             "alarms": alarms,
             # of the jump alarms, those the breakaway step raised (not rule 1's residual)

@@ -218,6 +218,23 @@ wheel) it moved the references by 0.03 m/s at the 95th percentile against the
 yaw-rate sensor's curve, 0.13 at the most. ``track_m`` and
 ``wheelbase_m`` are the vehicle's (config ``vehicle``).
 
+Rolling radius
+--------------
+A tire 1 % smaller than the others turns 1 % faster: 0.36 m/s at 130 km/h, most of the
+excitation threshold before any slip, and it biases the curve read by half as much on
+its axle. Every speed sample is therefore taken in units of its wheel's own rolling
+radius, ``omega_i radius_scale_i`` (``radius_scale`` the wheel's radius over the
+four's geometric mean), before anything else sees it: the curve read, the references,
+the slips, the observer (whose slip ``v - r omega`` is then the tire's). The radii are
+learnt by :func:`tfdaemon.core.kinematics.radius_update` once per frame of all four
+wheels while the car cruises: every wheel live and rolling (none slipped within
+``common_mode_hold_s``), none braked or driven beyond ``RADIUS_TORQUE_MU`` (0.1) of its
+friction's worth, at 40 km/h or more; an exponential mean over 60 s of cruising
+(``radius_learned_s`` counts them), kept in the state file (``radius_log`` per wheel)
+and dropped for a wheel with a new tire. A frozen-signal test compares the samples as
+they came. Until the radii are learnt (a first drive; about 3 min of cruising for a
+1 % spread) a wheel's radius still reads as slip.
+
 Wheel-speed sensors
 -------------------
 A wheel can only be judged from a speed that is the wheel's. A broken sensor or
@@ -269,6 +286,11 @@ from collections import Counter
 from typing import Any, Final
 
 from .kinematics import (
+    RADIUS_LEARN_MIN_SPEED_M_S,
+    RADIUS_LEARN_TAU_S,
+    RADIUS_LOG_MAX,
+    RADIUS_TORQUE_MU,
+    radius_update,
     side_ratio_front,
     side_ratio_max,
     side_ratio_rate_max,
@@ -496,7 +518,19 @@ class Engine:
         #: check of track_m and of the speed mapping: a road car stays below 1.2 g)
         self.lateral_max_m_s2 = 0.0
         self.t_last: list[float | None] = [None] * len(WHEELS)
+        #: per wheel, the latest speed in units of its own rolling radius [rad/s]: the
+        #: sample times ``radius_scale`` (module doc, "Rolling radius")
         self.omega_last: list[float | None] = [None] * len(WHEELS)
+        self._omega_raw = [math.nan] * len(WHEELS)  # the latest sample as it came
+        # Rolling radius (tfdaemon.core.kinematics): each wheel's log radius against the
+        # four's geometric mean, learnt while cruising, and exp of it
+        self._radius_c = [0.0, 0.0, 0.0, 0.0]
+        #: per wheel, its rolling radius over the four's geometric mean (learnt)
+        self.radius_scale = [1.0, 1.0, 1.0, 1.0]
+        self._radius_t = -math.inf  # the last frame the learner looked at
+        #: the seconds of cruising the rolling radii were learnt from
+        self.radius_learned_s = 0.0
+        self._radius_torque_nm = 0.0  # set with _slip_torque_nm
         self.common_mode = False
         self.learned_s = [0.0] * len(WHEELS)
         #: per wheel, coverage [s]: the time it slipped above rules.min_speed_m_s
@@ -630,6 +664,7 @@ class Engine:
         # mu = -u J / (r^2 Fn): the observer's wheel equation)
         mu_per_nm = abs(model.u_per_torque * model.inv_alpha_minus_g)
         self._slip_torque_nm = SENSOR_SLIP_MU_MIN / mu_per_nm if mu_per_nm > 0 else 0.0
+        self._radius_torque_nm = RADIUS_TORQUE_MU / mu_per_nm if mu_per_nm > 0 else 0.0
         # whether the car brakes (1) or drives (-1): the sign of the wheels' torque sum
         # when it last was at least that torque (0: no such torque yet)
         self._torque_sign = 0.0
@@ -702,7 +737,8 @@ class Engine:
                 continue
             status = self._accept(i, t)
             if status >= 0:
-                self.omega_last[i] = om
+                self._omega_raw[i] = om
+                self.omega_last[i] = om * self.radius_scale[i]
                 accepted |= (1 << i) | (status << (4 + i))
         if accepted == 0:
             return events
@@ -710,12 +746,53 @@ class Engine:
         self._update_curve(t)
         for i in range(4):
             if accepted & (1 << i):
-                om = omegas[i]
+                om = self.omega_last[i]
                 assert om is not None
                 ev = self._speed_sample(i, t, om, bool(accepted & (1 << (4 + i))))
                 if ev is not None:
                     events.append(ev)
+        self._learn_radius(t)
         return events
+
+    def _learn_radius(self, t: float) -> None:
+        """One step of the rolling-radius mean (module doc, "Rolling radius") once every
+        wheel has a sample newer than the last step's: only while the car cruises
+        (every wheel live, rolling and at most lightly braked or driven, at
+        ``RADIUS_LEARN_MIN_SPEED_M_S`` or more); the time it learns from is the time
+        since the last step, at most 0.1 s."""
+        t0 = self._radius_t
+        if t < t0:
+            self._radius_t = t0 = -math.inf  # the time base went backwards: start anew
+        tl = self.t_last
+        for k in range(4):
+            tk = tl[k]
+            if tk is None or not tk > t0:
+                return
+        self._radius_t = t
+        dt = t - t0
+        if dt > 0.1:
+            dt = 0.1
+        raw = self._omega_raw
+        bad = self.sensor_bad
+        rules = self.rules
+        last = self._last_slip_s
+        hold = self._common_hold_s
+        lim = self._radius_torque_nm
+        for k in range(4):
+            lk = last[k]
+            if bad[k] or rules[k].stale or (lk <= t and t - lk <= hold):
+                return
+            if abs(self._torque_acting(k, t)) > lim:
+                return
+        v = 0.25 * self.model.r_m * (raw[0] + raw[1] + raw[2] + raw[3])
+        if not v >= RADIUS_LEARN_MIN_SPEED_M_S:
+            return
+        c = self._radius_c
+        if radius_update(c, raw, dt / RADIUS_LEARN_TAU_S):
+            self.radius_learned_s += dt
+            sc = self.radius_scale
+            for k in range(4):
+                sc[k] = math.exp(c[k])
 
     def _accept(self, i: int, t: float) -> int:
         """Whether wheel ``i``'s speed sample at ``t`` is used: -1 no (counted), 0 yes,
@@ -881,10 +958,11 @@ class Engine:
         r = self.model.r_m
         moved = 0.0  # the change since the wheel's last other value (0: none)
         prev = self._held_omega[i]
-        if omega != prev:  # (nan: none yet)
+        raw = self._omega_raw[i]  # (frozen: the sample as it came, not over its radius)
+        if raw != prev:  # (nan: none yet)
             if prev == prev:
-                moved = omega - prev
-            self._held_omega[i] = omega
+                moved = raw - prev
+            self._held_omega[i] = raw
             self._held_ref[i] = ref
             self._held_med[i] = med
             self._held_t[i] = t
@@ -1659,10 +1737,12 @@ class Engine:
                 "shift_active": r.shift_active,
                 "alarms_jump": self.alarms[(i, Rule.JUMP)],
                 "alarms_shift": self.alarms[(i, Rule.SHIFT)],
+                "radius_log": self._radius_c[i],
             }
             if wall_offset_s is not None and math.isfinite(wall_offset_s):
                 wheels[name]["grip"] = self._grip_state(i, wall_offset_s)
-        return {"version": 1, "theta_bar": self.band.theta_bar, "wheels": wheels}
+        return {"version": 1, "theta_bar": self.band.theta_bar,
+                "radius_learned_s": self.radius_learned_s, "wheels": wheels}
 
     def _grip_state(self, i: int, wall_offset_s: float) -> dict[str, Any]:
         """Wheel ``i``'s grip readings for the state file: the reference of its next
@@ -1742,7 +1822,24 @@ class Engine:
             g = w.get("grip")
             if g is not None and wall_offset_s is not None and now_s is not None:
                 problems.extend(self._restore_grip(i, g, wall_offset_s, now_s))
+            c: Any = w.get("radius_log")
+            if is_number(c) and math.isfinite(float(c)) and abs(float(c)) <= RADIUS_LOG_MAX:
+                self._radius_c[i] = float(c)
+            elif c is not None:  # absent: none learnt (a new tire, an older state file)
+                problems.append(f"state.wheels.{name}.radius_log: not a log radius within "
+                                f"+-{RADIUS_LOG_MAX}; ignored")
+        self._set_radii(self._radius_c)
+        learned: Any = data.get("radius_learned_s")
+        if is_number(learned) and math.isfinite(float(learned)) and float(learned) >= 0.0:
+            self.radius_learned_s = float(learned)
         return problems
+
+    def _set_radii(self, c: list[float]) -> None:
+        """The log radii ``c``, re-centred to sum to 0 (a wheel relearning from 0)."""
+        mean = 0.25 * (c[0] + c[1] + c[2] + c[3])
+        for k in range(4):
+            self._radius_c[k] = c[k] - mean
+            self.radius_scale[k] = math.exp(self._radius_c[k])
 
     def _restore_grip(
         self, i: int, g: Any, wall_offset_s: float, now_s: float
@@ -1808,8 +1905,9 @@ def reset_state(data: dict[str, Any], wheels: list[str], new_tire: bool = False)
     The alarm totals are history and stay (Prometheus counters never go down). The
     readings in a row of the breakaway step, gain and band restart, as
     :meth:`Engine.reset_alarms` does. ``new_tire``: the wheel has another tire, so
-    what was learnt of the old one goes too (theta_hat and the grip readings): the
-    restored engine starts that wheel from ``theta_init``, like a new daemon.
+    what was learnt of the old one goes too (theta_hat, the grip readings and its
+    rolling radius): the restored engine starts that wheel from ``theta_init``, like
+    a new daemon, and learns its radius anew.
     """
     done: list[str] = []
     all_wheels = data.get("wheels")
@@ -1831,7 +1929,8 @@ def reset_state(data: dict[str, Any], wheels: list[str], new_tire: bool = False)
         if new_tire:
             w.pop("theta_hat", None)
             w.pop("grip", None)
-            line += "; theta_hat and grip readings dropped (new tire)"
+            w.pop("radius_log", None)
+            line += "; theta_hat, grip readings and rolling radius dropped (new tire)"
         done.append(line)
     return done
 

@@ -46,6 +46,30 @@ A curve is also bounded by physics: no road car corners beyond ``LATERAL_G_MAX``
 ``|kappa| <= LATERAL_G_MAX g / v^2``), nor tighter than ``RADIUS_MIN_M`` at the rear
 axle centre; a reading beyond either (a broken sensor reading 0 gives ``|u| = 1``) is
 no curve.
+
+Rolling radius
+--------------
+Tires differ in their effective rolling radius: a new tire beside a worn one, another
+make, a space-saver, a tire losing pressure. A tire on ``r_i`` turns at ``v / r_i``:
+1 % smaller reads 1 % fast, 0.36 m/s at 130 km/h, most of the default excitation
+threshold before any slip. So each wheel's speed is measured in units of its own
+rolling radius: ``omega_i exp(c_i)``, with ``c_i`` its log radius against the four's
+geometric mean (only relative radii can be seen from the wheel speeds; the
+``c_i`` sum to 0). :func:`radius_update` learns ``c`` while the car cruises
+(the engine's gate: all four wheels live, at ``RADIUS_LEARN_MIN_SPEED_M_S`` or more,
+no wheel slipped within ``common_mode_hold_s``, no wheel braked or driven beyond
+``RADIUS_TORQUE_MU`` of its friction's worth), an exponential mean over
+``RADIUS_LEARN_TAU_S`` of cruising of ``d_i = mean_j ln omega_j - ln omega_i``:
+
+    c_i <- c_i + (dt / tau) clip(d_i - c_i, +-RADIUS_STEP_MAX),
+
+re-centred so that the ``c_i`` sum to 0, within ``+-RADIUS_LOG_MAX``. A frame whose
+deviations ``d_i - c_i`` reach ``RADIUS_SPREAD_MAX`` teaches nothing (a slip or a
+tight curve). The curve is not taken out of ``d``: a tire smaller on one side reads
+as a curve the other way, and the two can only be told apart over time, because the
+road bends both ways while the tire stays. A bend is a zero-mean disturbance that the
+clip and the long mean keep small (a bend of 150 m at 25 m/s held for 10 s moves ``c``
+by at most 0.05 %); the radii then take out the side bias the curve read would carry.
 """
 
 from __future__ import annotations
@@ -67,6 +91,31 @@ KAPPA_RATE_MAX: Final = 0.5
 rad/s, ``dkappa/dt = ddelta/dt / L`` = 0.46 1/(m s) on a 2.7 m wheelbase."""
 
 GRAVITY: Final = 9.80665
+
+RADIUS_LEARN_MIN_SPEED_M_S: Final = 40.0 / 3.6
+"""Rolling radii are learnt at 40 km/h and more (the speed from which UN R141 asks an
+indirect TPMS to work): below it the speed quantum (0.01 km/h) and tight curves weigh
+more, and the slip a radius spread causes is small anyway."""
+
+RADIUS_LEARN_TAU_S: Final = 60.0
+"""The time constant of the rolling-radius mean [s of cruising]: the RAV4 log's wheel
+speeds scatter about 0.3 % per sample, 0.01 % over a minute at 50 Hz."""
+
+RADIUS_STEP_MAX: Final = 0.003
+"""The largest deviation one frame teaches (0.3 %, clipped): a slip or a bend the gate
+let through moves ``c`` by at most this over ``RADIUS_LEARN_TAU_S``."""
+
+RADIUS_SPREAD_MAX: Final = 0.04
+"""A frame with a wheel 4 % off its learnt radius teaches nothing (a slip, a tight
+curve, a bump): a tire-to-tire spread up to 3 % is learnt from the first frame."""
+
+RADIUS_LOG_MAX: Final = 0.08
+"""The largest log radius a wheel may learn against the others (8 %; a space-saver
+is made within about 3 % of the tire it replaces, a flat tire about 2-3 % smaller)."""
+
+RADIUS_TORQUE_MU: Final = 0.1
+"""The gate's torque: a wheel braked or driven with more than this friction's worth
+(``|T| > 0.1 r Fn``, about 0.1 g) slips by its slip stiffness, which is no radius."""
 
 
 def side_ratio_rear(omega_rl: float, omega_rr: float) -> float:
@@ -112,3 +161,30 @@ def speed_factors(u: float, lam: float) -> tuple[float, float, float, float]:
     lo = 1.0 - u
     hi = 1.0 + u
     return (math.sqrt(lo * lo + y2), math.sqrt(hi * hi + y2), lo, hi)
+
+
+def radius_update(c: list[float], omega: list[float], alpha: float) -> bool:
+    """One step of the rolling-radius mean (module doc, "Rolling radius"): ``c`` the 4
+    log radii (updated in place), ``omega`` the 4 wheel speeds of one frame (> 0),
+    ``alpha = dt / RADIUS_LEARN_TAU_S``. Returns False (``c`` unchanged) for a frame
+    that teaches nothing (a speed <= 0, or a deviation of ``RADIUS_SPREAD_MAX``)."""
+    w0, w1, w2, w3 = omega[0], omega[1], omega[2], omega[3]
+    if not (w0 > 0.0 and w1 > 0.0 and w2 > 0.0 and w3 > 0.0):
+        return False
+    l0, l1, l2, l3 = math.log(w0), math.log(w1), math.log(w2), math.log(w3)
+    m = 0.25 * (l0 + l1 + l2 + l3)
+    e = [m - l0 - c[0], m - l1 - c[1], m - l2 - c[2], m - l3 - c[3]]
+    for k in range(4):
+        if abs(e[k]) >= RADIUS_SPREAD_MAX:
+            return False
+    for k in range(4):
+        ek = e[k]
+        ek = RADIUS_STEP_MAX if ek > RADIUS_STEP_MAX else (
+            -RADIUS_STEP_MAX if ek < -RADIUS_STEP_MAX else ek)
+        c[k] += alpha * ek
+    mean = 0.25 * (c[0] + c[1] + c[2] + c[3])
+    for k in range(4):
+        ck = c[k] - mean
+        c[k] = RADIUS_LOG_MAX if ck > RADIUS_LOG_MAX else (
+            -RADIUS_LOG_MAX if ck < -RADIUS_LOG_MAX else ck)
+    return True
