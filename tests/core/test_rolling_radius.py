@@ -117,13 +117,12 @@ def test_nothing_is_learnt_slow_braked_or_slipping(gains: Gains) -> None:
 
 
 def test_slip_is_measured_against_the_learnt_radius(gains: Gains) -> None:
-    """At 36 m/s a tire 2 % smaller than the others (RR) turns 0.73 m/s fast: above the
-    excitation threshold (0.5 m/s), a lone slip on every sample to an engine that does
-    not know its radius. Once learnt (ten minutes at 25 m/s), the same drive is no
-    slip."""
+    """At 36 m/s a tire 2 % smaller than the others (RR) turns 0.73 m/s fast, above the
+    excitation threshold (0.5 m/s), to an engine that does not know its radius. Once
+    learnt (ten minutes at 25 m/s), the same drive measures no slip."""
     radii = (1.005, 1.005, 1.005, 0.985)
     eng = engine(gains)
-    cruise(eng, 0.0, 20.0, 36.0, radii=radii, noise=0.0)
+    cruise(eng, 0.0, 20.0, 36.0, radii=radii, noise=0.0, torque_nm=400.0)  # (not learning)
     assert eng.slip_measured_m_s[3] == pytest.approx(-36.0 * (1.005 / 0.985 - 1), abs=0.02)
     eng = engine(gains)
     t = cruise(eng, 0.0, 600.0, 25.0, radii=radii)
@@ -156,3 +155,25 @@ def test_the_radii_survive_a_restart_and_a_new_tire_relearns(gains: Gains) -> No
     bad = engine(gains)
     (problem,) = bad.restore_state(st)
     assert "radius_log" in problem and bad.radius_scale[0] != math.exp(0.5)
+
+
+def test_a_radius_not_learnt_yet_is_no_slip(gains: Gains) -> None:
+    """A first drive on tires 2 % apart at 30 m/s (RR 0.6 m/s fast against the others,
+    over the excitation threshold): the threshold allows for the radii not learnt yet
+    (1.5 % of the speed at first), so RR never slips alone and is never judged; with
+    the radii learnt the threshold is the configured one again."""
+    from tfdaemon.core.kinematics import RADIUS_PRIOR, radius_uncertainty
+
+    radii = (1.005, 1.005, 1.005, 0.985)
+    eng = engine(gains)
+    cruise(eng, 0.0, 30.0, 30.0, radii=radii, noise=0.0, torque_nm=400.0)  # braked: no learning
+    assert eng.radius_learned_s == 0.0
+    assert eng.slip_measured_m_s[3] == pytest.approx(-30.0 * (1.005 / 0.985 - 1), abs=0.02)
+    assert eng.lone_slips["confirmed"] == 0 and eng.judged_s[3] == 0.0
+    assert radius_uncertainty(0.0) == RADIUS_PRIOR
+    assert radius_uncertainty(240.0) == pytest.approx(RADIUS_STEP_MAX)
+    assert radius_uncertainty(420.0) == pytest.approx(RADIUS_STEP_MAX * math.exp(-3.0))
+    st = {"version": 1, "radius_learned_s": 600.0, "wheels": {"FL": {"radius_log": 0.01}}}
+    assert radius_uncertainty(600.0) < 1e-4
+    reset_state(st, ["FL"], new_tire=True)
+    assert st["radius_learned_s"] == 0.0 and "radius_log" not in st["wheels"]["FL"]

@@ -71,6 +71,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--tire-spread", type=float, default=0.01,
                    help="each tire's rolling radius within this fraction of the nominal "
                    "(default 0.01; 0: identical tires)")
+    p.add_argument("--radii-learnt", action=argparse.BooleanOptionalAction, default=True,
+                   help="start each drive with the tires' rolling radii learnt on a 5-min "
+                   "cruise (default; a car in service); --no-radii-learnt: from nothing "
+                   "(the first drive on new tires)")
     p.add_argument("--fault-drive-s", type=float, default=40.0,
                    help="duration of a fault drive [s] (default 40)")
     p.add_argument("--free-drive-s", type=float, default=600.0,
@@ -101,7 +105,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         spec = MatrixSpec(seed=args.seed, fault_drive_s=args.fault_drive_s,
                           free_drive_s=args.free_drive_s, curves=args.curves,
-                          tire_spread=args.tire_spread, **sizes)
+                          tire_spread=args.tire_spread, radii_learnt=args.radii_learnt,
+                          **sizes)
     except ValueError as err:
         raise TfdError(f"evaluate: {err}") from err
     if args.seed < 0:

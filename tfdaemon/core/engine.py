@@ -232,8 +232,10 @@ wheels while the car cruises: every wheel live and rolling (none slipped within
 friction's worth, at 40 km/h or more; an exponential mean over 60 s of cruising
 (``radius_learned_s`` counts them), kept in the state file (``radius_log`` per wheel)
 and dropped for a wheel with a new tire. A frozen-signal test compares the samples as
-they came. Until the radii are learnt (a first drive; about 3 min of cruising for a
-1 % spread) a wheel's radius still reads as slip.
+they came. Until the radii are learnt (a first drive, a new tire) the excitation
+threshold grows by what they may still explain,
+:func:`~tfdaemon.core.kinematics.radius_uncertainty` times the reference speed (1.5 %
+at first: 0.45 m/s at 30 m/s; 0.3 % after 4 min of cruising).
 
 Wheel-speed sensors
 -------------------
@@ -290,6 +292,7 @@ from .kinematics import (
     RADIUS_LEARN_TAU_S,
     RADIUS_LOG_MAX,
     RADIUS_TORQUE_MU,
+    radius_uncertainty,
     radius_update,
     side_ratio_front,
     side_ratio_max,
@@ -530,6 +533,8 @@ class Engine:
         self._radius_t = -math.inf  # the last frame the learner looked at
         #: the seconds of cruising the rolling radii were learnt from
         self.radius_learned_s = 0.0
+        # what of a wheel's speed its radius may still explain (relative; kinematics)
+        self._radius_unc = radius_uncertainty(0.0)
         self._radius_torque_nm = 0.0  # set with _slip_torque_nm
         self.common_mode = False
         self.learned_s = [0.0] * len(WHEELS)
@@ -790,6 +795,7 @@ class Engine:
         c = self._radius_c
         if radius_update(c, raw, dt / RADIUS_LEARN_TAU_S):
             self.radius_learned_s += dt
+            self._radius_unc = radius_uncertainty(self.radius_learned_s)
             sc = self.radius_scale
             for k in range(4):
                 sc[k] = math.exp(c[k])
@@ -1074,7 +1080,8 @@ class Engine:
             if in_event:
                 ref = hi if sign > 0.0 else lo
         r = self.model.r_m
-        thr = self._slip_thr_m_s
+        # the excitation threshold, and what the rolling radii not learnt yet may explain
+        thr = self._slip_thr_m_s + self._radius_unc * r * ref
         moving = r * ref >= self._min_speed_m_s  # near standstill nothing is judged
         rolling = False
         ref_i = kin[i] * ref  # this wheel's reference speed [rad/s]
@@ -1832,6 +1839,7 @@ class Engine:
         learned: Any = data.get("radius_learned_s")
         if is_number(learned) and math.isfinite(float(learned)) and float(learned) >= 0.0:
             self.radius_learned_s = float(learned)
+            self._radius_unc = radius_uncertainty(self.radius_learned_s)
         return problems
 
     def _set_radii(self, c: list[float]) -> None:
@@ -1907,7 +1915,8 @@ def reset_state(data: dict[str, Any], wheels: list[str], new_tire: bool = False)
     :meth:`Engine.reset_alarms` does. ``new_tire``: the wheel has another tire, so
     what was learnt of the old one goes too (theta_hat, the grip readings and its
     rolling radius): the restored engine starts that wheel from ``theta_init``, like
-    a new daemon, and learns its radius anew.
+    a new daemon, and learns its radius anew (until it has, the excitation threshold
+    allows for the radii not learnt, as on a first drive).
     """
     done: list[str] = []
     all_wheels = data.get("wheels")
@@ -1930,6 +1939,7 @@ def reset_state(data: dict[str, Any], wheels: list[str], new_tire: bool = False)
             w.pop("theta_hat", None)
             w.pop("grip", None)
             w.pop("radius_log", None)
+            data["radius_learned_s"] = 0.0  # (every wheel's speed is unsure again)
             line += "; theta_hat, grip readings and rolling radius dropped (new tire)"
         done.append(line)
     return done

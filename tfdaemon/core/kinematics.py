@@ -63,7 +63,12 @@ no wheel slipped within ``common_mode_hold_s``, no wheel braked or driven beyond
 
     c_i <- c_i + (dt / tau) clip(d_i - c_i, +-RADIUS_STEP_MAX),
 
-re-centred so that the ``c_i`` sum to 0, within ``+-RADIUS_LOG_MAX``. A frame whose
+re-centred so that the ``c_i`` sum to 0, within ``+-RADIUS_LOG_MAX``. Until it has
+converged, a wheel's speed may still be off by what is not learnt yet,
+:func:`radius_uncertainty`: ``RADIUS_PRIOR`` (1.5 %) at first, less the clip's
+``RADIUS_STEP_MAX`` per ``RADIUS_LEARN_TAU_S`` of cruising, then decaying with the
+mean's own time constant (0.3 % after 4 min, 0.016 % after 7). The engine adds it to
+the excitation threshold, so that a tire's unknown radius is never read as slip. A frame whose
 deviations ``d_i - c_i`` reach ``RADIUS_SPREAD_MAX`` teaches nothing (a slip or a
 tight curve). The curve is not taken out of ``d``: a tire smaller on one side reads
 as a curve the other way, and the two can only be told apart over time, because the
@@ -112,6 +117,10 @@ curve, a bump): a tire-to-tire spread up to 3 % is learnt from the first frame."
 RADIUS_LOG_MAX: Final = 0.08
 """The largest log radius a wheel may learn against the others (8 %; a space-saver
 is made within about 3 % of the tire it replaces, a flat tire about 2-3 % smaller)."""
+
+RADIUS_PRIOR: Final = 0.015
+"""How far a wheel's rolling radius may lie from the four's mean before any is learnt
+(1.5 %: tires of one size within +-1 % of their nominal, new against worn)."""
 
 RADIUS_TORQUE_MU: Final = 0.1
 """The gate's torque: a wheel braked or driven with more than this friction's worth
@@ -188,3 +197,14 @@ def radius_update(c: list[float], omega: list[float], alpha: float) -> bool:
         c[k] = RADIUS_LOG_MAX if ck > RADIUS_LOG_MAX else (
             -RADIUS_LOG_MAX if ck < -RADIUS_LOG_MAX else ck)
     return True
+
+
+def radius_uncertainty(learned_s: float) -> float:
+    """How far (relative) a wheel's speed may be off for its rolling radius after
+    ``learned_s`` seconds of learning from nothing (module doc, "Rolling radius"): the
+    prior, less the clip's pace, then the exponential mean's decay."""
+    lin = RADIUS_PRIOR - RADIUS_STEP_MAX * learned_s / RADIUS_LEARN_TAU_S
+    if lin > RADIUS_STEP_MAX:
+        return lin
+    t1 = (RADIUS_PRIOR - RADIUS_STEP_MAX) * RADIUS_LEARN_TAU_S / RADIUS_STEP_MAX
+    return RADIUS_STEP_MAX * math.exp(-(learned_s - t1) / RADIUS_LEARN_TAU_S)

@@ -30,8 +30,11 @@ is reproducible on its own):
   track and wheelbase are drawn within 3 % of the configured ones (the engine's);
 * the tires' rolling radii (``MatrixSpec.tire_spread``, 1 % by default): each wheel's
   within +-1 % of the nominal radius (new beside worn, another make), from the
-  vehicle's own random stream; every drive's engine starts without the radii learnt
-  (a first drive on these tires), the pessimistic case;
+  vehicle's own random stream. Each drive's engine starts with the radii it learnt
+  itself on a 5-minute straight cruise of the same car at 90 km/h, through the car's
+  own speed sensors (noise, quantum, jitter and drops; ``learning_cruise``), as a car
+  in service starts from its state file; ``radii_learnt`` off: from nothing (the first
+  drive on new tires);
 * the sensors: speed noise 0 / 0.01 / 0.03 rad/s, resolution 0.01 or 0.05 km/h, jitter
   0 / 0.3 / 1 ms, dropped frames 0 / 0.1 / 1 %, torque noise 0 / 1 / 5 N m;
 * for fault drives: the wheel, the onset (85 % inside a braking or acceleration
@@ -129,6 +132,7 @@ from tfdaemon.sim.plant import (
     SpeedSensorSpec,
     TorqueSensorSpec,
     compile_thetas,
+    measure_speed,
     simulate_batch,
 )
 from tfdaemon.sim.stats import clopper_pearson, poisson_rate, quantile_ci
@@ -203,6 +207,9 @@ class MatrixSpec:
             road is straight (the matrix before curves).
         tire_spread: each tire's rolling radius within this fraction of the nominal
             (module doc, "The matrix"); 0: four identical tires.
+        radii_learnt: each drive's engine starts with the rolling radii it learnt on a
+            5-minute cruise of the same car (a car in service, whose state file keeps
+            them); off, from nothing (the first drive on new tires).
     """
 
     seed: int = 1
@@ -221,6 +228,7 @@ class MatrixSpec:
     abs_variety: bool = False
     curves: bool = True
     tire_spread: float = 0.01
+    radii_learnt: bool = True
 
     def __post_init__(self) -> None:
         for name in ("jump_drives", "limit_jump_drives", "shift_drives",
@@ -894,6 +902,31 @@ def state_shares(events: Sequence[dict[str, Any]], t_end: float) -> dict[str, di
     return out
 
 
+#: the learning cruise (``learning_cruise``): its duration [s] and speed [m/s]
+LEARNING_CRUISE_S: Final = 300.0
+LEARNING_CRUISE_M_S: Final = 25.0
+
+
+def learning_cruise(engine: Any, d: DriveSpec, r_m: float) -> None:
+    """Feed ``engine`` a straight cruise of drive ``d``'s car at LEARNING_CRUISE_M_S for
+    LEARNING_CRUISE_S, as its speed sensors read it (the case's speed sensor model, its
+    tires' rolling radii included; no torque), so that it learns the tires' rolling
+    radii as on the road. The cruise's random stream is its own."""
+    from tfdaemon.core.types import WheelInputs
+
+    spec = dataclasses.replace(d.case.sensor.speed, failures=())  # (the drive's own)
+    n = int(LEARNING_CRUISE_S / spec.period_s)
+    t = spec.phase_s + spec.period_s * np.arange(n)
+    omega = np.full((n, 4), LEARNING_CRUISE_M_S / r_m)
+    rng = np.random.default_rng([d.case.seed, 9])
+    samples, _ = measure_speed(spec, r_m, t, omega, rng)
+    om = samples.omega_rad_s
+    for k, tk in enumerate(samples.t_s.tolist()):
+        row = om[k]
+        engine.on_inputs(WheelInputs(tk, (float(row[0]), float(row[1]), float(row[2]),
+                                          float(row[3])), (None, None, None, None)))
+
+
 def run_drives(ctx: EvalContext, drives: Sequence[DriveSpec]) -> list[dict[str, Any]]:
     """Simulate a batch (same duration), replay each drive, score it against its truth."""
     from tfdaemon.app import build_engine
@@ -912,6 +945,13 @@ def run_drives(ctx: EvalContext, drives: Sequence[DriveSpec]) -> list[dict[str, 
     out = []
     for d, drive in zip(drives, sims, strict=True):
         engine, _ = build_engine(cfg, gains=ctx.gains)
+        if ctx.spec.radii_learnt:
+            learner, _ = build_engine(cfg, gains=ctx.gains)
+            learning_cruise(learner, d, cfg.vehicle.wheel_radius_m)
+            st = learner.export_state()
+            engine.restore_state({"version": 1, "radius_learned_s": st["radius_learned_s"],
+                                  "wheels": {w: {"radius_log": v["radius_log"]}
+                                             for w, v in st["wheels"].items()}})
         codec = Codec.from_config(cfg)
         t1 = time.perf_counter()
         name = f"<{d.kind}-{d.index}>"
