@@ -75,9 +75,11 @@ def test_a_new_tire_is_learnt_anew(cfg, tmp_path, capsys) -> None:
     latched(cfg, tmp_path)
     assert main(["reset-alarms", "--state-dir", str(tmp_path), "--wheel", "FL",
                  "--new-tire"]) == 0
-    assert "theta_hat and grip readings dropped" in capsys.readouterr().out
-    fl = json.loads((tmp_path / "state.json").read_text())["wheels"]["FL"]
-    assert "theta_hat" not in fl and "grip" not in fl
+    assert "theta_hat, grip readings and rolling radius dropped" in capsys.readouterr().out
+    state = json.loads((tmp_path / "state.json").read_text())
+    fl = state["wheels"]["FL"]
+    assert "theta_hat" not in fl and "grip" not in fl and "radius_log" not in fl
+    assert state["radius_learned_s"] == 0.0  # the radii are unsure again
     d, _ = build_daemon(cfg, tmp_path, serve_metrics=False, bus_factory=lambda: None)
     problems = d.engine.restore_state(
         json.loads((tmp_path / "state.json").read_text()), wall_offset_s=0.0, now_s=0.0)

@@ -12,6 +12,7 @@ import math
 from pathlib import Path
 
 import pytest
+from test_engine_gating import in_service
 
 from tfdaemon.app import Gains, build_engine, resolve_gains
 from tfdaemon.config import ConfigError, load_config
@@ -74,7 +75,7 @@ def engine(gains: Gains) -> Engine:
     cfg = load_config(CONFIG, overrides={"rules.arm_learning_s": 0.0})
     assert (cfg.vehicle.wheel_radius_m, cfg.vehicle.track_m, cfg.vehicle.wheelbase_m) == (
         R_M, TRACK_M, BASE_M)
-    return build_engine(cfg, gains=gains)[0]
+    return in_service(build_engine(cfg, gains=gains)[0])
 
 
 def turn(v_m_s: float, radius_of_t, t_end_s: float, slip: tuple[int, float, float, float]

@@ -34,11 +34,23 @@ def gains() -> Gains:
     return resolve_gains(load_config(CONFIG))
 
 
+#: the state file of a car in service on four tires of one rolling radius, learnt: its
+#: excitation threshold is the configured one (a first drive's, which allows for radii
+#: not learnt yet, is tests/core/test_rolling_radius.py's)
+IN_SERVICE = {"version": 1, "radius_learned_s": 3600.0,
+              "wheels": {w: {"radius_log": 0.0} for w in ("FL", "FR", "RL", "RR")}}
+
+
+def in_service(eng: Engine) -> Engine:
+    assert eng.restore_state(IN_SERVICE) == []
+    return eng
+
+
 def engine(gains: Gains, **rules: float) -> Engine:
     overrides = {"rules.arm_learning_s": 0.0, **{f"rules.{k}": v for k, v in rules.items()}}
     cfg = load_config(CONFIG, overrides=overrides)
     assert cfg.vehicle.wheel_radius_m == R_M
-    return build_engine(cfg, gains=gains)[0]
+    return in_service(build_engine(cfg, gains=gains)[0])
 
 
 def drive(slips: dict[int, list[tuple[float, float]]], t_end_s: float = 4.0):
@@ -241,7 +253,7 @@ def run_braking(eng: Engine, demand=((0.0, 0.3),), slip_from_s: float = 2.0,
 def engine_theta0(gains: Gains, theta0: float, **rules: float) -> Engine:
     overrides = {"rules.arm_learning_s": 0.0, "observer.theta_init": theta0,
                  **{f"rules.{k}": v for k, v in rules.items()}}
-    return build_engine(load_config(CONFIG, overrides=overrides), gains=gains)[0]
+    return in_service(build_engine(load_config(CONFIG, overrides=overrides), gains=gains)[0])
 
 
 def test_the_breakaway_reading_is_the_theta_of_the_friction_carried(gains: Gains) -> None:
