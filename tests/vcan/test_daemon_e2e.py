@@ -675,9 +675,12 @@ def test_live_events_match_the_offline_replay(e2e: E2E, candump):
             # rolling-grip bound does (paper-jump brakes them at |mu| about 0.37 from 3 s, and
             # theta_hat starts at 2.5: 0.36 of grip). Its bristle friction comes from
             # omega_dot over the sample interval, the kernel's receive times live and the
-            # log's offline, so the bounded values differ by that timing jitter (0.13 %
-            # measured in the emulated VM); 1 % is far below what a wrong bound would do.
-            assert last.theta_hat[w] == pytest.approx(summ["final_theta_hat"][w], rel=0.01)
+            # log's offline, so the bounded values differ by that timing jitter: 0.13 %
+            # measured in the emulated VM, 0.1 % offline with 2 ms of gaussian jitter on
+            # the log's times, and 1.03 % (FR, 1.941 against 1.961) in a loaded VM at a
+            # slowdown of 15. 3 % is far below what a wrong bound does: without it
+            # theta_hat stays at theta_init, 2.5, 27 % away.
+            assert last.theta_hat[w] == pytest.approx(summ["final_theta_hat"][w], rel=0.03)
 
 
 # --------------------------------------------------------------------------- 3. faults
