@@ -176,10 +176,13 @@ IDENT_READ_MARGIN = 0.5
 #: false alarm on it led to the quiet rolling bound (1 and 2 were looked at for both);
 #: 20261221: fixed fresh for the quiet bound, whose ABS-stop false alarms led to the
 #: event reference speed; 20261222: fixed fresh for the event reference, whose late
-#: shifts were traced with the engine's internals. Fresh seeds for the README are fixed
-#: before a run.
+#: shifts were traced with the engine's internals; 20261225 (quoted in 32ff807) is
+#: counted with them, as the README has counted it since, to be safe; 20261226 and
+#: 20261227: their false alarms led to the curve read's fixes. Fresh seeds for the
+#: README are fixed before a run.
 TUNING_SEEDS: frozenset[int] = frozenset({1, 2, 3, 11, 23, 20261220, 20261221, 20261222,
-                                          20261223, 20261224, 20261226, 20261227})
+                                          20261223, 20261224, 20261225, 20261226,
+                                          20261227})
 
 
 @dataclass(frozen=True)
