@@ -971,3 +971,20 @@ def test_the_torque_check_counts_no_window_with_a_wheel_slipping(gains: Gains) -
         eng.on_inputs(inp)
     assert eng.torque_fit()["brake"]["windows"] <= 2
     assert eng.torque_rolling == [106, 106, 106, 106]
+
+
+def test_a_slip_cut_off_by_a_gap_is_not_read_after_it(gains: Gains) -> None:
+    """FL starts to slip alone 0.05 s before the frames stop (a bus off, the end of a
+    log); they come back 5 s later with all four wheels rolling. What FL did in the gap
+    is unknown: its slip is neither confirmed nor read at the first samples after it
+    (it was, from the rolling wheel's friction then, a "grip reading" of a slip that
+    was over)."""
+    eng = engine(gains)
+    w = V_M_S / R_M
+    for inp in drive({0: [(1.95, 2.0)]}, 2.0):
+        eng.on_inputs(inp)
+    assert eng._slip_since[0] is not None  # slipping, not read yet (lone_slip_min_s)
+    for k in range(100):
+        eng.on_inputs(WheelInputs(round(7.0 + k * DT_S, 6), (w, w, w, w), (0.0,) * 4))
+    assert eng.breakaway_theta[0] == math.inf  # no reading
+    assert eng.lone_slips["confirmed"] == 0

@@ -1141,8 +1141,8 @@ class Engine:
         # waits, judged at its confirmation, dropped when it is vetoed or restarted.)
         # every slip gives a grip reading (below), in a vehicle event too
         since = self._slip_since[i]
-        if since is not None and t < since:  # the time base went backwards
-            since = None
+        if since is not None and (t < since or resync):
+            since = None  # the time base went backwards; or a gap: that slip is unknown
         if since is None:
             if adapt:
                 since = t
@@ -1157,7 +1157,7 @@ class Engine:
             if s_m_s * self._torque_acting(i, t) > 0.0:
                 self._slip_along[i] = True
         start = self._alone_since[i]
-        if start is not None and t < start:  # the time base went backwards: start anew
+        if start is not None and (t < start or resync):  # (as above): start anew
             self._drop_pending(i)
             self._alone_since[i] = start = None
         if common:
