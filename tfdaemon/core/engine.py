@@ -506,6 +506,9 @@ class Engine:
         # whose torque is older than TORQUE_STALE_PERIODS periods lost torque frames
         self._torque_t = [-math.inf] * len(WHEELS)
         self._torque_dt = [0.0] * len(WHEELS)
+        # each wheel's torque as evidence of what pushes it, for this frame [N m]
+        # (_update_torque_acting)
+        self._tq_act = [0.0] * len(WHEELS)
         #: per wheel, speed samples whose torque was stale (no friction measured)
         self.torque_stale_samples = [0] * len(WHEELS)
         # Curves (tfdaemon.core.kinematics): the side ratio u = kappa b / 2 the wheel
@@ -747,7 +750,8 @@ class Engine:
                 accepted |= (1 << i) | (status << (4 + i))
         if accepted == 0:
             return events
-        self._update_event_sign(t)  # (once per frame: the torques are the frame's now)
+        self._update_torque_acting(t)  # (once per frame: the torques are the frame's now)
+        self._update_event_sign()
         self._update_curve(t)
         for i in range(4):
             if accepted & (1 << i):
@@ -787,7 +791,7 @@ class Engine:
             lk = last[k]
             if bad[k] or rules[k].stale or (lk <= t and t - lk <= hold):
                 return
-            if abs(self._torque_acting(k, t)) > lim:
+            if abs(self._tq_act[k]) > lim:
                 return
         v = 0.25 * self.model.r_m * (raw[0] + raw[1] + raw[2] + raw[3])
         if not v >= RADIUS_LEARN_MIN_SPEED_M_S:
@@ -796,9 +800,7 @@ class Engine:
         if radius_update(c, raw, dt / RADIUS_LEARN_TAU_S):
             self.radius_learned_s += dt
             self._radius_unc = radius_uncertainty(self.radius_learned_s)
-            sc = self.radius_scale
-            for k in range(4):
-                sc[k] = math.exp(c[k])
+            self._scale_radii()
 
     def _accept(self, i: int, t: float) -> int:
         """Whether wheel ``i``'s speed sample at ``t`` is used: -1 no (counted), 0 yes,
@@ -831,25 +833,27 @@ class Engine:
                 n_recent += 1
         return n_recent >= self._common_mode_wheels
 
-    def _torque_acting(self, i: int, t: float) -> float:
-        """Wheel ``i``'s torque at ``t`` as evidence of what pushes the wheel [N m]: its
-        latest sample, or 0 once that is older than ``TORQUE_STALE_PERIODS`` of its
-        periods (``TORQUE_GAP_S`` while the period is not known): a brake torque held
-        over a gap in the torque frames (a bus off, the end of one drive and the start
-        of the next) is no brake that locks a wheel now."""
-        p = self._torque_dt[i]
-        limit = TORQUE_STALE_PERIODS * p if p > 0.0 else TORQUE_GAP_S
-        return self.torque_nm[i] if t - self._torque_t[i] <= limit else 0.0
+    def _update_torque_acting(self, t: float) -> None:
+        """Each wheel's torque at the frame time ``t`` as evidence of what pushes the
+        wheel [N m] (``_tq_act``): its latest sample, or 0 once that is older than
+        ``TORQUE_STALE_PERIODS`` of its periods (``TORQUE_GAP_S`` while the period is
+        not known): a brake torque held over a gap in the torque frames (a bus off, the
+        end of one drive and the start of the next) is no brake that locks a wheel now."""
+        act = self._tq_act
+        for i in range(4):
+            p = self._torque_dt[i]
+            limit = TORQUE_STALE_PERIODS * p if p > 0.0 else TORQUE_GAP_S
+            act[i] = self.torque_nm[i] if t - self._torque_t[i] <= limit else 0.0
 
-    def _update_event_sign(self, t: float) -> None:
+    def _update_event_sign(self) -> None:
         """``_torque_sign``: 1 if the car brakes, -1 if it drives: the sign of the wheels'
         torque sum when it last was at least the torque that locks or spins a wheel
         (``SENSOR_SLIP_MU_MIN`` of friction's worth; 0 before any). A sum below that is
         no direction: torque noise around an ABS or TCS release, on a launch of wheels
         spun up after the TCS cut the drive, flipped the event reference between the
         fastest and the slowest wheel from one sample to the next."""
-        tsum = (self._torque_acting(0, t) + self._torque_acting(1, t)
-                + self._torque_acting(2, t) + self._torque_acting(3, t))
+        tq = self._tq_act
+        tsum = tq[0] + tq[1] + tq[2] + tq[3]
         lim = self._slip_torque_nm
         if tsum != 0.0 and tsum >= lim:
             self._torque_sign = 1.0
@@ -983,7 +987,7 @@ class Engine:
             frozen = (t_set <= t and t - t_set >= self._common_hold_s
                       and r * abs(med - self._held_med[i]) >= thr
                       and r * abs(ref - self._held_ref[i]) >= thr)
-        tq_i = self._torque_acting(i, t)
+        tq_i = self._tq_act[i]
         if tq_i >= self._slip_torque_nm:
             self._braked_t[i] = t
         elif tq_i <= -self._slip_torque_nm:
@@ -1154,7 +1158,7 @@ class Engine:
         if adapt and not self._slip_read[i]:
             # vr = v - r omega and the torque (> 0 brakes) have the same sign
             s_m_s = meas if n_live >= 3 else (obs.x3_m_s if obs is not None else 0.0)
-            if s_m_s * self._torque_acting(i, t) > 0.0:
+            if s_m_s * self._tq_act[i] > 0.0:
                 self._slip_along[i] = True
         start = self._alone_since[i]
         if start is not None and (t < start or resync):  # (as above): start anew
@@ -1835,19 +1839,28 @@ class Engine:
             elif c is not None:  # absent: none learnt (a new tire, an older state file)
                 problems.append(f"state.wheels.{name}.radius_log: not a log radius within "
                                 f"+-{RADIUS_LOG_MAX}; ignored")
-        self._set_radii(self._radius_c)
+        self._centre_radii()
         learned: Any = data.get("radius_learned_s")
         if is_number(learned) and math.isfinite(float(learned)) and float(learned) >= 0.0:
             self.radius_learned_s = float(learned)
             self._radius_unc = radius_uncertainty(self.radius_learned_s)
         return problems
 
-    def _set_radii(self, c: list[float]) -> None:
-        """The log radii ``c``, re-centred to sum to 0 (a wheel relearning from 0)."""
+    def _centre_radii(self) -> None:
+        """The log radii re-centred to sum to 0 (a wheel relearning from 0), and the
+        scales from them."""
+        c = self._radius_c
         mean = 0.25 * (c[0] + c[1] + c[2] + c[3])
         for k in range(4):
-            self._radius_c[k] = c[k] - mean
-            self.radius_scale[k] = math.exp(self._radius_c[k])
+            c[k] -= mean
+        self._scale_radii()
+
+    def _scale_radii(self) -> None:
+        """``radius_scale`` from the log radii: ``exp(c_i)``."""
+        c = self._radius_c
+        sc = self.radius_scale
+        for k in range(4):
+            sc[k] = math.exp(c[k])
 
     def _restore_grip(
         self, i: int, g: Any, wall_offset_s: float, now_s: float
