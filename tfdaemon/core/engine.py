@@ -1112,17 +1112,20 @@ class Engine:
                     n_recent += 1
             common = n_recent >= self._common_mode_wheels
             quiet = n_recent == 0  # no wheel slipped within common_mode_hold_s
+            # nor this wheel's axle: slip control then modulates neither its torque nor
+            # its mate's (a rear wheel rolls while ABS cycles the front ones)
+            axle_quiet = t - last[i] > hold and t - last[i ^ 1] > hold
             vref: float | None = r * ref_i
         else:
             meas = 0.0
             excited = moving and obs is not None and abs(obs.x3_m_s) >= thr
             common = False
-            quiet = False
+            quiet = axle_quiet = False
             vref = None
         if held or (n_live < 3 and self._n_sensor_bad > 0):
             # a broken speed, or no reference left without the broken ones: nothing is
             # learnt or judged (module doc, "Wheel-speed sensors")
-            excited = rolling = quiet = False
+            excited = rolling = quiet = axle_quiet = False
         elif self.sensor_bad[i ^ 1]:
             # the axle mate is blind: a slip of the driven axle (pulling away) would show
             # as this wheel slipping alone, and rule 1's differential residual has no
@@ -1231,7 +1234,7 @@ class Engine:
             self._x1_peak[i] = x1a
         if n_live >= 3 and not held:
             if moving:
-                self._slide_test(i, t, meas, obs.x1_meas, rolling and quiet, excited)
+                self._slide_test(i, t, meas, obs.x1_meas, rolling and axle_quiet, excited)
             self._torque_check(i, t, obs.x1_meas, r * ref, rolling and quiet and not resync)
         self.t_last[i] = t
         self.samples[i] += 1
@@ -1562,6 +1565,14 @@ class Engine:
                     # allowed since the reference (over = that difference less the drift)
                     above = theta - self._grip_ref[i]
                     self._note_raise(i, Rule.JUMP, "breakaway_step", above, d + above - over)
+            return
+        if over >= self._step_rel * self._grip_ref[i]:
+            # less grip than the reference beyond the two readings' error and beyond
+            # drift, but less than a step: no road does that, and it is not the grip the
+            # wheel is known to have either (a drop of grip reads as a staircase, the
+            # window's peak friction from before the drop fading out over
+            # breakaway_window_s); neither counts, nor breaks the row, nor becomes
+            # the reference, until drift explains it
             return
         self._step_run[i] = 0
         g = max(d, self._step_at_once)  # a gain is as large as the smallest target jump
