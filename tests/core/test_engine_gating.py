@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -527,7 +528,32 @@ def test_one_step_read_in_a_lone_slip_raises_at_once(gains: Gains) -> None:
     assert [e.raised_by for e in raised] == ["slide"] and eng.step_alarms == [0, 0, 0, 0]
     eng, raised = lone_steps(gains, 0.24, slide_error=0.0)
     assert raised == [] and eng.step_alarms == [0, 0, 0, 0]
-    assert eng._grip_ref[0] == eng.breakaway_theta[0]  # no step: the reference now
+    # no step, but (slide_error 0: readings without error) less grip than the reference
+    # beyond drift, which no road explains: not the reference either
+    assert eng._grip_ref[0] == pytest.approx(load_config(CONFIG).tire.mu_s / 0.3, rel=0.01)
+    assert eng.breakaway_theta[0] > eng._grip_ref[0] + 0.1
+
+
+def test_a_loss_of_grip_read_as_a_staircase_is_one_step(gains: Gains) -> None:
+    """FL slips alone four times, 0.6-1.2 s apart, carrying 0.8, 0.55, 0.4 and 0.3:
+    it reads 1.13, 1.61, 2.09, 2.80 (the way a drop of grip reads in ABS cycles: the
+    breakaway window's peak friction from before the drop fades out). No reading is
+    breakaway_dtheta_min (0.75) above the one before, but the third is 0.97 above the
+    first, 0.81 beyond drift: a step, raised at once (read in a lone slip). A reading
+    beyond the readings' error and drift but short of a step is no road and not the
+    wheel's known grip, so it does not become the reference; the engine before this
+    rule moved the reference up each time and raised nothing (drive jump-first-50 of
+    tuning seed 20261228: FR read 1.12, 1.65, 2.30, 3.33 after its theta jumped by 2.3
+    in an ABS stop, and was missed). slide_error 0 turns the slide test off."""
+    events: list = []
+    eng, _ = fl_slips(gains, [2.0, 3.0, 3.6, 4.2],
+                      [(0.0, 0.8), (2.6, 0.55), (3.4, 0.4), (4.0, 0.3)], theta0=1.0,
+                      events=events, slide_error=0.0)
+    raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
+    assert [(e.wheel, e.raised_by) for e in raised] == [(0, "breakaway_step")]
+    assert raised[0].t_s == pytest.approx(3.81, abs=0.011)  # at the third reading
+    assert eng._grip_ref[0] == pytest.approx(load_config(CONFIG).tire.mu_s / 0.8, rel=0.01)
+    assert eng.step_alarms == [1, 0, 0, 0]
 
 
 def test_a_step_counts_only_if_the_axle_mate_reads_no_step(gains: Gains) -> None:
@@ -988,3 +1014,50 @@ def test_a_slip_cut_off_by_a_gap_is_not_read_after_it(gains: Gains) -> None:
         eng.on_inputs(WheelInputs(round(7.0 + k * DT_S, 6), (w, w, w, w), (0.0,) * 4))
     assert eng.breakaway_theta[0] == math.inf  # no reading
     assert eng.lone_slips["confirmed"] == 0
+
+
+def rear_axle_event(fl_steps: list[tuple[float, float]], slide_at_s: float,
+                    ) -> Iterator[WheelInputs]:
+    """Frames at 100 Hz: both rear wheels slip from 1.0 to 2.0 s, ramping to 1 m/s over
+    0.1 s (ABS cycling the rear axle: a vehicle event) while the front wheels roll, FL carrying the
+    ``fl_steps`` (from_s, |mu|) friction; FL slips alone for 0.3 s from
+    ``slide_at_s`` (ramping to SLIP_M_S over 0.1 s), its torque unchanged."""
+    veh = load_config(CONFIG).vehicle
+    r, j, fn = veh.wheel_radius_m, veh.wheel_inertia_kg_m2, veh.normal_force_n
+    omega_dot = -DECEL_M_S2 / r
+    for k in range(round((slide_at_s + 0.8) / DT_S)):
+        t = round(k * DT_S, 6)
+        mu = [m for t0, m in fl_steps if t >= t0][-1]
+        v = 25.0 - DECEL_M_S2 * t
+        rear = min(max((t - 1.0) / 0.1, 0.0), 1.0) if t < 2.0 else 0.0
+        fl = SLIP_M_S * min(max((t - slide_at_s) / 0.1, 0.0), 1.0) if t < slide_at_s + 0.3 \
+            else 0.0
+        om = ((v - fl) / R_M, v / R_M, (v - rear) / R_M, (v - rear) / R_M)
+        tq = r * 0.3 * fn - j * omega_dot
+        yield WheelInputs(t, om, (r * mu * fn - j * omega_dot, tq, tq, tq))
+
+
+def test_a_wheel_rolling_while_the_other_axle_slips_bounds_its_theta(gains: Gains) -> None:
+    """FL carries 0.1 until 1.0 s, then 0.3 while ABS cycles the rear axle (1-2 s), then
+    0.2, and slides alone at 3.5 s carrying 0.2 (theta_s = g(1 m/s) / 0.2 = 4.0). Its
+    own axle's torques were not modulated, so what it carried then proves theta <=
+    mu_s / 0.3 = 3.0, and the slide reads 1.27 times that bound aged by tau: the slide
+    test raises. Counting only samples with no wheel slipping within
+    common_mode_hold_s, as before this rule, the bound was mu_s / 0.2 = 4.5, carried
+    rolling after the event, and the slide read healthy (drive jump-first-209 of tuning
+    seed 20261228: a rear wheel that carried 0.71 while the front wheels cycled, whose
+    theta then jumped from 1.0 to 3.4, slid at its bound of 3.33 and was missed)."""
+    cfg = load_config(CONFIG)
+    eng = engine_theta0(gains, 2.5)
+    events: list = []
+    bound = None
+    for inp in rear_axle_event([(0.0, 0.1), (1.0, 0.3), (2.0, 0.2)], 3.5):
+        events += eng.on_inputs(inp)
+        if inp.t_s == 3.5:
+            bound = (eng.roll_bound_theta[0], eng.roll_bound_t_s[0])
+    assert bound is not None
+    assert bound[0] == pytest.approx(cfg.tire.mu_s / 0.3, rel=0.03) and 1.0 < bound[1] < 2.0
+    raised = [e for e in events if e.new == WheelState.JUMP_FAULT]
+    assert [(e.wheel, e.raised_by) for e in raised] == [(0, "slide")]
+    assert eng.lone_slips["confirmed"] == 1
+

@@ -106,7 +106,13 @@ residual. So:
   reading between ``breakaway_dtheta_min`` and that is within the error of a step: it
   neither counts, nor breaks the row, nor becomes the reference (measured: healthy
   ABS readings on snow scatter 0.93-1.20 of theta, 1 % and 99 %; 4.69 and 4.77
-  against a reference of 3.91, true 4.03, were a false alarm of seed 20261223);
+  against a reference of 3.91, true 4.03, were a false alarm of seed 20261223).
+  Nor does a reading beyond that error (and drift) but short of
+  ``breakaway_dtheta_min``: no road changes so fast, and it is not the grip the wheel
+  is known to have. A drop of grip reads as a staircase (the breakaway window's peak
+  friction from before the drop fades out over ``breakaway_window_s``): FR of drive
+  jump-first-50 of tuning seed 20261228 read 1.12, 1.65, 2.30, 3.33 after a jump of
+  2.3 in an ABS stop, and with each stair the reference the step never counted;
 * the breakaway band (not in the paper; rule 2 on the readings):
   ``breakaway_band_readings`` readings of a wheel in a row at least
   ``breakaway_dtheta_min`` above the band (``theta_bar + dtheta_max``) raise
@@ -146,12 +152,17 @@ What each sample proves about a wheel's theta, from the LuGre bristle (eq. 1) an
 friction ``x1_meas`` the observer measures through the wheel equation:
 
 * **rolling** (``|s| < excitation_min_slip_m_s``, ``s = r (omega_ref - omega)``,
-  and no wheel slipped within ``common_mode_hold_s``): the bristle bound ``|x1| <=
-  mu_s / theta`` is invariant, so ``theta <= mu_s / |x1_meas|``. (Between slips ABS
-  and TCS modulate the torque at 10-40 kN m/s, so a torque sample a millisecond off
-  its speed sample moves ``x1_meas`` by several per cent: on tuning seed 2 a healthy
-  wheel's bound from between its own ABS cycles was 8 % below its true theta, and it
-  read 1.14 times it; those samples are not used.)
+  and neither wheel of its axle slipped within ``common_mode_hold_s``): the bristle
+  bound ``|x1| <= mu_s / theta`` is invariant, so ``theta <= mu_s / |x1_meas|``.
+  (Between slips ABS and TCS modulate the torque at 10-40 kN m/s, so a torque sample
+  a millisecond off its speed sample moves ``x1_meas`` by several per cent: on tuning
+  seed 2 a healthy wheel's bound from between its own ABS cycles was 8 % below its
+  true theta, and it read 1.14 times it; those samples are not used. Slip control
+  on the other axle modulates neither torque of this one: a rear wheel that rolled
+  carrying 0.71 while ABS cycled the front wheels proved theta <= 1.27, and before
+  its axle counted alone the bound was 3.33, from before the stop; its theta then
+  jumped from 1.0 to 3.4, it slid at that bound and was missed: drive
+  jump-first-209 of tuning seed 20261228.)
   The tightest such bound, ``theta_roll`` carried at ``t_roll``, ages with the paper's
   disturbance bound ``|theta_dot| <= tau``:
 
@@ -1272,11 +1283,11 @@ class Engine:
         """The rolling bound and the slide test of wheel ``i`` at ``t`` (module doc).
 
         ``s_m_s`` is the measured slip ``r (omega_ref - omega)``, ``x1`` the measured
-        bristle friction, ``rolling`` whether the wheel rolls with no wheel slipping
-        within ``common_mode_hold_s`` (slip control modulates the torque at 10-40
-        kN m/s, which puts a frame's timing error into ``x1_meas``: bounds carried
-        then read up to 8 % tight), ``alone`` whether it slips outside a vehicle
-        event. A rolling sample tightens the bound
+        bristle friction, ``rolling`` whether the wheel rolls with neither wheel of
+        its axle slipping within ``common_mode_hold_s`` (slip control modulates the
+        torque at 10-40 kN m/s, which puts a frame's timing error into ``x1_meas``:
+        bounds carried then read up to 8 % tight), ``alone`` whether it slips outside
+        a vehicle event. A rolling sample tightens the bound
         ``theta <= mu_s / |x1|``; a sliding one, with the friction opposing the slip,
         reads ``theta_s = g(|s|) / |x1|``; ``jump_trigger_samples`` readings in a row
         above ``(1 + slide_error)`` times the bound aged by ``tau`` mark the lone
