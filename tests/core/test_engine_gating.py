@@ -1061,3 +1061,32 @@ def test_a_wheel_rolling_while_the_other_axle_slips_bounds_its_theta(gains: Gain
     assert [(e.wheel, e.raised_by) for e in raised] == [(0, "slide")]
     assert eng.lone_slips["confirmed"] == 1
 
+
+def test_lone_slips_read_beyond_the_band_raise_a_shift_without_a_mate_reading(
+        gains: Gains) -> None:
+    """FL slips alone twice, 1 s apart, carrying 0.16: each slip reads mu_s / 0.16 =
+    5.6, beyond the band and breakaway_dtheta_min (5.25), while FR rolls and has no
+    reading. Slips alone along the wheel's torque carried their friction (as the slips
+    rule 2 judges did), so the second reading raises SHIFT_FAULT by the breakaway band
+    (breakaway_band_readings 2), at the reading, while theta_hat (from 2.0) is still
+    inside the band. Before, a band reading counted only against a mate reading, and
+    a driven rear wheel that read 5.8-6.1 in ten lone slips was left to rule 2, 4.6 s
+    after its theta left the band (drive shift-4 of tuning seed 20261228). With FR
+    slipping alike (no lone slip, the axle's road) nothing counts."""
+    cfg = load_config(CONFIG)
+    band_out = cfg.band.theta_bar + cfg.band.dtheta_max + cfg.rules.breakaway_dtheta_min
+    events: list = []
+    eng, _ = fl_slips(gains, [2.0, 3.0], [(0.0, 0.16)], theta0=2.0, events=events)
+    raised = [e for e in events if e.new in (WheelState.JUMP_FAULT, WheelState.SHIFT_FAULT)]
+    assert [(e.wheel, e.new, e.raised_by) for e in raised] == [
+        (0, WheelState.SHIFT_FAULT, "breakaway_band")]
+    assert raised[0].t_s == pytest.approx(eng.breakaway_t_s[0], abs=1e-9)
+    assert 3.0 < raised[0].t_s < 3.3
+    assert eng.breakaway_theta[0] == pytest.approx(cfg.tire.mu_s / 0.16, rel=0.01)
+    assert eng.breakaway_theta[0] > band_out
+    assert eng.observers[0].theta_hat < cfg.band.theta_bar + cfg.band.dtheta_max
+    assert eng.breakaway_theta[1] == math.inf and eng.band_alarms == [1, 0, 0, 0]
+    events = []
+    eng, _ = fl_slips(gains, [2.0, 3.0], [(0.0, 0.16)], theta0=2.0, events=events,
+                      fr_slips=True)
+    assert eng.band_alarms == [0, 0, 0, 0] and eng.lone_slips["confirmed"] == 0

@@ -122,7 +122,12 @@ residual. So:
   judges nothing. A reading counts only against a recent reading of the axle mate
   (within ``common_mode_hold_s``) that was inside that limit and at least
   ``breakaway_dtheta_min`` below it: a wheel rolling free while the others slip
-  carries no friction and reads high, the wheels of an axle alike;
+  carries no friction and reads high, the wheels of an axle alike. Without a recent
+  mate reading, a reading of a confirmed lone slip that went the way the wheel's
+  torque pushes it counts: that wheel carried its friction, and the road under the
+  rolling others is not the one it read (rule 2 judges theta_hat in the same slips;
+  a driven rear wheel read 5.8-6.1 in ten lone slips and was left to rule 2, 4.6 s
+  after its theta left the band: drive shift-4 of tuning seed 20261228);
 * the step the other way (``breakaway_gain_readings``): a reading that shows more grip
   than the reference by ``breakaway_step_at_once_dtheta`` (1.5) plus drift, against
   a recent mate reading, taken after that reference, that shows as much less grip and
@@ -1525,7 +1530,9 @@ class Engine:
           reference; one that does not is the wheel's grip now, like its mate's.
         * A reading ``breakaway_dtheta_min`` above the band (``theta_bar +
           dtheta_max``) counts against a mate reading within ``common_mode_hold_s``
-          inside that limit and ``breakaway_dtheta_min`` below it;
+          inside that limit and ``breakaway_dtheta_min`` below it, or, with no mate
+          reading within it, if read in a confirmed lone slip (``lone``) that went
+          the way the torque pushes the wheel;
           ``breakaway_band_readings`` in a row raise SHIFT_FAULT (``band_alarms``). One
           that does not count neither counts nor breaks the row; a reading inside the
           limit does.
@@ -1543,7 +1550,11 @@ class Engine:
         near = t - tm <= self._common_hold_s and th_m <= self._reading_max
         over = self._ref_change(i, theta, t, 1.0)  # less grip than the reference, beyond drift
         if theta >= self._band_out:
-            if near and theta - th_m >= d and th_m < self._band_out:
+            # against a mate reading inside the limit; or, with none, read in a lone
+            # slip that went the way the torque pushes the wheel (so it carried its
+            # friction, like the slips rule 2 judges)
+            if ((near and theta - th_m >= d and th_m < self._band_out)
+                    or (not near and lone and self._read_along[i])):
                 self._band_run[i] += 1
                 if self._band_run[i] == self._band_n and self.rules[i].raise_shift():
                     self.alarms[(i, Rule.SHIFT)] += 1
