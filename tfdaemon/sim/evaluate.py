@@ -178,11 +178,12 @@ IDENT_READ_MARGIN = 0.5
 #: event reference speed; 20261222: fixed fresh for the event reference, whose late
 #: shifts were traced with the engine's internals; 20261225 (quoted in 32ff807) is
 #: counted with them, as the README has counted it since, to be safe; 20261226 and
-#: 20261227: their false alarms led to the curve read's fixes. Fresh seeds for the
-#: README are fixed before a run.
+#: 20261227: their false alarms led to the curve read's fixes; 20261228 (quoted for
+#: f94cb30): its missed jumps and late shifts led to the staircase, the other axle's
+#: event and the lone band reading. Fresh seeds for the README are fixed before a run.
 TUNING_SEEDS: frozenset[int] = frozenset({1, 2, 3, 11, 23, 20261220, 20261221, 20261222,
                                           20261223, 20261224, 20261225, 20261226,
-                                          20261227})
+                                          20261227, 20261228})
 
 
 @dataclass(frozen=True)
