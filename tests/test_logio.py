@@ -578,7 +578,7 @@ def test_unopenable_and_unknown_files(tmp_path: Path) -> None:
     with pytest.raises(LogFormatError, match="cannot open"):
         open_log(tmp_path / "absent.log")
     with pytest.raises(LogFormatError, match="cannot tell the log format"):
-        open_log(tmp_path / "x.mf4")
+        open_log(tmp_path / "x.mdf")
     p = tmp_path / "garbage.log.gz"
     p.write_bytes(b"\x1f\x8b\x08\x00" + os.urandom(200))
     with pytest.raises(LogFormatError, match=r"garbage\.log\.gz"):

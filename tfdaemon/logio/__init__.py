@@ -1,4 +1,4 @@
-"""Streaming CAN log I/O: candump -L, Vector ASC/BLF, PEAK TRC, python-can CSV.
+"""Streaming CAN log I/O: candump -L, Vector ASC/BLF, PEAK TRC, python-can CSV, MDF4.
 
 Read with :func:`open_log` (format by extension, gzip by ``.gz``, constant
 memory, every line a frame or a counted skip); write with :func:`write_log`.

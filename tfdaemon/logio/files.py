@@ -16,13 +16,16 @@ from typing import IO, Any, cast
 from tfdaemon.errors import LogFormatError
 from tfdaemon.logio.candump import iter_candump, write_candump
 from tfdaemon.logio.frame import LogFrame, LogStats, OnSkip
+from tfdaemon.logio.mf4 import iter_mf4, open_mf4_reader
 from tfdaemon.logio.pycan import iter_blf, iter_text, write_asc, write_blf
 from tfdaemon.logio.trc import iter_trc
 
 __all__ = ["READ_FORMATS", "WRITE_FORMATS", "LogStream", "detect_format", "open_log", "write_log"]
 
 #: extension (without ``.gz``) -> format name
-_EXTENSIONS = {".log": "candump", ".asc": "asc", ".blf": "blf", ".trc": "trc", ".csv": "csv"}
+_EXTENSIONS = {
+    ".log": "candump", ".asc": "asc", ".blf": "blf", ".trc": "trc", ".csv": "csv", ".mf4": "mf4",
+}
 READ_FORMATS = frozenset(_EXTENSIONS.values())
 WRITE_FORMATS = frozenset(("candump", "asc", "blf"))
 _GZIP_LEVEL = 6
@@ -93,6 +96,18 @@ class LogStream(Iterator[LogFrame]):
         self.close()
 
 
+class _Closer:
+    """A file-like ``close()`` for a reader that is not a file (idempotent)."""
+
+    def __init__(self, stop: Any) -> None:
+        self._stop = stop
+
+    def close(self) -> None:
+        stop, self._stop = self._stop, None
+        if stop is not None:
+            stop()
+
+
 def open_log(
     path: str | os.PathLike[str],
     *,
@@ -106,7 +121,8 @@ def open_log(
 
     The format comes from the extension: ``.log`` candump ``-L`` (the fast
     parser), ``.asc`` Vector ASC, ``.blf`` Vector BLF, ``.trc`` PEAK,
-    ``.csv`` python-can CSV; each may be gzipped (``.log.gz``, ...).
+    ``.csv`` python-can CSV; each may be gzipped (``.log.gz``, ...); ``.mf4`` ASAM
+    MDF4 bus logging (CANedge, Vector; the ``mf4`` extra; not gzipped).
 
     ``channels``: keep only these (others are ``other_channel`` skips).
     ``on_skip(line, reason)``: called for every line that is not a frame.
@@ -121,6 +137,15 @@ def open_log(
     source = os.fspath(path)
     st = stats if stats is not None else LogStats()
     st.path = source
+    if kind == "mf4":
+        if gz:
+            raise LogFormatError(
+                f"{source}: a gzipped MDF4 file cannot be read as a stream; decompress it first")
+        reader = open_mf4_reader(source)
+        closer = _Closer(reader.stop)
+        frames4 = iter_mf4(reader, source=source, channels=channels, on_skip=on_skip,
+                           strict=strict, stats=st, on_end=closer.close)
+        return LogStream(frames4, st, cast(IO[Any], closer))
     try:
         if kind == "blf":
             bf = cast(IO[bytes], gzip.open(source, "rb") if gz else open(source, "rb"))
