@@ -146,3 +146,39 @@ def test_without_asammdf_the_error_names_the_extra(tmp_path: Path,
     (tmp_path / "x.mf4").write_bytes(b"")
     with pytest.raises(LogFormatError, match=r"pip install 'tfdaemon\[mf4\]'"):
         open_log(tmp_path / "x.mf4")
+
+
+CANEDGE = REPO / "tests" / "files" / "mf4" / "canedge-00000001-60B621D9.MF4"
+
+
+def test_a_canedge_log_reads_as_asammdf_sees_it() -> None:
+    """A CANedge logger's own MDF 4.11 file (tests/files/mf4/README.md: source and
+    licence), neither python-can's nor ours: every CAN_DataFrame record a frame, with
+    the ID, bytes and port asammdf reads from the raw channels (an independent read),
+    the time the header's start plus the record's stamp, CANedge's ports 1 and 2 as
+    can1 and can2; the file's LIN group is no CAN and is not read."""
+    import asammdf
+    import numpy as np
+
+    got, stats = frames(CANEDGE)
+    mdf = asammdf.MDF(str(CANEDGE))
+    try:
+        ids = mdf.get("CAN_DataFrame.ID")
+        raw = mdf.get("CAN_DataFrame.DataBytes").samples
+        length = mdf.get("CAN_DataFrame.DataLength").samples
+        port = mdf.get("CAN_DataFrame.BusChannel").samples
+        ide = mdf.get("CAN_DataFrame.IDE").samples
+        t0 = mdf.header.start_time.timestamp()
+    finally:
+        mdf.close()
+    n = len(ids.samples)
+    assert n == 1815 and len(got) == n
+    assert (stats.lines, dict(stats.skipped)) == (n, {})  # type: ignore[attr-defined]
+    order = np.argsort(ids.timestamps, kind="stable")  # (one group: in time order already)
+    for f, k in zip(got, order, strict=True):
+        assert f.t_s == pytest.approx(t0 + float(ids.timestamps[k]), abs=1e-6)
+        assert f.arbitration_id == int(ids.samples[k]) & 0x1FFFFFFF
+        assert f.data == bytes(raw[k][: int(length[k])])
+        assert f.channel == f"can{int(port[k])}" and f.is_extended == bool(ide[k])
+    assert {f.channel for f in got} == {"can1", "can2"}
+    assert 1622547829.0 < got[0].t_s < got[-1].t_s < 1622548017.0  # 1 June 2021, UTC
