@@ -180,10 +180,12 @@ IDENT_READ_MARGIN = 0.5
 #: counted with them, as the README has counted it since, to be safe; 20261226 and
 #: 20261227: their false alarms led to the curve read's fixes; 20261228 (quoted for
 #: f94cb30): its missed jumps and late shifts led to the staircase, the other axle's
-#: event and the lone band reading. Fresh seeds for the README are fixed before a run.
+#: event and the lone band reading; 20261229 (the first 200-hour run, of 036b9b4): its
+#: false alarms were replayed through the next engine. Fresh seeds for the README are
+#: fixed before a run.
 TUNING_SEEDS: frozenset[int] = frozenset({1, 2, 3, 11, 23, 20261220, 20261221, 20261222,
                                           20261223, 20261224, 20261225, 20261226,
-                                          20261227, 20261228})
+                                          20261227, 20261228, 20261229})
 
 
 @dataclass(frozen=True)
