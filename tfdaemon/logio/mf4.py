@@ -28,16 +28,8 @@ from collections.abc import Callable, Collection, Iterator
 from typing import Any
 
 from tfdaemon.errors import LogFormatError
-from tfdaemon.logio.frame import (
-    OTHER_CHANNEL,
-    LogFrame,
-    LogStats,
-    OnSkip,
-    Skip,
-    SkipCounter,
-    channel_set,
-)
-from tfdaemon.logio.pycan import _Channels, _to_frame
+from tfdaemon.logio.frame import LogFrame, LogStats, OnSkip, SkipCounter, channel_set
+from tfdaemon.logio.pycan import _Channels, record_frame
 
 __all__ = ["MF4_EXTRA_HINT", "iter_mf4", "open_mf4_reader"]
 
@@ -118,15 +110,10 @@ def iter_mf4(
                 raise LogFormatError(
                     f"{source}: record {rec + 1}: {type(exc).__name__}: {exc}") from exc
             rec += 1
-            res = _to_frame(msg, rec, chan(msg.channel), 0.0)
-            if isinstance(res, Skip):
-                skip(rec, res.reason, res.detail)
-                continue
-            if keep is not None and res.channel not in keep:
-                skip(rec, OTHER_CHANNEL, f"channel {res.channel}")
-                continue
-            frames += 1
-            yield res
+            res = record_frame(msg, rec, chan, 0.0, skip, keep)
+            if res is not None:
+                frames += 1
+                yield res
     finally:
         st.lines += rec
         st.frames += frames

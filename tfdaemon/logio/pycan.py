@@ -530,6 +530,20 @@ def iter_blf(
     return _blf_frames(reader, raw, source, skip, st, keep, t_off, strict, on_end)
 
 
+def record_frame(msg: Any, rec: int, chan: _Channels, t_off: float, skip: SkipCounter,
+                 keep: frozenset[str] | None) -> LogFrame | None:
+    """Record ``rec`` of a binary log (a python-can Message) as a LogFrame, or None
+    after counting why it is none (no valid frame, or on a channel not kept)."""
+    res = _to_frame(msg, rec, chan(msg.channel), t_off)
+    if isinstance(res, Skip):
+        skip(rec, res.reason, res.detail)
+        return None
+    if keep is not None and res.channel not in keep:
+        skip(rec, OTHER_CHANNEL, f"channel {res.channel}")
+        return None
+    return res
+
+
 def _blf_frames(
     reader: Any,
     raw: _CountingReader,
@@ -566,15 +580,10 @@ def _blf_frames(
                     break
                 raise LogFormatError(f"{where}: {type(exc).__name__}: {exc}") from exc
             rec += 1
-            res = _to_frame(msg, rec, chan(msg.channel), t_off)
-            if isinstance(res, Skip):
-                skip(rec, res.reason, res.detail)
-                continue
-            if keep is not None and res.channel not in keep:
-                skip(rec, OTHER_CHANNEL, f"channel {res.channel}")
-                continue
-            frames += 1
-            yield res
+            res = record_frame(msg, rec, chan, t_off, skip, keep)
+            if res is not None:
+                frames += 1
+                yield res
         declared = getattr(reader, "file_size", 0) or 0
         if not cut and (raw.pos < declared or bool(getattr(reader, "_tail", b""))):
             skip(
