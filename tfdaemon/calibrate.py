@@ -80,13 +80,16 @@ class JudgedProbe:
     its axle mate's, as compared with the threshold) to ``engine.judged_sink``,
     including the held samples of a lone slip it judged on confirmation. Rule 2: after
     each frame, a wheel whose sample count moved and that rule 2 judges
-    (``observable``) gives ``|theta_hat - theta_bar|``.
+    (``observable``) gives ``|theta_hat - theta_bar|``. The breakaway test's grip
+    readings: a wheel whose reading time (``breakaway_t_s``) moved gives ``(wheel, t,
+    theta)`` to ``rec.readings`` (for the evaluation's measured reading error).
     """
 
     def __init__(self, engine: Engine, rec: ResidualRecorder) -> None:
         self.engine = engine
         self.rec = rec
         self._samples = list(engine.samples)
+        self._read_t = list(engine.breakaway_t_s)
         self._sink: list[tuple[int, float, float]] = []
         engine.judged_sink = self._sink
 
@@ -98,6 +101,12 @@ class JudgedProbe:
             for i, t, judged in sink:
                 rec.residual(i, t, abs(judged))
             sink.clear()
+        read_t = eng.breakaway_t_s
+        if read_t != self._read_t:
+            for i in range(len(read_t)):
+                if read_t[i] != self._read_t[i]:
+                    rec.readings.append((i, read_t[i], eng.breakaway_theta[i]))
+            self._read_t = list(read_t)
         samples = eng.samples
         if samples == self._samples:
             return
@@ -140,6 +149,8 @@ class ResidualRecorder:
     residual_max: dict[tuple[int, int], float] = field(default_factory=dict)
     theta_max: dict[tuple[int, int], float] = field(default_factory=dict)
     offset: int = 0  # block index offset, so several logs never share a block
+    #: the breakaway test's grip readings, (wheel, t [s], theta), in order
+    readings: list[tuple[int, float, float]] = field(default_factory=list)
 
     def _key(self, wheel: int, t_s: float) -> tuple[int, int]:
         return wheel, self.offset + math.floor(t_s / self.block_s)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import json
+import math
 from typing import Any
 
 import numpy as np
@@ -39,6 +40,7 @@ from tfdaemon.sim.evaluate import (
     excited_alone,
     identifiability,
     outside_vehicle_events,
+    reading_errors,
     rescore,
     run_drives,
     score_fault,
@@ -462,6 +464,38 @@ def test_profile_full_turns_on_the_new_drive_kinds(capsys: pytest.CaptureFixture
     (row,) = rep["drives"]
     assert row["kind"] == "jump-first" and row["fault"]["placement"] == "first-slip"
     assert set(row["fault"]) >= {"identifiable", "carried_ratio_before", "last_read_before_s"}
+    # the healthy wheel driven past its grip gives grip readings, measured against the
+    # plant's own theta: the median of mu_s / max |x1_meas| lies near it (a wrong
+    # friction level, mu_c for mu_s, reads 44 % low; another wheel's theta, off by the
+    # limit drive's weaker tire)
+    gr = rep["grip_readings"]
+    assert gr["readings"] == free["reading_error"]["n"] > 0
+    assert -0.15 < gr["error"][2] < 0.25
+    assert gr["slide_error"] == 0.1
+
+
+def test_reading_errors_measure_each_reading_and_each_pair_against_the_truth() -> None:
+    t = np.array([0.0, 10.0])
+    theta = np.array([[2.0, 1.0, 4.0, 4.0], [2.0, 3.0, 4.0, 4.0]])  # FR: 1 -> 3 over 10 s
+    readings = [
+        (0, 1.0, 2.0 * 1.10),   # FL +10 %
+        (1, 5.0, 2.0 * 0.95),   # FR -5 % of its theta then (2.0, interpolated)
+        (0, 2.0, 2.0 * 0.90),   # FL -10 %: the pair is ln(0.9 / 1.1)
+        (0, 3.0, math.inf),     # no reading (no friction carried): left out
+        (2, 3.0, 13.0),         # above breakaway_theta_max: no grip reading
+        (0, 4.0, 2.0 * 1.10),   # FL +10 % again: pair ln(1.1 / 0.9)
+    ]
+    out = reading_errors(readings, t, theta, 12.0)
+    assert out["n"] == 4
+    bins = out["err"]
+    assert sum(bins.values()) == 4
+    assert bins[str(math.floor(math.log(1.10) / 0.01))] == 2
+    assert bins[str(math.floor(math.log(0.95) / 0.01))] == 1
+    assert bins[str(math.floor(math.log(0.90) / 0.01))] == 1
+    pair = out["pair"]
+    assert sum(pair.values()) == 2  # FL's two pairs; FR and RL have one reading each
+    assert pair[str(math.floor(math.log(0.9 / 1.1) / 0.01))] == 1
+    assert pair[str(math.floor(math.log(1.1 / 0.9) / 0.01))] == 1
 
 
 def test_the_matrix_drives_curves_from_their_own_stream(cfg: Config) -> None:
@@ -503,3 +537,29 @@ def test_the_matrix_drives_curves_from_their_own_stream(cfg: Config) -> None:
         if cities >= 2:
             break
     assert cities >= 2 and seen_junction >= 10
+
+
+def test_the_probe_records_each_grip_reading_once_as_the_engine_read_it(
+    cfg: Config, gains: Gains
+) -> None:
+    from tfdaemon.app import build_engine
+    from tfdaemon.calibrate import ResidualRecorder, replay_probed
+    from tfdaemon.canio.codec import Codec
+    from tfdaemon.sim.drive import drive_frames
+
+    d = _demo_drive(20.0)
+    drive = simulate(d.case, IntegratorOptions(truth_rate_hz=100.0, rtol=PLANT_RTOL))
+    engine, _ = build_engine(cfg, gains=gains)
+    rec = ResidualRecorder()
+    replay_probed("demo", Codec.from_config(cfg), engine, rec, channel=cfg.bus.channel,
+                  frames=drive_frames(drive, cfg))
+    assert len(rec.readings) >= 4  # the brake pulse, the ABS stop's cycles, the jump
+    for w in range(4):
+        mine = [(t, th) for i, t, th in rec.readings if i == w]
+        times = [t for t, _ in mine]
+        assert times == sorted(set(times))  # one entry per reading, in order
+        if mine:
+            assert mine[-1] == (engine.breakaway_t_s[w], engine.breakaway_theta[w])
+    # FL's readings after the jump at 20 s read its new grip (theta 1 -> 3)
+    fl_after = [th for i, t, th in rec.readings if i == 0 and t > 20.0]
+    assert fl_after and min(fl_after) > 2.0

@@ -858,6 +858,92 @@ def _beyond_error(theta: np.ndarray, cfg: Any, rules: Any, direction: float) -> 
     return np.asarray(theta < (b.theta_bar - b.dtheta_max) / (1.0 + e))
 
 
+#: bin width of the reading-error histograms, in ln(reading / truth)
+READING_BIN = 0.01
+
+
+def reading_errors(readings: Sequence[tuple[int, float, float]], t: np.ndarray,
+                   theta: np.ndarray, reading_max: float) -> dict[str, Any]:
+    """The breakaway test's grip readings of one drive against the plant's theta.
+
+    ``readings``: ``(wheel, t, theta_read)`` as the engine read them (readings above
+    ``reading_max``, no grip readings, are left out); ``t``, ``theta``: the truth
+    (``theta[k, wheel]`` at ``t[k]``, interpolated). Returns sparse histograms
+    (``{bin: count}``, bin ``floor(x / READING_BIN)``) of ``x = ln(theta_read /
+    theta)``, one reading's error (``err``), and of the difference of the errors of
+    consecutive readings of one wheel (``pair``): a step of less grip compares a
+    reading with the one before, so two readings of one theta must lie within the
+    ``(1 + e) / (1 - e)`` of ``rules.slide_error`` of each other."""
+    err: dict[str, int] = {}
+    pair: dict[str, int] = {}
+    last: dict[int, float] = {}
+    tt = np.asarray(t, dtype=float)
+    th = np.asarray(theta, dtype=float)
+    n = 0
+    for w, tr, v in readings:
+        if not (math.isfinite(v) and 0.0 < v <= reading_max):
+            continue
+        truth = float(np.interp(tr, tt, th[:, w]))
+        if not truth > 0.0:
+            continue
+        x = math.log(v / truth)
+        n += 1
+        k = str(math.floor(x / READING_BIN))
+        err[k] = err.get(k, 0) + 1
+        if w in last:
+            k = str(math.floor((x - last[w]) / READING_BIN))
+            pair[k] = pair.get(k, 0) + 1
+        last[w] = x
+    return {"n": n, "err": err, "pair": pair}
+
+
+def _hist_quantiles(hist: dict[str, int], qs: Sequence[float]) -> list[float | None]:
+    """Quantiles ``qs`` (in %) of a sparse histogram of ln-ratios, as ratios less 1 (the
+    upper edge of the bin that holds each)."""
+    if not hist:
+        return [None] * len(qs)
+    keys = sorted(int(k) for k in hist)
+    counts = np.array([hist[str(k)] for k in keys], dtype=float)
+    cum = np.cumsum(counts) / counts.sum()
+    out: list[float | None] = []
+    for q in qs:
+        j = min(int(np.searchsorted(cum, q / 100.0)), len(keys) - 1)
+        out.append(round(math.expm1((keys[j] + 1) * READING_BIN), 4))
+    return out
+
+
+def _reading_stats(free: Sequence[dict[str, Any]], slide_error: float) -> dict[str, Any]:
+    """The grip readings of the fault-free drives against the plant's theta: the
+    measured error of one reading and of a pair (module doc of :func:`reading_errors`),
+    with the ``e`` the pair's 99.9th percentile implies, against ``rules.slide_error``."""
+    err: dict[str, int] = {}
+    pair: dict[str, int] = {}
+    n = 0
+    for r in free:
+        re = r.get("reading_error")
+        if not re:
+            continue
+        n += re["n"]
+        for src, dst in ((re["err"], err), (re["pair"], pair)):
+            for k, c in src.items():
+                dst[k] = dst.get(k, 0) + c
+    qs = (0.1, 1.0, 50.0, 99.0, 99.9)
+    pq = _hist_quantiles(pair, qs)
+    hi = pq[-1]
+    return {
+        "readings": n,
+        "quantiles_pct": list(qs),
+        # theta_read / theta - 1, one reading
+        "error": _hist_quantiles(err, qs),
+        # (theta_read / theta) / (the wheel's reading before, likewise) - 1
+        "pair": pq,
+        "pair_max": _hist_quantiles(pair, (100.0,))[0],
+        # (1 + e) / (1 - e) = the pair's 99.9th percentile
+        "slide_error_implied": None if hi is None else round(hi / (2.0 + hi), 4),
+        "slide_error": slide_error,
+    }
+
+
 def _excited_time(t: np.ndarray, alone: np.ndarray, wheel: int, t0: float, t1: float
                   ) -> tuple[float, float | None]:
     """Excited-alone time of ``wheel`` in [t0, t1] and the first excited instant."""
@@ -1003,6 +1089,10 @@ def run_drives(ctx: EvalContext, drives: Sequence[DriveSpec]) -> list[dict[str, 
             row["judged_samples"] = rec.judged
             # the slide test's healthy spread: its largest ratio per wheel
             row["slide_ratio_max"] = res.summary["slide_ratio_max"]
+            # the grip readings against the plant's theta (the measured reading error)
+            row["reading_error"] = reading_errors(
+                rec.readings, np.asarray(drive.truth.t_s), np.asarray(drive.truth.theta),
+                rp.breakaway_theta_max)
         else:
             f = d.fault
             assert f is not None
@@ -1357,6 +1447,7 @@ def build_report(rows: Sequence[dict[str, Any]], spec: MatrixSpec, cfg: Any, gai
                           "road": r["road"], "alarms": r["alarms"]} for r in fa_drives[:10]],
         },
         "at_limit": _at_limit_stats(free),
+        "grip_readings": _reading_stats(free, float(cfg.rules.slide_error)),
         # every simulated sensor is good: a SENSOR_FAULT is a false one, and a held sample
         # is one the rules did not judge because a slip looked like a broken sensor
         "sensor_plausibility": {
@@ -1536,6 +1627,16 @@ def format_report(rep: dict[str, Any]) -> str:
                          f"largest sliding reading / rolling bound per drive: max "
                          f"{_f(st['slide_ratio_max'])}, p99 {_f(st['slide_ratio_p99'])}, "
                          f"p50 {_f(st['slide_ratio_p50'])} ({st['drives_read']} drives read)")
+    gr = rep.get("grip_readings")
+    if gr and gr["readings"]:
+        def pcs(xs: list[float | None]) -> str:
+            return " / ".join("-" if x is None else f"{x * 100:+.1f}" for x in xs)
+        q = "/".join(f"{x:g}" for x in gr["quantiles_pct"])
+        lines.append(f"grip readings of the fault-free drives against the plant's theta "
+                     f"({gr['readings']} readings), at {q} %: one reading "
+                     f"{pcs(gr['error'])} %, two of one wheel {pcs(gr['pair'])} % (max "
+                     f"{pcs([gr['pair_max']])} %): slide_error {gr['slide_error']:g}, "
+                     f"the pair's 99.9 % implies {_f(gr['slide_error_implied'])}")
     sp = rep.get("sensor_plausibility")
     if sp:
         lines.append("wheel-speed plausibility (every simulated sensor is good): "
