@@ -66,3 +66,42 @@ def test_a_loss_of_grip_beyond_the_error_still_raises_at_the_second_reading(
     lost = [(t, i, th + 0.4 if i == RL and t > 436.3 else th) for t, i, th in HEALTHY]
     assert judge(gains, lost[:4]).step_alarms == [0, 0, 0, 0]  # one step: not yet
     assert judge(gains, lost).step_alarms == [0, 0, 1, 0]
+
+
+# The readings of two healthy wheels' ABS stops on snow that raised the false alarms
+# of the 200-hour run (seed 20261229, a tuning seed since; drives none-119.1 and
+# none-136.1, true theta 4.02 and 4.02), in the order the engine judged them (FL's
+# reading at 109.549 s waited for FR's). Over a second of ABS cycles a wheel's
+# readings wander by their error: FL read 4.40 and 4.31, then 3.83-3.81 (5 % low)
+# three times, then 4.83 and 4.77 (20 % high). Against the last reference alone that
+# was a step twice in a row; against the least grip read in the last
+# common_mode_hold_s (4.31 at 108.54 s) it is within the error.
+FL, FR = 0, 1
+NONE_119_1 = [(107.56, FR, 3.978), (107.87, FR, 4.118), (107.75, FL, 4.092), (108.14, FR, 4.35),
+              (108.07, FL, 3.994), (108.3, FL, 4.401), (108.39, FR, 4.046), (108.54, FL, 4.31),
+              (108.65, FR, 4.334), (108.761, FL, 4.111), (108.88, FR, 4.27), (108.98, FL, 3.825),
+              (109.1, FR, 4.092), (109.17, FL, 3.805), (109.31, FR, 3.808), (109.36, FL, 3.805),
+              (109.5, FR, 4.091), (109.69, FR, 3.872), (109.549, FL, 4.833), (109.731, FL, 4.769)]
+NONE_136_1 = [(207.509, RL, 3.854), (207.72, RL, 4.147), (207.691, RR, 4.283),
+              (207.932, RL, 4.149), (207.892, RR, 3.894), (208.151, RL, 3.815),
+              (208.101, RR, 4.275), (208.309, RR, 4.697), (208.361, RL, 3.815),
+              (208.51, RR, 3.851), (208.56, RL, 4.632), (208.751, RL, 4.856),
+              (208.689, RR, 3.831), (208.939, RL, 4.831), (208.901, RR, 3.796)]
+
+
+@pytest.mark.parametrize("readings", [NONE_119_1, NONE_136_1], ids=["none-119.1", "none-136.1"])
+def test_readings_that_wander_within_their_error_over_an_abs_stop_are_no_step(
+    gains: Gains, readings: list[tuple[float, int, float]]
+) -> None:
+    assert judge(gains, readings).step_alarms == [0, 0, 0, 0]
+
+
+def test_a_loss_of_grip_beyond_every_recent_reference_still_raises(gains: Gains) -> None:
+    # FL's grip drops by 1.5 (theta 4.0 -> 5.5, the smallest target jump) in the stop
+    # above: its readings then read 5.5 and 5.45, 1.3 and 1.2 beyond the least grip
+    # read in the last second (4.11 at 108.76 s, aged): too small to raise at once, the
+    # second raises
+    lost = [*NONE_119_1[:-2], (109.549, FL, 5.5), (109.731, FL, 5.45)]
+    eng = judge(gains, lost[:-1])
+    assert eng.step_alarms == [0, 0, 0, 0]
+    assert judge(gains, lost).step_alarms == [1, 0, 0, 0]

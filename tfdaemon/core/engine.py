@@ -620,6 +620,12 @@ class Engine:
         # grip beyond drift, and its time (a step does not move it)
         self._grip_ref = [math.inf] * len(WHEELS)
         self._grip_ref_t = [-math.inf] * len(WHEELS)
+        # and the references of the last common_mode_hold_s, for a step of less grip:
+        # it must read beyond the least grip any of them read (readings of one road
+        # wander by their error over several ABS cycles; _ref_change)
+        self._ref_hold_s = float(rules.common_mode_hold_s)
+        self._ref_hist_t: list[list[float]] = [[] for _ in WHEELS]
+        self._ref_hist_th: list[list[float]] = [[] for _ in WHEELS]
         # the breakaway step alarm: readings in a row that were steps, per wheel
         self._step_n = int(rules.breakaway_step_readings)
         self._step_run = [0] * len(WHEELS)
@@ -1429,9 +1435,25 @@ class Engine:
         if t_ref > t:
             self._grip_ref[i] = ref = math.inf
             self._grip_ref_t[i] = -math.inf
+            self._ref_hist_t[i].clear()
+            self._ref_hist_th[i].clear()
         if ref == math.inf:
             return -math.inf
-        return sign * (theta - ref) - self._drift_per_s * (t - t_ref)
+        drift = self._drift_per_s
+        if sign < 0.0:
+            return ref - drift * (t - t_ref) - theta
+        # less grip: beyond each reference of the last common_mode_hold_s, aged
+        hi = ref + drift * (t - t_ref)
+        ht = self._ref_hist_t[i]
+        hth = self._ref_hist_th[i]
+        hold = self._ref_hold_s
+        for k in range(len(ht)):
+            tk = ht[k]
+            if tk <= t and t - tk <= hold:
+                v = hth[k] + drift * (t - tk)
+                if v > hi:
+                    hi = v
+        return theta - hi
 
     def _grip_step(self, i: int, theta: float, t: float) -> bool:
         """Whether ``theta``, read at ``t``, shows less grip than wheel ``i``'s reference
@@ -1540,8 +1562,7 @@ class Engine:
         """
         d = self._breakaway_dtheta
         if d <= 0.0:
-            self._grip_ref[i] = theta
-            self._grip_ref_t[i] = t
+            self._set_ref(i, theta, t)
             return
         m = i ^ 1
         tm = self.breakaway_t_s[m]
@@ -1562,8 +1583,10 @@ class Engine:
                     self._note_raise(i, Rule.SHIFT, "breakaway_band", theta, self._band_out)
         else:
             self._band_run[i] = 0
+        # what the step is measured from: the least grip of the references (aged)
+        base = theta - over if over > -math.inf else self._grip_ref[i]
         if over >= d:  # a step
-            if over < self._step_size(self._grip_ref[i]):
+            if over < self._step_size(base):
                 return  # within the two readings' error: neither counts nor breaks the row
             # a wheel that loses grip disturbs its mate's readings too, both wheels of
             # an axle stepping at once is the axle's load or the road, and a low
@@ -1578,7 +1601,7 @@ class Engine:
                 # once, if the slip read went the way the torque pushes the wheel
                 now = n > 0 and self._read_along[i] and (
                     (lone and self._step_at_once_lone)
-                    or (self._at_once(over, self._grip_ref[i])
+                    or (self._at_once(over, base)
                         and (not near or self._at_once(theta - th_m, th_m))))
                 if (self._step_run[i] == n or now) and self.rules[i].raise_jump():
                     self.alarms[(i, Rule.JUMP)] += 1
@@ -1588,7 +1611,7 @@ class Engine:
                     above = theta - self._grip_ref[i]
                     self._note_raise(i, Rule.JUMP, "breakaway_step", above, d + above - over)
             return
-        if over >= self._step_rel * self._grip_ref[i]:
+        if over >= self._step_rel * base:
             # less grip than the reference beyond the two readings' error and beyond
             # drift, but less than a step: no road does that, and it is not the grip the
             # wheel is known to have either (a drop of grip reads as a staircase, the
@@ -1609,8 +1632,23 @@ class Engine:
                 self._note_raise(i, Rule.JUMP, "breakaway_gain", below, g + below - gain)
             return
         self._gain_run[i] = 0
+        self._set_ref(i, theta, t)
+
+    def _set_ref(self, i: int, theta: float, t: float) -> None:
+        """Make ``theta``, read at ``t``, wheel ``i``'s reference; keep it among the
+        references of the last ``common_mode_hold_s``."""
         self._grip_ref[i] = theta
         self._grip_ref_t[i] = t
+        ht = self._ref_hist_t[i]
+        hth = self._ref_hist_th[i]
+        k = 0
+        while k < len(ht) and not (ht[k] <= t and t - ht[k] <= self._ref_hold_s):
+            k += 1
+        if k:
+            del ht[:k]
+            del hth[:k]
+        ht.append(t)
+        hth.append(theta)
 
     def _breakaway_test(self, i: int, t: float) -> None:
         """At the confirmation of wheel ``i``'s lone slip (at ``t``): a loss of grip?
