@@ -57,6 +57,21 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         metavar="OUT.png",
         help="plot theta_hat and the residual per wheel (needs tfdaemon[plot])",
     )
+    p.add_argument(
+        "--parquet",
+        type=Path,
+        default=None,
+        metavar="OUT",
+        help="also write the events and the per-wheel summaries as OUT/events.parquet and "
+        "OUT/summaries.parquet (needs tfdaemon[fleet])",
+    )
+    p.add_argument(
+        "--vehicle",
+        default=None,
+        metavar="REGEX",
+        help="with --parquet: the vehicle id, the regular expression's group 'vehicle' (or "
+        "its first group) in each log's path (default: the file name up to its first dot)",
+    )
     p.add_argument("-j", "--jobs", type=int, default=1, help="replay N logs in parallel")
     p.add_argument(
         "--realtime",
@@ -128,6 +143,21 @@ def run(args: argparse.Namespace) -> int:
     for p in args.logs:
         if not p.is_file():
             raise TfdError(f"{p}: no such log file")
+    pattern = None
+    if args.vehicle is not None and args.parquet is None:
+        raise TfdError("--vehicle names the vehicle of --parquet's rows: give --parquet OUT")
+    if args.parquet is not None:
+        from tfdaemon.parquet import compile_vehicle_pattern, vehicle_id
+
+        pattern = compile_vehicle_pattern(args.vehicle)
+        for p in args.logs:  # before any replay: an hour of logs, then a bad pattern
+            vehicle_id(p, pattern)
+        try:
+            import pyarrow  # noqa: F401
+        except ImportError:
+            from tfdaemon.parquet import FLEET_EXTRA_HINT
+
+            raise TfdError(FLEET_EXTRA_HINT) from None
     if args.jobs > 1 and len(args.logs) > 1:
         jobs = [(args.config, parse_sets(args.set), gains, p, channel, trace) for p in args.logs]
         with ProcessPoolExecutor(max_workers=args.jobs) as ex:
@@ -148,6 +178,12 @@ def run(args: argparse.Namespace) -> int:
             out.write(json.dumps({"total": total}) + "\n")
         else:
             out.write(f"\nTOTAL over {len(results)} logs: " + json.dumps(total) + "\n")
+    if args.parquet is not None:
+        from tfdaemon.parquet import write_parquet
+
+        ev_path, su_path = write_parquet(args.parquet, results, pattern)
+        if not args.json:
+            out.write(f"parquet written: {ev_path}, {su_path}\n")
     failures = [e for e in (nothing_replayed(r, channel) for r in results) if e is not None]
     if failures:
         # after the tables (or JSON), which say the rest; one line per failed log

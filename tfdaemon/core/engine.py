@@ -107,6 +107,15 @@ residual. So:
   neither counts, nor breaks the row, nor becomes the reference (measured: healthy
   ABS readings on snow scatter 0.93-1.20 of theta, 1 % and 99 %; 4.69 and 4.77
   against a reference of 3.91, true 4.03, were a false alarm of seed 20261223).
+  A step of less grip is measured from the least grip of the wheel's references of
+  the last ``common_mode_hold_s``, each aged by the drift allowance, not from the
+  last one alone: they are readings of one road within ``tau`` of each other, and
+  over several ABS cycles a wheel's readings wander by their error (FL of drive
+  none-119.1 of tuning seed 20261229 read 4.40 and 4.31, then 3.81 three times, then
+  4.83 and 4.77, true theta 4.02: two steps in a row against the last reference, the
+  false alarm of that 200-hour run; the evaluation reports the readings' measured
+  error; the breakaway test of a lone slip likewise). The gain test keeps the last
+  reference.
   Nor does a reading beyond that error (and drift) but short of
   ``breakaway_dtheta_min``: no road changes so fast, and it is not the grip the wheel
   is known to have. A drop of grip reads as a staircase (the breakaway window's peak
