@@ -1,5 +1,5 @@
-"""The package's imports point one way: cli -> sim -> daemon/replay -> pipeline ->
-canio/logio -> config -> core.
+"""The package's imports point one way: cli (and the plot and Parquet outputs) -> sim ->
+daemon/replay -> pipeline -> canio/logio -> config -> core.
 
 Every ``import`` of a ``tfdaemon`` module is read from the source with :mod:`ast`, lazy
 imports inside functions and ``TYPE_CHECKING`` imports included (they are still a
@@ -23,7 +23,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("tfdaemon.pipeline", "tfdaemon.metrics", "tfdaemon.app"),
     ("tfdaemon.daemon", "tfdaemon.replay", "tfdaemon.calibrate", "tfdaemon.suggest"),
     ("tfdaemon.sim",),
-    ("tfdaemon.plot", "tfdaemon.cli", "tfdaemon.__main__"),
+    ("tfdaemon.plot", "tfdaemon.parquet", "tfdaemon.cli", "tfdaemon.__main__"),
 )
 
 
