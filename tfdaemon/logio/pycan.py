@@ -530,10 +530,12 @@ def iter_blf(
     return _blf_frames(reader, raw, source, skip, st, keep, t_off, strict, on_end)
 
 
-def record_frame(msg: Any, rec: int, chan: _Channels, t_off: float, skip: SkipCounter,
+def record_frame(msg: Any, rec: int, chan: _Channels, t_off: float,
+                 skip: Callable[[int, str, str], None],
                  keep: frozenset[str] | None) -> LogFrame | None:
-    """Record ``rec`` of a binary log (a python-can Message) as a LogFrame, or None
-    after counting why it is none (no valid frame, or on a channel not kept)."""
+    """Record (or line) ``rec`` of a log python-can reads (a Message) as a LogFrame,
+    or None after counting why it is none with ``skip`` (no valid frame, or on a
+    channel not kept)."""
     res = _to_frame(msg, rec, chan(msg.channel), t_off)
     if isinstance(res, Skip):
         skip(rec, res.reason, res.detail)

@@ -52,7 +52,6 @@ from tfdaemon.logio.frame import (
     LogFrame,
     LogStats,
     OnSkip,
-    Skip,
     SkipCounter,
     channel_set,
 )
@@ -62,7 +61,7 @@ from tfdaemon.logio.pycan import (
     _Channels,
     _classify_trc,
     _read_error,
-    _to_frame,
+    record_frame,
 )
 
 __all__ = ["iter_trc"]
@@ -546,11 +545,4 @@ def _judge(
     if not line.endswith("\n"):
         skip(lineno, TRUNCATED, "last line has no newline: write cut short")
         return None
-    res = _to_frame(msg, lineno, chan(msg.channel), 0.0)
-    if isinstance(res, Skip):
-        skip(lineno, res.reason, res.detail)
-        return None
-    if keep is not None and res.channel not in keep:
-        skip(lineno, OTHER_CHANNEL, f"channel {res.channel}")
-        return None
-    return res
+    return record_frame(msg, lineno, chan, 0.0, skip, keep)
