@@ -150,7 +150,8 @@ def summary_rows(log: str, vehicle: str, summary: dict[str, Any]) -> list[dict[s
     return rows
 
 
-def _import_pyarrow() -> Any:
+def import_pyarrow() -> Any:
+    """pyarrow and pyarrow.parquet, or a TfdError saying which extra to install."""
     try:
         import pyarrow as pa
         import pyarrow.parquet as pq
@@ -185,7 +186,7 @@ def write_parquet(out_dir: Path, results: Sequence[Any],
         TfdError: pyarrow is missing, ``out_dir`` cannot be made or written, or the
             ``--vehicle`` pattern finds no id in a log's path.
     """
-    pa, pq = _import_pyarrow()
+    pa, pq = import_pyarrow()
     events: list[dict[str, Any]] = []
     summaries: list[dict[str, Any]] = []
     for res in results:

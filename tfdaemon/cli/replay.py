@@ -147,17 +147,13 @@ def run(args: argparse.Namespace) -> int:
     if args.vehicle is not None and args.parquet is None:
         raise TfdError("--vehicle names the vehicle of --parquet's rows: give --parquet OUT")
     if args.parquet is not None:
-        from tfdaemon.parquet import compile_vehicle_pattern, vehicle_id
+        from tfdaemon.parquet import compile_vehicle_pattern, import_pyarrow, vehicle_id
 
+        # before any replay: not an hour of logs, then a bad pattern or no pyarrow
         pattern = compile_vehicle_pattern(args.vehicle)
-        for p in args.logs:  # before any replay: an hour of logs, then a bad pattern
+        for p in args.logs:
             vehicle_id(p, pattern)
-        try:
-            import pyarrow  # noqa: F401
-        except ImportError:
-            from tfdaemon.parquet import FLEET_EXTRA_HINT
-
-            raise TfdError(FLEET_EXTRA_HINT) from None
+        import_pyarrow()
     if args.jobs > 1 and len(args.logs) > 1:
         jobs = [(args.config, parse_sets(args.set), gains, p, channel, trace) for p in args.logs]
         with ProcessPoolExecutor(max_workers=args.jobs) as ex:
