@@ -21,7 +21,8 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("tfdaemon.config", "tfdaemon.statefile", "tfdaemon.sdnotify"),
     ("tfdaemon.canio", "tfdaemon.logio"),
     ("tfdaemon.pipeline", "tfdaemon.metrics", "tfdaemon.app"),
-    ("tfdaemon.daemon", "tfdaemon.replay", "tfdaemon.calibrate", "tfdaemon.suggest"),
+    ("tfdaemon.daemon", "tfdaemon.replay", "tfdaemon.calibrate", "tfdaemon.suggest",
+     "tfdaemon.cluster"),
     ("tfdaemon.sim",),
     ("tfdaemon.plot", "tfdaemon.parquet", "tfdaemon.cli", "tfdaemon.__main__"),
 )

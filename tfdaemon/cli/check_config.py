@@ -109,7 +109,7 @@ def check_logs(cfg: Any, logs: list[Path]) -> int:
     if not logs:
         return 0
     from tfdaemon.app import resolve_gains, user_cache_dir
-    from tfdaemon.cli.replay import _replay_one, nothing_replayed
+    from tfdaemon.cli.replay import nothing_replayed, replay_task
     from tfdaemon.errors import TfdError
 
     gains = resolve_gains(cfg, user_cache_dir())
@@ -117,7 +117,7 @@ def check_logs(cfg: Any, logs: list[Path]) -> int:
     for log in logs:
         if not log.is_file():
             raise TfdError(f"{log}: no such log file")
-        res = _replay_one(cfg, gains, log, cfg.bus.channel, False)
+        res = replay_task((cfg, gains, cfg.bus.channel, False), str(log))
         err = nothing_replayed(res, cfg.bus.channel)
         if err is not None:
             raise err

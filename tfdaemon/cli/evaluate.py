@@ -83,6 +83,11 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                    help="fault-free vehicles simulated together on one trip (default 4; "
                    "8 for long runs)")
     p.add_argument("-j", "--jobs", type=int, default=1, help="worker processes (default 1)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run the matrix on a Dask cluster, one task per fault drive or batch "
+                   "of fault-free vehicles: the scheduler's address (tcp://HOST:PORT) or its "
+                   "scheduler file; the config and its DBC must be paths the workers can "
+                   "read (needs tfdaemon[cluster])")
     p.add_argument("--json", action="store_true", help="the full report as one JSON object")
     p.add_argument("-o", "--output", type=Path, default=None,
                    help="also write the JSON report to this file")
@@ -97,6 +102,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.jobs < 1:
         raise TfdError(f"-j must be >= 1, got {args.jobs}")
+    if args.scheduler is not None and args.jobs != 1:
+        raise TfdError("-j and --scheduler: give one (the cluster's workers set the parallelism)")
     given = {"jump_drives": args.jumps, "limit_jump_drives": args.limit_jumps,
              "first_slip_jump_drives": args.first_slip_jumps,
              "limit_free_drives": args.limit_free, "shift_drives": args.shifts,
@@ -120,7 +127,8 @@ def run(args: argparse.Namespace) -> int:
                 sys.stderr.write("\n")
 
     rep = run_matrix(args.config or default_config_path(), spec, jobs=args.jobs,
-                     overrides=parse_sets(args.set) or None, progress=progress)
+                     overrides=parse_sets(args.set) or None, progress=progress,
+                     scheduler=args.scheduler)
     if args.output is not None:
         try:
             args.output.write_text(json.dumps(rep, indent=1) + "\n", encoding="utf-8")

@@ -14,15 +14,19 @@ other channels, unmapped or rejected), after the table or the JSON.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
+import shutil
 import sys
+import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 from tfdaemon.cli._common import default_config_path
+from tfdaemon.cluster import run_tasks
 from tfdaemon.core.raisers import describe_raise
 from tfdaemon.errors import LogFormatError, TfdError
 
@@ -32,9 +36,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument(
         "logs",
         nargs="+",
-        type=Path,
         metavar="LOG",
-        help="candump -L .log, .asc, .blf, .trc or .csv, optionally .gz",
+        help="candump -L .log, .asc, .blf, .trc, .mf4 or .csv, optionally .gz: a path, or an "
+        "fsspec URL (file://, s3://, ...: needs tfdaemon[cluster] and the URL's filesystem)",
     )
     p.add_argument("-c", "--config", type=Path, default=None, help="configuration file")
     p.add_argument(
@@ -74,6 +78,14 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     p.add_argument("-j", "--jobs", type=int, default=1, help="replay N logs in parallel")
     p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="replay the logs on a Dask cluster, one task per log: the scheduler's address "
+        "(tcp://HOST:PORT) or its scheduler file; the logs, the config and its DBC must be "
+        "paths (or URLs) the workers can read (needs tfdaemon[cluster])",
+    )
+    p.add_argument(
         "--realtime",
         action="store_true",
         help="pace frames onto --bus by their timestamps instead of replaying offline",
@@ -109,24 +121,58 @@ def _load(args: argparse.Namespace) -> Any:
     return load_config(args.config or default_config_path(), overrides=parse_sets(args.set) or None)
 
 
-def _replay_one(cfg: Any, gains: Any, path: Path, channel: str | None, trace: bool) -> Any:
+def is_url(log: str) -> bool:
+    """Whether ``log`` names a log by an fsspec URL (``s3://b/x.log``,
+    ``simplecache::https://...``) rather than a local path."""
+    return "://" in log
+
+
+@contextlib.contextmanager
+def local_copy(log: str) -> Iterator[Path]:
+    """The local file of ``log``: the path itself, or for a URL a copy fetched through
+    fsspec into a temporary directory under the URL's file name (whose suffixes say
+    the log's format), removed afterwards. A log that is not there is a TfdError."""
+    if not is_url(log):
+        p = Path(log)
+        if not p.is_file():
+            raise TfdError(f"{log}: no such log file")
+        yield p
+        return
+    try:
+        import fsspec
+    except ImportError as err:
+        raise TfdError(f"{log}: a log URL needs fsspec: pip install 'tfdaemon[cluster]' "
+                       f"({err})") from None
+    name = log.rstrip("/").rsplit("/", 1)[-1] or "log"
+    with tempfile.TemporaryDirectory(prefix="tfdaemon-log-") as tmp:
+        dst = Path(tmp) / name
+        try:
+            with fsspec.open(log, "rb") as src, dst.open("wb") as out:
+                shutil.copyfileobj(src, out, 1 << 20)
+        except FileNotFoundError:
+            raise TfdError(f"{log}: no such log") from None
+        except (OSError, ValueError, ImportError) as err:
+            raise TfdError(f"{log}: cannot fetch the log: {err}") from None
+        yield dst
+
+
+def replay_task(shared: tuple[Any, Any, str | None, bool], log: str) -> Any:
+    """One log's replay (a :func:`tfdaemon.cluster.run_tasks` task): ``shared`` is
+    (config, gains, channel, trace). The result names the log as it was given."""
     from tfdaemon.app import build_engine
     from tfdaemon.canio.codec import Codec
     from tfdaemon.replay import replay_log
 
+    cfg, gains, channel, trace = shared
     engine, _ = build_engine(cfg, gains=gains)
     codec = Codec.from_config(cfg)
-    return replay_log(
-        path, codec, engine, channel=channel, progress=True, trace_every_s=0.02 if trace else None
-    )
-
-
-def _worker(job: tuple[Path | None, dict[str, Any], Any, Path, str | None, bool]) -> Any:
-    from tfdaemon.config import load_config
-
-    cfg_path, sets, gains, path, channel, trace = job
-    cfg = load_config(cfg_path or default_config_path(), overrides=sets or None)
-    return _replay_one(cfg, gains, path, channel, trace)
+    with local_copy(log) as path:
+        res = replay_log(
+            path, codec, engine, channel=channel, progress=True,
+            trace_every_s=0.02 if trace else None,
+        )
+    res.path = log
+    return res
 
 
 def run(args: argparse.Namespace) -> int:
@@ -140,9 +186,14 @@ def run(args: argparse.Namespace) -> int:
     trace = args.plot is not None
     if args.plot is not None and len(args.logs) > 1:
         raise TfdError("--plot takes one log")
-    for p in args.logs:
-        if not p.is_file():
-            raise TfdError(f"{p}: no such log file")
+    if args.scheduler is None:
+        # before any replay: not an hour of logs, then a missing one (a cluster's
+        # workers check their own paths)
+        for log in args.logs:
+            if not is_url(log) and not Path(log).is_file():
+                raise TfdError(f"{log}: no such log file")
+    elif args.jobs != 1:
+        raise TfdError("-j and --scheduler: give one (the cluster's workers set the parallelism)")
     pattern = None
     if args.vehicle is not None and args.parquet is None:
         raise TfdError("--vehicle names the vehicle of --parquet's rows: give --parquet OUT")
@@ -151,15 +202,11 @@ def run(args: argparse.Namespace) -> int:
 
         # before any replay: not an hour of logs, then a bad pattern or no pyarrow
         pattern = compile_vehicle_pattern(args.vehicle)
-        for p in args.logs:
-            vehicle_id(p, pattern)
+        for log in args.logs:
+            vehicle_id(log, pattern)
         import_pyarrow()
-    if args.jobs > 1 and len(args.logs) > 1:
-        jobs = [(args.config, parse_sets(args.set), gains, p, channel, trace) for p in args.logs]
-        with ProcessPoolExecutor(max_workers=args.jobs) as ex:
-            results = list(ex.map(_worker, jobs))
-    else:
-        results = [_replay_one(cfg, gains, p, channel, trace) for p in args.logs]
+    results = run_tasks(replay_task, (cfg, gains, channel, trace), args.logs, jobs=args.jobs,
+                        scheduler=args.scheduler, name="replay")
     out = sys.stdout
     for res in results:
         if args.json:
@@ -371,8 +418,8 @@ def _realtime(args: argparse.Namespace, cfg: Any) -> int:
         raise TfdError(f"cannot open {iface} bus {args.bus!r}: {err}") from err
     sent = skipped = 0
     try:
-        for path in args.logs:
-            with open_log(path) as frames:
+        for log in args.logs:
+            with local_copy(log) as path, open_log(path) as frames:
                 t_log0: float | None = None
                 wall0 = time.monotonic()
                 for f in frames:

@@ -111,7 +111,6 @@ import math
 import os
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Final, Literal
@@ -968,17 +967,6 @@ class EvalContext:
     spec: MatrixSpec
 
 
-_CTX: EvalContext | None = None
-
-
-def _init_worker(cfg_path: str, overrides: dict[str, Any] | None, gains: Any,
-                 spec: MatrixSpec) -> None:
-    global _CTX
-    from tfdaemon.config import load_config
-
-    _CTX = EvalContext(load_config(cfg_path, overrides=overrides), gains, spec)
-
-
 def state_shares(events: Sequence[dict[str, Any]], t_end: float) -> dict[str, dict[str, float]]:
     """Seconds per wheel in each state, from the replay's state changes (INIT at 0)."""
     out: dict[str, dict[str, float]] = {w: {} for w in WHEELS}
@@ -1168,10 +1156,9 @@ def _watch_learned(frames: Iterable[LogFrame], engine: Any, t_s: float, wheel: i
         yield f
 
 
-def _run_job(job: tuple[Kind, int, int]) -> list[dict[str, Any]]:
-    assert _CTX is not None
+def _run_job_in(ctx: EvalContext, job: tuple[Kind, int, int]) -> list[dict[str, Any]]:
+    """One task of the matrix: a fault drive, or a batch of fault-free vehicles."""
     kind, index, vehicles = job
-    ctx = _CTX
     params = ModelParams(tire=ctx.cfg.tire, vehicle=ctx.cfg.vehicle, name="config")
     b = ctx.cfg.band
     drives = [draw_drive(ctx.spec, params, b.theta_bar - b.dtheta_max,
@@ -1227,9 +1214,14 @@ def _jobs(spec: MatrixSpec) -> list[tuple[Kind, int, int]]:
 
 def run_matrix(cfg_path: Path, spec: MatrixSpec, *, jobs: int = 1,
                overrides: dict[str, Any] | None = None,
-               progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
-    """Run the matrix with ``jobs`` worker processes; returns the report (JSON-able)."""
+               progress: Callable[[int, int], None] | None = None,
+               scheduler: str | None = None) -> dict[str, Any]:
+    """Run the matrix in ``jobs`` worker processes, or on the Dask cluster of
+    ``scheduler`` (:func:`tfdaemon.cluster.run_tasks`: one task per fault drive or
+    batch of fault-free vehicles, the same rows wherever they ran); returns the report
+    (JSON-able)."""
     from tfdaemon.app import resolve_gains, user_cache_dir
+    from tfdaemon.cluster import run_tasks
     from tfdaemon.config import load_config
 
     wall0 = time.perf_counter()
@@ -1238,25 +1230,11 @@ def run_matrix(cfg_path: Path, spec: MatrixSpec, *, jobs: int = 1,
     work = _jobs(spec)
     # the long fault-free batches first, so the pool's tail is short
     work.sort(key=lambda j: 0 if j[0] == "none" else 1)
-    rows: list[dict[str, Any]] = []
-    done = 0
-    if jobs > 1 and len(work) > 1:
-        with ProcessPoolExecutor(max_workers=jobs, initializer=_init_worker,
-                                 initargs=(str(cfg_path), overrides, gains, spec)) as ex:
-            for part in ex.map(_run_job, work):
-                rows.extend(part)
-                done += 1
-                if progress:
-                    progress(done, len(work))
-    else:
-        _init_worker(str(cfg_path), overrides, gains, spec)
-        for job in work:
-            rows.extend(_run_job(job))
-            done += 1
-            if progress:
-                progress(done, len(work))
+    parts = run_tasks(_run_job_in, EvalContext(cfg, gains, spec), work, jobs=jobs,
+                      scheduler=scheduler, name="evaluate", progress=progress)
+    rows = [r for part in parts for r in part]
     wall = time.perf_counter() - wall0
-    return build_report(rows, spec, cfg, gains, wall=wall, jobs=jobs)
+    return build_report(rows, spec, cfg, gains, wall=wall, jobs=jobs, scheduler=scheduler)
 
 
 def _pct(xs: Sequence[float], q: float) -> float | None:
@@ -1306,7 +1284,7 @@ def _fault_stats(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
 
 
 def build_report(rows: Sequence[dict[str, Any]], spec: MatrixSpec, cfg: Any, gains: Any, *,
-                 wall: float, jobs: int) -> dict[str, Any]:
+                 wall: float, jobs: int, scheduler: str | None = None) -> dict[str, Any]:
     from tfdaemon.calibrate import CalibrationError, fit_threshold
 
     faults = [r for r in rows if r["kind"] not in FREE_KINDS]
@@ -1428,7 +1406,7 @@ def build_report(rows: Sequence[dict[str, Any]], spec: MatrixSpec, cfg: Any, gai
                    "fault_drives": len(faults),
                    "seed_role": "tuning" if spec.seed in TUNING_SEEDS else "fresh"},
         "config": str(cfg.source),
-        "run": {"wall_s": round(wall, 1), "jobs": jobs,
+        "run": {"wall_s": round(wall, 1), "jobs": jobs, "scheduler": scheduler,
                 "simulated_hours": round(sim_s / 3600.0, 3),
                 "cpu_sim_s": round(sim_wall, 1), "cpu_replay_s": round(replay_wall, 1),
                 "replay_x_realtime": round(sim_s / replay_wall, 1) if replay_wall else None,
@@ -1495,7 +1473,7 @@ def rescore(rep: dict[str, Any], cfg: Any, gains: Any) -> dict[str, Any]:
     m = {k: v for k, v in rep["matrix"].items()
          if k not in ("free_drives", "fault_drives", "seed_role")}
     return build_report(rows, MatrixSpec(**m), cfg, gains, wall=rep["run"]["wall_s"],
-                        jobs=rep["run"]["jobs"])
+                        jobs=rep["run"]["jobs"], scheduler=rep["run"].get("scheduler"))
 
 
 def _targets(by_type: dict[str, Any], n_fa: int, hours: float, wrong: int, n_faults: int,
@@ -1573,8 +1551,10 @@ def format_report(rep: dict[str, Any]) -> str:
         f"{m['shift_drives']} shift drives "
         f"of {m['fault_drive_s']:g} s, {m['free_drives']} fault-free drives of "
         f"{m['free_drive_s']:g} s ({rep['false_alarms']['fault_free_hours']:.2f} h); "
-        f"{run['simulated_hours']:.2f} simulated h in {run['wall_s']:.0f} s wall with "
-        f"-j {run['jobs']} (replay {run['replay_x_realtime']}x real time per process)")
+        f"{run['simulated_hours']:.2f} simulated h in {run['wall_s']:.0f} s wall "
+        + (f"on the Dask cluster {run['scheduler']}" if run.get("scheduler")
+           else f"with -j {run['jobs']}")
+        + f" (replay {run['replay_x_realtime']}x real time per process)")
     if m.get("seed_role") == "tuning":
         lines.append(f"seed {m['seed']} is a tuning seed (looked at while the detector was "
                      "changed): quote fresh seeds, not this run")
