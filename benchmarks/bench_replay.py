@@ -12,13 +12,26 @@ against baselines measured in the same run:
 Memory: the current RSS (/proc/self/statm) sampled every 0.2 s by a thread during the
 1 h replay; it must stay flat (the log is streamed, never loaded whole).
 
-Run: python benchmarks/bench_replay.py [--minutes N]   (N: length of the simulated drive
-used, default 60)
+Stages (issue 22, item 5), each measured as a cumulative pass over the same log, the
+difference being the stage's cost: read (the file's lines, through gzip where it is
+one), parse (``open_log``: LogFrames), decode (the codec on every frame of the bus),
+engine (``replay_log`` whole: pipeline, engine, events), and the whole ``tfdaemon replay
+--json`` process, start-up and output included (start-up alone: the same command on a
+log of one second).
+
+Dask (``--dask``, needs the cluster extra): the same logs replayed through
+``tfdaemon.cluster.run_tasks`` in this process, in 2 local worker processes, and on a
+``distributed.LocalCluster`` of 1 and 2 single-threaded workers; log-hours per wall
+second and the speed-up over this process.
+
+Run: python benchmarks/bench_replay.py [--minutes N] [--dask]   (N: length of the
+simulated drive used, default 60)
 """
 
 from __future__ import annotations
 
 import argparse
+import gzip
 import json
 import os
 import subprocess
@@ -27,6 +40,7 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import can
 
@@ -35,6 +49,7 @@ from tfdaemon.app import build_engine, resolve_gains
 from tfdaemon.canio.codec import Codec, speed_factor_rad_s
 from tfdaemon.config import load_config
 from tfdaemon.core.types import WHEELS, WheelInputs
+from tfdaemon.logio import open_log
 from tfdaemon.replay import replay_log
 from tfdaemon.sim.drive import write_drive
 from tfdaemon.sim.scenario import load_scenario
@@ -136,9 +151,109 @@ def naive(cfg, gains, path: Path, channel: str, limit_s: float | None) -> tuple[
     return time.perf_counter() - t0, t_last - (t_first or 0.0)
 
 
+def _best(fn, repeats: int = 3) -> float:
+    """The least wall time of ``repeats`` calls of ``fn`` (the machine is noisy)."""
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t0)
+    return min(out)
+
+
+def stages(cfg, gains, path: Path, channel: str, cfg_path: Path,
+           extra: dict | None = None, target_x: float | None = None) -> None:
+    """Print the cost of each stage of a replay of ``path`` (see the module docstring);
+    each figure the best of 3."""
+    opener = gzip.open if path.suffix == ".gz" else open
+    codec = Codec.from_config(cfg)
+    res: dict[str, Any] = {}
+
+    def read() -> None:
+        with opener(path, "rb") as fh:
+            res["lines"] = sum(1 for _ in fh)
+
+    def parse() -> None:
+        with open_log(path) as frames:
+            res["frames"] = sum(1 for _ in frames)
+
+    def decode() -> None:
+        with open_log(path) as frames:
+            for f in frames:
+                if f.channel == channel:
+                    codec.decode(f.arbitration_id, f.data, f.t_s, is_extended=f.is_extended,
+                                 is_fd=f.is_fd, is_remote=f.is_remote, is_error=f.is_error)
+
+    def full() -> None:
+        res["dur"] = ours(cfg, gains, path, channel)[1]
+
+    t_read, t_parse, t_decode, t_full = (_best(f) for f in (read, parse, decode, full))
+    n, dur = res["frames"], res["dur"]
+    sets = [a for k, v in (extra or {}).items() for a in ("--set", f"{k}={v}")]
+    cmd = [sys.executable, "-m", "tfdaemon", "replay", "-c", str(cfg_path), *sets, "--json"]
+    t_proc = _best(lambda: subprocess.run([*cmd, str(path)], check=True,
+                                          stdout=subprocess.DEVNULL))
+    with tempfile.TemporaryDirectory() as tmp:
+        one = Path(tmp) / ("first-second" + "".join(path.suffixes[-2:]))
+        per_s = max(1, int(res["lines"] / max(dur, 1.0)))
+        with opener(path, "rb") as src, (gzip.open if one.suffix == ".gz" else open)(
+                one, "wb") as dst:
+            for k, line in enumerate(src):
+                if k >= per_s:
+                    break
+                dst.write(line)
+        t_start = _best(lambda: subprocess.run([*cmd, str(one)], check=True,
+                                               stdout=subprocess.DEVNULL))
+    rows = [("read (lines)", t_read), ("parse (open_log)", t_parse - t_read),
+            ("decode (codec)", t_decode - t_parse), ("engine + events", t_full - t_decode),
+            ("process: start-up", t_start), ("process: output, rest", t_proc - t_full - t_start)]
+    print(f"  stages over {n} frames, {dur:.0f} s of log (best of 3; us/frame; share):")
+    for name, t in rows:
+        print(f"    {name:24s} {t:7.2f} s  {t / n * 1e6:6.2f} us  {t / t_proc * 100:5.1f} %")
+    goal = f"; target {target_x:.0f}x" if target_x else ""
+    print(f"    {'whole tfdaemon replay':24s} {t_proc:7.2f} s  {t_proc / n * 1e6:6.2f} us  "
+          f"= {dur / t_proc:.0f}x real time per core{goal} (in-process replay_log "
+          f"{dur / t_full:.0f}x)")
+
+
+def dask_speedup(cfg, gains, logs: list[Path], channel: str) -> None:
+    """Replay ``logs`` here, in 2 local processes, and on 1 and 2 Dask workers."""
+    try:
+        from distributed import LocalCluster
+    except ImportError:
+        print("Dask: the cluster extra is not installed; skipped")
+        return
+    from tfdaemon.cli.replay import replay_task
+    from tfdaemon.cluster import run_tasks
+
+    shared = (cfg, gains, channel, False)
+    items = [str(p) for p in logs]
+    hours = None
+    runs: list[tuple[str, float]] = []
+    for label, kw in (("this process", {}), ("2 local processes (-j 2)", {"jobs": 2})):
+        t0 = time.perf_counter()
+        res = run_tasks(replay_task, shared, items, **kw)
+        runs.append((label, time.perf_counter() - t0))
+        hours = sum(r.summary["duration_s"] for r in res) / 3600.0
+    for n in (1, 2):
+        with LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                          dashboard_address=None) as lc:
+            run_tasks(replay_task, shared, items[:1], scheduler=lc.scheduler_address)  # warm
+            t0 = time.perf_counter()
+            run_tasks(replay_task, shared, items, scheduler=lc.scheduler_address)
+            runs.append((f"Dask, {n} worker{'s' if n > 1 else ''}",
+                         time.perf_counter() - t0))
+    base = runs[0][1]
+    print(f"Dask: {len(items)} logs, {hours:.2f} log-hours, {os.cpu_count()} cores")
+    for label, t in runs:
+        print(f"  {label:26s} {t:6.2f} s  {hours / t * 3600:7.0f}x real time  "
+              f"speed-up {base / t:.2f}x")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--minutes", type=float, default=60.0)
+    ap.add_argument("--dask", action="store_true", help="also the Dask speed-up")
     args = ap.parse_args()
     print(f"build: {build_status()} (setup.py compiles the hot path with mypyc)")
     cfg_path = REPO / "config" / "tfdaemon.yaml"
@@ -176,6 +291,12 @@ def main() -> None:
         print(f"naive baseline (can.LogReader + cantools + engine), first {ndur:.0f} s: "
               f"{ndur / nwall:.0f}x real time; tfdaemon replay is "
               f"{(dur / wall) / (ndur / nwall):.2f}x the baseline's speed")
+        stages(cfg, gains, log, cfg.bus.channel, cfg_path, target_x=3000)
+        if args.dask:
+            copies = [Path(tmp) / f"veh-{i}.log" for i in range(4)]
+            for c in copies:
+                os.link(short, c)
+            dask_speedup(cfg, gains, copies, cfg.bus.channel)
     if (RAV4 / "rav4-highway-seg40.candump.log").is_file():
         over = {"dbc": str(RAV4 / "toyota_new_mc_pt_generated.dbc")}
         rcfg = load_config(REPO / "config" / "rav4.yaml", overrides=over)
@@ -189,6 +310,7 @@ def main() -> None:
         pw = interpreted(REPO / "config" / "rav4.yaml", path, "can0", over)
         print(f"  interpreted baseline {dur / pw:.0f}x real time; the build is "
               f"{pw / wall:.2f}x faster")
+        stages(rcfg, rg, path, "can0", REPO / "config" / "rav4.yaml", over, target_x=1000)
         try:
             nw = min(naive(rcfg, rg, path, "can0", None)[0] for _ in range(2))
             print(f"  naive baseline {dur / nw:.0f}x real time; tfdaemon replay is "
