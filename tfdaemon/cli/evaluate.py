@@ -65,6 +65,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                    help="simulated fault-free hours (default 2; the target needs 200)")
     p.add_argument("--abs-variety", action=argparse.BooleanOptionalAction, default=None,
                    help="draw each vehicle's ABS/TCS modulator (default off; full: on)")
+    p.add_argument("--road-nuisances", action=argparse.BooleanOptionalAction, default=False,
+                   help="the fault-free drives also meet split friction and patches of less "
+                   "grip under one side (default off)")
     p.add_argument("--curves", action=argparse.BooleanOptionalAction, default=True,
                    help="drive the trips through curves and junction turns (default on; "
                    "--no-curves: straight roads, the matrix before curves)")
@@ -112,6 +115,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         spec = MatrixSpec(seed=args.seed, fault_drive_s=args.fault_drive_s,
                           free_drive_s=args.free_drive_s, curves=args.curves,
+                          road_nuisances=args.road_nuisances,
                           tire_spread=args.tire_spread, radii_learnt=args.radii_learnt,
                           **sizes)
     except ValueError as err:

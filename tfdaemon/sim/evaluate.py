@@ -215,6 +215,9 @@ class MatrixSpec:
         radii_learnt: each drive's engine starts with the rolling radii it learnt on a
             5-minute cruise of the same car (a car in service, whose state file keeps
             them); off, from nothing (the first drive on new tires).
+        road_nuisances: the fault-free drives also meet split friction and patches
+            under one side (:func:`road_nuisances`), which a healthy car must not read
+            as a tire fault.
     """
 
     seed: int = 1
@@ -234,6 +237,7 @@ class MatrixSpec:
     curves: bool = True
     tire_spread: float = 0.01
     radii_learnt: bool = True
+    road_nuisances: bool = False
 
     def __post_init__(self) -> None:
         for name in ("jump_drives", "limit_jump_drives", "shift_drives",
@@ -460,6 +464,80 @@ def _road(rng: np.random.Generator, duration: float) -> tuple[str, pr.PiecewiseL
         t1 = float(rng.uniform(0.1, 0.7) * duration)
         return f"{s0}->{s1}", pr.road_profile([(0.0, s0), (t1, s1)], 0.05)
     return s0, pr.PiecewiseLinear.constant(pr.SURFACE_THETA[s0])
+
+
+#: road nuisances (:func:`road_nuisances`): the share of drives with a split-friction
+#: stretch, its length [s], patches per minute, a patch's length [m], and how much
+#: less grip a patch has than the road (theta added, 1-3: ice, wet paint, a manhole
+#: cover on asphalt), all within the plant's theta range
+SPLIT_SHARE: Final = 0.3
+SPLIT_S: Final = (20.0, 120.0)
+PATCHES_PER_MIN: Final = 1.0
+PATCH_M: Final = (1.0, 20.0)
+PATCH_DTHETA: Final = (1.0, 3.0)
+#: how fast theta changes at the edge of a patch or a split [1/s] (a step in 0.1 s)
+NUISANCE_EDGE_PER_S: Final = 30.0
+
+
+def _pulse(t0: float, t1: float, dtheta: float, rate: float) -> pr.PiecewiseLinear:
+    """0, then ``dtheta`` from ``t0`` to ``t1`` (edges at ``rate`` per second), then 0."""
+    ramp = min(abs(dtheta) / rate, 0.45 * (t1 - t0))
+    return pr.PiecewiseLinear((0.0, t0, t0 + ramp, t1 - ramp, t1),
+                              (0.0, 0.0, dtheta, dtheta, 0.0))
+
+
+def road_nuisances(rng: np.random.Generator, base: pr.PiecewiseLinear,
+                   speed: pr.PiecewiseLinear, duration: float, wheelbase_m: float
+                   ) -> tuple[tuple[pr.PiecewiseLinear, ...], str]:
+    """theta of each wheel (FL, FR, RL, RR) on a road with nuisances a tire fault is
+    not, and a label for the report:
+
+    * **split friction**: in ``SPLIT_SHARE`` of the drives one side (both wheels) runs
+      on another surface for a stretch of ``SPLIT_S`` (a shoulder, a lane of snow);
+    * **patches**: ``PATCHES_PER_MIN`` on average, each under one side, of
+      ``PATCH_M`` metres with ``PATCH_DTHETA`` less grip than the road. The front
+      wheel of that side meets it first, the rear one ``wheelbase / v`` later, each
+      for ``length / v`` (``v`` the trip's target speed there), and the grip comes
+      back behind it. A tire fault persists; a patch has this signature instead.
+
+    Each wheel's theta stays within [``THETA_FLOOR``, 5.8]. The speed is the driver's
+    target, which the car follows within a few per cent outside its manoeuvres."""
+    adds: list[list[pr.PiecewiseLinear]] = [[], [], [], []]
+    parts: list[str] = []
+    lo_hi = (max(min(base.values), THETA_FLOOR), max(base.values))
+    if rng.random() < SPLIT_SHARE:
+        side = int(rng.integers(2))  # 0 left (FL, RL), 1 right (FR, RR)
+        length = float(rng.uniform(*SPLIT_S))
+        t0 = float(rng.uniform(5.0, max(6.0, duration - length - 5.0)))
+        t1 = min(t0 + length, duration - 1.0)
+        other = float(rng.choice([v for v in pr.SURFACE_THETA.values()
+                                  if abs(v - lo_hi[0]) > 0.5]))
+        dth = float(np.clip(other - lo_hi[0], THETA_FLOOR - lo_hi[0], 5.8 - lo_hi[1]))
+        for w in (side, side + 2):
+            adds[w].append(_pulse(t0, t1, dth, NUISANCE_EDGE_PER_S))
+        parts.append(f"split({'LR'[side]} {dth:+.1f} {t0:.0f}-{t1:.0f}s)")
+    n = int(rng.poisson(PATCHES_PER_MIN * duration / 60.0))
+    placed = 0
+    for _ in range(n):
+        side = int(rng.integers(2))
+        t0 = float(rng.uniform(2.0, duration - 4.0))
+        v = float(speed(t0))
+        if v < 2.0:
+            continue  # the car (almost) stands: no patch it crosses
+        length = float(rng.uniform(*PATCH_M))
+        dth = float(min(rng.uniform(*PATCH_DTHETA), 5.8 - lo_hi[1]))
+        if dth <= 0.0:
+            continue
+        for w, delay in ((side, 0.0), (side + 2, wheelbase_m / v)):
+            a = t0 + delay
+            b = min(a + length / v, duration - 0.5)
+            if b - a > 0.01:
+                adds[w].append(_pulse(a, b, dth, NUISANCE_EDGE_PER_S))
+        placed += 1
+    if placed:
+        parts.append(f"patches({placed})")
+    out = tuple(pr.add(base, *a) if a else base for a in adds)
+    return out, "+".join(parts)
 
 
 def _sensor(rng: np.random.Generator) -> tuple[dict[str, float], SensorSpec]:
@@ -714,8 +792,17 @@ def draw_drive(spec: MatrixSpec, params: ModelParams, band_low: float, band_high
             onset = max(1.0, onset)
             thetas[wheel] = pr.ThetaSpec(base, variation, (pr.Drift(onset, rate, limit),))
             fault = FaultTruth("shift", wheel, onset, rate, None)
+    target = pr.PiecewiseLinear.from_knots(_clip_knots(knots, duration))
+    if spec.road_nuisances and kind == "none":
+        # from a stream of their own: the drive's other draws stay as they were
+        bases, label = road_nuisances(
+            np.random.default_rng([spec.seed, _KIND_CODE[kind], index, vehicle, 11]),
+            base, target, duration, params.vehicle.wheelbase_m)
+        thetas = [pr.ThetaSpec(b, variation) for b in bases]
+        if label:
+            road_name = f"{road_name}+{label}"
     driver = DriverSpec(
-        target_speed_m_s=pr.PiecewiseLinear.from_knots(_clip_knots(knots, duration)),
+        target_speed_m_s=target,
         driven_axle=axle,  # type: ignore[arg-type]
         brake_front_share=f_brake,
         max_accel_m_s2=3.0,
