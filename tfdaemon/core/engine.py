@@ -121,7 +121,18 @@ residual. So:
   is known to have. A drop of grip reads as a staircase (the breakaway window's peak
   friction from before the drop fades out over ``breakaway_window_s``): FR of drive
   jump-first-50 of tuning seed 20261228 read 1.12, 1.65, 2.30, 3.33 after a jump of
-  2.3 in an ABS stop, and with each stair the reference the step never counted;
+  2.3 in an ABS stop, and with each stair the reference the step never counted.
+  The road under a wheel is a function of where it is: a patch of ice or the start of
+  a split road passes under a side's front wheel first and under its rear wheel one
+  ``wheelbase`` later, a tire fault is on one wheel. So a rear wheel's step of less
+  grip does not count (``road_steps``; it neither counts, nor breaks the row, nor
+  becomes the reference) when the front wheel of its side read, within the two
+  readings' error, the same grip where the rear wheel is now: the distance covered
+  (the reference speed integrated) less the wheelbase, within the ``v
+  breakaway_window_s`` a reading spans plus ``ROAD_SPOT_M`` (:meth:`_road_ahead`;
+  measured: RR of a braking drive over a patch of theta 4.1 on a wet road, 2.75,
+  read 3.97 and 3.99 0.2 s after FR read 4.09 and 4.11 there, a false alarm before).
+  A front wheel's step is not tested this way: that would wait for its rear wheel;
 * the breakaway band (not in the paper; rule 2 on the readings):
   ``breakaway_band_readings`` readings of a wheel in a row at least
   ``breakaway_dtheta_min`` above the band (``theta_bar + dtheta_max``) raise
@@ -363,6 +374,11 @@ TORQUE_GAP_S: Final = 1.0
 """Torque sample intervals up to this long [s] give the torque's sample period; longer
 ones are gaps (a bus off, a signal that stopped), not its rate."""
 
+ROAD_SPOT_M: Final = 1.0
+"""How far apart two readings [m] may lie beyond the distance the car covers in a
+reading's window and still be of one spot of the road (_road_ahead): the distance
+is the reference speed integrated, a few per cent off in a stop, over a wheelbase."""
+
 TORQUE_STALE_PERIODS: Final = 1.5
 """A speed sample whose wheel's latest torque sample is older than this many torque
 periods lost torque frames: the friction of that interval is unknown (a torque held
@@ -539,6 +555,19 @@ class Engine:
         # Curves (tfdaemon.core.kinematics): the side ratio u = kappa b / 2 the wheel
         # speeds last showed, and each wheel's speed factor k_i for it
         self._track_m = float(track_m)
+        self._wheelbase_m = float(wheelbase_m)
+        # the distance the car has covered [m] (the reference speed integrated over the
+        # samples' time) and when it was last moved: where a grip reading was read
+        self._odo_m = 0.0
+        self._odo_t = -math.inf
+        self._v_m_s = 0.0  # the reference speed of the latest sample [m/s]
+        # the front wheels' recent grip readings (distance, theta), for the rear wheel
+        # of their side that reaches the same spot a wheelbase later (_road_ahead)
+        self._front_odo: list[list[float]] = [[], []]
+        self._front_th: list[list[float]] = [[], []]
+        #: per wheel, steps of less grip not counted because the front wheel of the
+        #: same side read that grip at the same spot (the road, not the tire)
+        self.road_steps = [0] * len(WHEELS)
         self._lam = float(wheelbase_m) / float(track_m)
         #: the side ratio of the curve the car is in (kappa track / 2; > 0 turning left)
         self.side_ratio = 0.0
@@ -602,6 +631,7 @@ class Engine:
         e = float(rules.slide_error)
         self._step_rel = 2.0 * e / (1.0 - e) if 0.0 < e < 1.0 else 0.0
         self._bucket_s = 0.5 * float(rules.breakaway_window_s)
+        self._window_s = float(rules.breakaway_window_s)
         #: per wheel, theta_hat when its current (or last) lone slip began
         self.slip_theta_hat = [self.theta0] * len(WHEELS)
         self._episode_judged = [True] * len(WHEELS)
@@ -1115,6 +1145,14 @@ class Engine:
             if in_event:
                 ref = hi if sign > 0.0 else lo
         r = self.model.r_m
+        ot = self._odo_t
+        if t > ot:
+            if ot > -math.inf and t - ot < TORQUE_GAP_S:
+                self._odo_m += r * ref * (t - ot)
+            self._odo_t = t
+            self._v_m_s = r * ref
+        elif t < ot:
+            self._odo_t = t  # the time base went backwards: no distance across it
         # the excitation threshold, and what the rolling radii not learnt yet may explain
         thr = self._slip_thr_m_s + self._radius_unc * r * ref
         moving = r * ref >= self._min_speed_m_s  # near standstill nothing is judged
@@ -1569,6 +1607,8 @@ class Engine:
           limit does.
         * Otherwise the reading becomes the reference.
         """
+        if i < 2:
+            self._note_front(i, theta)
         d = self._breakaway_dtheta
         if d <= 0.0:
             self._set_ref(i, theta, t)
@@ -1603,6 +1643,12 @@ class Engine:
             if ((not near or theta - th_m >= self._step_size(th_m))
                     and not (near and self._grip_step(m, th_m, tm))):
                 self._gain_run[i] = 0
+                if i >= 2 and self._road_ahead(i, theta):
+                    # the front wheel of this side read this grip where this wheel is
+                    # now: the road (a patch, a split), not the tire. Like a step it
+                    # does not become the reference; it neither counts nor breaks the row
+                    self.road_steps[i] += 1
+                    return
                 self._step_run[i] += 1
                 n = self._step_n
                 # a step this large (against the reference beyond drift, and the mate's
@@ -1642,6 +1688,44 @@ class Engine:
             return
         self._gain_run[i] = 0
         self._set_ref(i, theta, t)
+
+    def _note_front(self, f: int, theta: float) -> None:
+        """Keep front wheel ``f``'s reading ``theta`` with where it was read."""
+        ho = self._front_odo[f]
+        hth = self._front_th[f]
+        here = self._odo_m
+        # those a rear wheel can no longer reach: more than a wheelbase and the widest
+        # spot (a reading window at 40 m/s) behind, or ahead (the distance restarted)
+        far = 2.0 * self._wheelbase_m + 40.0 * self._window_s + ROAD_SPOT_M
+        k = 0
+        while k < len(ho) and not (here - far <= ho[k] <= here):
+            k += 1
+        if k:
+            del ho[:k]
+            del hth[:k]
+        ho.append(here)
+        hth.append(theta)
+
+    def _road_ahead(self, i: int, theta: float) -> bool:
+        """Whether rear wheel ``i``'s reading ``theta`` is the road: the front wheel of
+        its side read, within the two readings' error (:meth:`_step_size`), the same
+        grip at the spot where this wheel is now, one wheelbase behind it. A patch of
+        ice or a split of the road passes under the front wheel first and under the
+        rear one ``wheelbase / v`` later; a tire fault is on one wheel alone. The spot
+        is as wide as the distance covered in a reading window, ``v
+        breakaway_window_s``, plus ``ROAD_SPOT_M``. (A front wheel's step cannot be
+        told from the road this way without waiting for its rear wheel.)"""
+        f = i - 2
+        spot = self._odo_m - self._wheelbase_m
+        tol = self._v_m_s * self._window_s + ROAD_SPOT_M
+        ho = self._front_odo[f]
+        hth = self._front_th[f]
+        for k in range(len(ho)):
+            th_f = hth[k]
+            lo = theta if theta < th_f else th_f
+            if abs(ho[k] - spot) <= tol and abs(theta - th_f) < self._step_size(lo):
+                return True
+        return False
 
     def _set_ref(self, i: int, theta: float, t: float) -> None:
         """Make ``theta``, read at ``t``, wheel ``i``'s reference; keep it among the
