@@ -118,6 +118,13 @@ class Metrics:
             ["wheel"],
             registry=r,
         )
+        self.road_steps = Counter(
+            "tfdaemon_road_steps_total",
+            "A rear wheel's steps of less grip not counted: the front wheel of its side read"
+            " that grip at the same spot a wheelbase ahead (a patch, a split road).",
+            ["wheel"],
+            registry=r,
+        )
         self.rolling_radius = Gauge(
             "tfdaemon_rolling_radius_ratio",
             "The wheel's rolling radius over the four's geometric mean, learnt while"
@@ -285,6 +292,7 @@ class Metrics:
             self.rolling_radius.labels(w).set(1.0)
             self.grip_consistent.labels(w)
             self.step_alarms.labels(w)
+            self.road_steps.labels(w)
             self.band_alarms.labels(w)
             self.judged.labels(w)
             self.sensor_faults.labels(w)
@@ -320,6 +328,7 @@ class Metrics:
         self._grip_children = [self.grip_bounds.labels(w) for w in WHEELS]
         self._consistent_children = [self.grip_consistent.labels(w) for w in WHEELS]
         self._step_children = [self.step_alarms.labels(w) for w in WHEELS]
+        self._road_children = [self.road_steps.labels(w) for w in WHEELS]
         self._band_children = [self.band_alarms.labels(w) for w in WHEELS]
         self._judged_children = [self.judged.labels(w) for w in WHEELS]
         self._sensor_children = [self.sensor_faults.labels(w) for w in WHEELS]
@@ -341,6 +350,9 @@ class Metrics:
 
     def step_counter(self, wheel: int) -> Any:
         return self._step_children[wheel]
+
+    def road_counter(self, wheel: int) -> Any:
+        return self._road_children[wheel]
 
     def band_counter(self, wheel: int) -> Any:
         return self._band_children[wheel]

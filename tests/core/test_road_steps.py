@@ -82,3 +82,23 @@ def test_the_front_reading_must_be_of_the_same_spot(gains: Gains) -> None:
              for t, i, th, odo, v in PATCH]
     eng = judge(gains, worse)
     assert eng.step_alarms[RR] == 1 and eng.road_steps[RR] == 0
+
+
+def test_the_daemon_exports_the_road_steps(gains: Gains, tmp_path: Path) -> None:
+    from tfdaemon.cli.run import build_daemon
+
+    d, _ = build_daemon(load_config(CONFIG), tmp_path, serve_metrics=False,
+                        bus_factory=lambda: None)
+    c = d.metrics.road_counter(RR)
+    assert c._value.get() == 0  # from the first scrape
+    eng = d.engine
+    for t, i, theta, odo, v in PATCH:
+        eng._odo_m, eng._v_m_s = odo, v
+        eng.breakaway_theta[i], eng.breakaway_t_s[i] = theta, t
+        eng._read_along[i] = True
+        eng._judge_reading(i, theta, t)
+    assert eng.snapshot(RR).road_steps == 2
+    d._publish_wheel(RR)
+    d._publish_wheel(RR)  # counted up once, not twice
+    assert c._value.get() == 2
+    assert d.metrics.road_counter(FR)._value.get() == 0

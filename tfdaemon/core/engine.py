@@ -469,8 +469,8 @@ class WheelSnapshot:
 
     __slots__ = (
         "band_alarms", "breakaway_theta", "grip_bounds", "grip_consistent", "judged_s",
-        "last_sample_s", "residual_rad_s", "rule", "samples", "sensor_faults", "slip_m_s",
-        "state", "step_alarms", "theta_hat", "x1_meas",
+        "last_sample_s", "residual_rad_s", "road_steps", "rule", "samples", "sensor_faults",
+        "slip_m_s", "state", "step_alarms", "theta_hat", "x1_meas",
     )
 
     def __init__(
@@ -490,6 +490,7 @@ class WheelSnapshot:
         band_alarms: int = 0,
         judged_s: float = 0.0,
         sensor_faults: int = 0,
+        road_steps: int = 0,
     ) -> None:
         self.state: Final = state
         self.rule: Final = rule
@@ -506,6 +507,7 @@ class WheelSnapshot:
         self.band_alarms: Final = band_alarms  # shift alarms raised by the breakaway band
         self.judged_s: Final = judged_s  # seconds the rules could judge the wheel
         self.sensor_faults: Final = sensor_faults  # times it entered SENSOR_FAULT
+        self.road_steps: Final = road_steps  # steps the front wheel read there first
 
 
 class Engine:
@@ -1879,6 +1881,7 @@ class Engine:
             band_alarms=self.band_alarms[i],
             judged_s=self.judged_s[i],
             sensor_faults=self.sensor_faults[i],
+            road_steps=self.road_steps[i],
         )
 
     @property
