@@ -529,7 +529,7 @@ class Daemon:
         _count_up(self.metrics.consistent_counter(i), self._consistent_published, i,
                   s.grip_consistent)
         _count_up(self.metrics.step_counter(i), self._steps_published, i, s.step_alarms)
-        _count_up(self.metrics.road_counter(i), self._road_published, i, s.road_steps)
+        _count_up(self.metrics.road_counter(i), self._road_published, i, s.road_readings)
         _count_up(self.metrics.band_counter(i), self._bands_published, i, s.band_alarms)
         _count_up(self.metrics.judged_counter(i), self._judged_published, i, s.judged_s)
         _count_up(self.metrics.sensor_counter(i), self._sensor_published, i, s.sensor_faults)

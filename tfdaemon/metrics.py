@@ -118,10 +118,11 @@ class Metrics:
             ["wheel"],
             registry=r,
         )
-        self.road_steps = Counter(
-            "tfdaemon_road_steps_total",
-            "A rear wheel's steps of less grip not counted: the front wheel of its side read"
-            " that grip at the same spot a wheelbase ahead (a patch, a split road).",
+        self.road_readings = Counter(
+            "tfdaemon_road_readings_total",
+            "A rear wheel's grip readings not counted as a step or out of the band: the front"
+            " wheel of its side read that grip at the same spot a wheelbase ahead (a patch,"
+            " a split road).",
             ["wheel"],
             registry=r,
         )
@@ -292,7 +293,7 @@ class Metrics:
             self.rolling_radius.labels(w).set(1.0)
             self.grip_consistent.labels(w)
             self.step_alarms.labels(w)
-            self.road_steps.labels(w)
+            self.road_readings.labels(w)
             self.band_alarms.labels(w)
             self.judged.labels(w)
             self.sensor_faults.labels(w)
@@ -328,7 +329,7 @@ class Metrics:
         self._grip_children = [self.grip_bounds.labels(w) for w in WHEELS]
         self._consistent_children = [self.grip_consistent.labels(w) for w in WHEELS]
         self._step_children = [self.step_alarms.labels(w) for w in WHEELS]
-        self._road_children = [self.road_steps.labels(w) for w in WHEELS]
+        self._road_children = [self.road_readings.labels(w) for w in WHEELS]
         self._band_children = [self.band_alarms.labels(w) for w in WHEELS]
         self._judged_children = [self.judged.labels(w) for w in WHEELS]
         self._sensor_children = [self.sensor_faults.labels(w) for w in WHEELS]

@@ -280,9 +280,10 @@ class Replayer:
             # of the shift alarms, those the breakaway band raised (not rule 2's theta_hat)
             "breakaway_band_alarms": {w: self.engine.band_alarms[i]
                                       for i, w in enumerate(WHEELS)},
-            # steps of less grip read as the road: the front wheel of the side read
-            # the same grip at the same spot (a patch, a split; not counted)
-            "road_steps": {w: self.engine.road_steps[i] for i, w in enumerate(WHEELS)},
+            # a rear wheel's readings (steps of less grip, readings above the band)
+            # read as the road: the front wheel of the side read the same grip at the
+            # same spot (a patch, a split; not counted)
+            "road_readings": {w: self.engine.road_readings[i] for i, w in enumerate(WHEELS)},
             # of the jump alarms, those the slide test raised at a lone slip
             "slide_alarms": {w: self.engine.slide_alarms[i] for i, w in enumerate(WHEELS)},
             # the largest sliding reading over the rolling bound outside vehicle events

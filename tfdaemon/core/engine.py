@@ -125,8 +125,9 @@ residual. So:
   The road under a wheel is a function of where it is: a patch of ice or the start of
   a split road passes under a side's front wheel first and under its rear wheel one
   ``wheelbase`` later, a tire fault is on one wheel. So a rear wheel's step of less
-  grip does not count (``road_steps``; it neither counts, nor breaks the row, nor
-  becomes the reference) when the front wheel of its side read, within the two
+  grip, or its reading above the band (the breakaway band below), does not count
+  (``road_readings``; it neither counts, nor breaks the row, nor becomes the
+  reference) when the front wheel of its side read, within the two
   readings' error, the same grip where the rear wheel is now: the distance covered
   (the reference speed integrated) less the wheelbase, within the ``v
   breakaway_window_s`` a reading spans plus ``ROAD_SPOT_M`` (:meth:`_road_ahead`;
@@ -469,7 +470,7 @@ class WheelSnapshot:
 
     __slots__ = (
         "band_alarms", "breakaway_theta", "grip_bounds", "grip_consistent", "judged_s",
-        "last_sample_s", "residual_rad_s", "road_steps", "rule", "samples", "sensor_faults",
+        "last_sample_s", "residual_rad_s", "road_readings", "rule", "samples", "sensor_faults",
         "slip_m_s", "state", "step_alarms", "theta_hat", "x1_meas",
     )
 
@@ -490,7 +491,7 @@ class WheelSnapshot:
         band_alarms: int = 0,
         judged_s: float = 0.0,
         sensor_faults: int = 0,
-        road_steps: int = 0,
+        road_readings: int = 0,
     ) -> None:
         self.state: Final = state
         self.rule: Final = rule
@@ -507,7 +508,7 @@ class WheelSnapshot:
         self.band_alarms: Final = band_alarms  # shift alarms raised by the breakaway band
         self.judged_s: Final = judged_s  # seconds the rules could judge the wheel
         self.sensor_faults: Final = sensor_faults  # times it entered SENSOR_FAULT
-        self.road_steps: Final = road_steps  # steps the front wheel read there first
+        self.road_readings: Final = road_readings  # readings the front wheel read first
 
 
 class Engine:
@@ -567,9 +568,10 @@ class Engine:
         # of their side that reaches the same spot a wheelbase later (_road_ahead)
         self._front_odo: list[list[float]] = [[], []]
         self._front_th: list[list[float]] = [[], []]
-        #: per wheel, steps of less grip not counted because the front wheel of the
-        #: same side read that grip at the same spot (the road, not the tire)
-        self.road_steps = [0] * len(WHEELS)
+        #: per wheel, readings (steps of less grip, readings above the band) not
+        #: counted because the front wheel of the same side read that grip at the same
+        #: spot (the road, not the tire)
+        self.road_readings = [0] * len(WHEELS)
         self._lam = float(wheelbase_m) / float(track_m)
         #: the side ratio of the curve the car is in (kappa track / 2; > 0 turning left)
         self.side_ratio = 0.0
@@ -1621,17 +1623,25 @@ class Engine:
         # the mate's latest reading is recent and a grip reading
         near = t - tm <= self._common_hold_s and th_m <= self._reading_max
         over = self._ref_change(i, theta, t, 1.0)  # less grip than the reference, beyond drift
+        road: bool | None = None  # whether the road ahead explains it (None: not asked)
         if theta >= self._band_out:
             # against a mate reading inside the limit; or, with none, read in a lone
             # slip that went the way the torque pushes the wheel (so it carried its
             # friction, like the slips rule 2 judges)
             if ((near and theta - th_m >= d and th_m < self._band_out)
                     or (not near and lone and self._read_along[i])):
-                self._band_run[i] += 1
-                if self._band_run[i] == self._band_n and self.rules[i].raise_shift():
-                    self.alarms[(i, Rule.SHIFT)] += 1
-                    self.band_alarms[i] += 1
-                    self._note_raise(i, Rule.SHIFT, "breakaway_band", theta, self._band_out)
+                road = i >= 2 and self._road_ahead(i, theta)
+                if road:
+                    # the front wheel of this side read it there first: the road (it
+                    # neither counts nor breaks the row)
+                    self.road_readings[i] += 1
+                else:
+                    self._band_run[i] += 1
+                    if self._band_run[i] == self._band_n and self.rules[i].raise_shift():
+                        self.alarms[(i, Rule.SHIFT)] += 1
+                        self.band_alarms[i] += 1
+                        self._note_raise(i, Rule.SHIFT, "breakaway_band", theta,
+                                         self._band_out)
         else:
             self._band_run[i] = 0
         # what the step is measured from: the least grip of the references (aged)
@@ -1645,11 +1655,12 @@ class Engine:
             if ((not near or theta - th_m >= self._step_size(th_m))
                     and not (near and self._grip_step(m, th_m, tm))):
                 self._gain_run[i] = 0
-                if i >= 2 and self._road_ahead(i, theta):
+                if road or (road is None and i >= 2 and self._road_ahead(i, theta)):
                     # the front wheel of this side read this grip where this wheel is
                     # now: the road (a patch, a split), not the tire. Like a step it
                     # does not become the reference; it neither counts nor breaks the row
-                    self.road_steps[i] += 1
+                    if road is None:
+                        self.road_readings[i] += 1  # (once per reading)
                     return
                 self._step_run[i] += 1
                 n = self._step_n
@@ -1881,7 +1892,7 @@ class Engine:
             band_alarms=self.band_alarms[i],
             judged_s=self.judged_s[i],
             sensor_faults=self.sensor_faults[i],
-            road_steps=self.road_steps[i],
+            road_readings=self.road_readings[i],
         )
 
     @property

@@ -59,17 +59,17 @@ def judge(gains: Gains, readings: list[tuple[float, int, float, float, float]]) 
 def test_a_patch_the_front_wheel_read_first_is_the_road(gains: Gains) -> None:
     eng = judge(gains, PATCH)
     assert eng.step_alarms == [0, 0, 0, 0]
-    assert eng.road_steps == [0, 0, 0, 2]  # RR's two readings on the patch
+    assert eng.road_readings == [0, 0, 0, 2]  # RR's two readings on the patch
     # without FR's readings RR's two steps raise, as they did before
     rear_only = judge(gains, [r for r in PATCH if r[1] == RR])
-    assert rear_only.step_alarms == [0, 0, 0, 1] and rear_only.road_steps == [0] * 4
+    assert rear_only.step_alarms == [0, 0, 0, 1] and rear_only.road_readings == [0] * 4
 
 
 def test_a_rear_tire_that_loses_grip_alone_still_raises(gains: Gains) -> None:
     # FR rolls on over the road it had (2.87): RR's loss is its own
     alone = [(t, i, 2.87 if i == FR else th, odo, v) for t, i, th, odo, v in PATCH]
     eng = judge(gains, alone)
-    assert eng.step_alarms == [0, 0, 0, 1] and eng.road_steps == [0] * 4
+    assert eng.step_alarms == [0, 0, 0, 1] and eng.road_readings == [0] * 4
 
 
 def test_the_front_reading_must_be_of_the_same_spot(gains: Gains) -> None:
@@ -81,10 +81,10 @@ def test_the_front_reading_must_be_of_the_same_spot(gains: Gains) -> None:
     worse = [(t, i, th + 2.0 if i == FR and th > 3.0 else th, odo, v)
              for t, i, th, odo, v in PATCH]
     eng = judge(gains, worse)
-    assert eng.step_alarms[RR] == 1 and eng.road_steps[RR] == 0
+    assert eng.step_alarms[RR] == 1 and eng.road_readings[RR] == 0
 
 
-def test_the_daemon_exports_the_road_steps(gains: Gains, tmp_path: Path) -> None:
+def test_the_daemon_exports_the_road_readings(gains: Gains, tmp_path: Path) -> None:
     from tfdaemon.cli.run import build_daemon
 
     d, _ = build_daemon(load_config(CONFIG), tmp_path, serve_metrics=False,
@@ -97,8 +97,28 @@ def test_the_daemon_exports_the_road_steps(gains: Gains, tmp_path: Path) -> None
         eng.breakaway_theta[i], eng.breakaway_t_s[i] = theta, t
         eng._read_along[i] = True
         eng._judge_reading(i, theta, t)
-    assert eng.snapshot(RR).road_steps == 2
+    assert eng.snapshot(RR).road_readings == 2
     d._publish_wheel(RR)
     d._publish_wheel(RR)  # counted up once, not twice
     assert c._value.get() == 2
     assert d.metrics.road_counter(FR)._value.get() == 0
+
+
+def test_a_patch_above_the_band_is_the_road_too(gains: Gains) -> None:
+    # snow (theta 4.0), a patch of 5.6 under the right side at 15 m/s: FR reads it
+    # first, RR one wheelbase (2.7 m, 0.18 s) later; RL, RR's mate, reads the road
+    rows: list[tuple[float, int, float, float, float]] = []
+    odo = 1000.0
+    for k in range(4):  # the road before the patch
+        t = 10.0 + 0.2 * k
+        rows += [(t, FR, 4.0, odo + 3.0 * k, 15.0), (t + 0.01, 2, 4.0, odo + 3.0 * k, 15.0),
+                 (t + 0.02, RR, 4.05, odo + 3.0 * k, 15.0)]
+    t0, o0 = 11.0, odo + 15.0
+    rows += [(t0, FR, 5.6, o0, 15.0), (t0 + 0.1, 2, 4.0, o0 + 1.5, 15.0),
+             (t0 + 0.18, RR, 5.65, o0 + 2.7, 15.0), (t0 + 0.2, FR, 5.7, o0 + 3.0, 15.0),
+             (t0 + 0.3, 2, 4.02, o0 + 4.5, 15.0), (t0 + 0.38, RR, 5.6, o0 + 5.7, 15.0)]
+    eng = judge(gains, rows)
+    assert eng.band_alarms[RR] == 0 and eng.step_alarms[RR] == 0
+    assert eng.road_readings[RR] == 2  # each reading counted once (band and step)
+    rear_only = judge(gains, [r for r in rows if r[1] != FR])
+    assert rear_only.band_alarms[RR] == 1 or rear_only.step_alarms[RR] == 1
