@@ -122,3 +122,22 @@ def test_a_patch_above_the_band_is_the_road_too(gains: Gains) -> None:
     assert eng.road_readings[RR] == 2  # each reading counted once (band and step)
     rear_only = judge(gains, [r for r in rows if r[1] != FR])
     assert rear_only.band_alarms[RR] == 1 or rear_only.step_alarms[RR] == 1
+
+
+def test_a_front_reading_within_the_error_but_inside_the_band_is_no_road(
+    gains: Gains,
+) -> None:
+    # snow (4.0): RR drifts out of the band (5.5, 5.6) where FR read 4.8, 20 % high,
+    # within the readings' error of RR's but no reading above the band: RR's own
+    rows: list[tuple[float, int, float, float, float]] = []
+    odo = 1000.0
+    for k in range(4):
+        t = 10.0 + 0.2 * k
+        rows += [(t, FR, 4.0, odo + 3.0 * k, 15.0), (t + 0.01, 2, 4.0, odo + 3.0 * k, 15.0),
+                 (t + 0.02, RR, 4.05 + 0.3 * k, odo + 3.0 * k, 15.0)]
+    t0, o0 = 11.0, odo + 15.0
+    rows += [(t0, FR, 4.8, o0, 15.0), (t0 + 0.1, 2, 4.0, o0 + 1.5, 15.0),
+             (t0 + 0.18, RR, 5.5, o0 + 2.7, 15.0), (t0 + 0.2, FR, 4.8, o0 + 3.0, 15.0),
+             (t0 + 0.3, 2, 4.02, o0 + 4.5, 15.0), (t0 + 0.38, RR, 5.6, o0 + 5.7, 15.0)]
+    eng = judge(gains, rows)
+    assert eng.band_alarms[RR] == 1 and eng.road_readings[RR] == 0

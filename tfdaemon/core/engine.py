@@ -127,8 +127,9 @@ residual. So:
   ``wheelbase`` later, a tire fault is on one wheel. So a rear wheel's step of less
   grip, or its reading above the band (the breakaway band below), does not count
   (``road_readings``; it neither counts, nor breaks the row, nor becomes the
-  reference) when the front wheel of its side read, within the two
-  readings' error, the same grip where the rear wheel is now: the distance covered
+  reference) when the front wheel of its side read, within the two readings' error,
+  the same grip, itself a step against the rear wheel's reference or above the band,
+  where the rear wheel is now: the distance covered
   (the reference speed integrated) less the wheelbase, within the ``v
   breakaway_window_s`` a reading spans plus ``ROAD_SPOT_M`` (:meth:`_road_ahead`;
   measured: RR of a braking drive over a patch of theta 4.1 on a wet road, 2.75,
@@ -1623,14 +1624,14 @@ class Engine:
         # the mate's latest reading is recent and a grip reading
         near = t - tm <= self._common_hold_s and th_m <= self._reading_max
         over = self._ref_change(i, theta, t, 1.0)  # less grip than the reference, beyond drift
-        road: bool | None = None  # whether the road ahead explains it (None: not asked)
+        road = False  # whether the road ahead explained a reading above the band
         if theta >= self._band_out:
             # against a mate reading inside the limit; or, with none, read in a lone
             # slip that went the way the torque pushes the wheel (so it carried its
             # friction, like the slips rule 2 judges)
             if ((near and theta - th_m >= d and th_m < self._band_out)
                     or (not near and lone and self._read_along[i])):
-                road = i >= 2 and self._road_ahead(i, theta)
+                road = i >= 2 and self._road_ahead(i, theta, self._band_out)
                 if road:
                     # the front wheel of this side read it there first: the road (it
                     # neither counts nor breaks the row)
@@ -1655,11 +1656,11 @@ class Engine:
             if ((not near or theta - th_m >= self._step_size(th_m))
                     and not (near and self._grip_step(m, th_m, tm))):
                 self._gain_run[i] = 0
-                if road or (road is None and i >= 2 and self._road_ahead(i, theta)):
+                if i >= 2 and self._road_ahead(i, theta, base + self._step_size(base)):
                     # the front wheel of this side read this grip where this wheel is
                     # now: the road (a patch, a split), not the tire. Like a step it
                     # does not become the reference; it neither counts nor breaks the row
-                    if road is None:
+                    if not road:
                         self.road_readings[i] += 1  # (once per reading)
                     return
                 self._step_run[i] += 1
@@ -1719,10 +1720,14 @@ class Engine:
         ho.append(here)
         hth.append(theta)
 
-    def _road_ahead(self, i: int, theta: float) -> bool:
+    def _road_ahead(self, i: int, theta: float, floor: float) -> bool:
         """Whether rear wheel ``i``'s reading ``theta`` is the road: the front wheel of
         its side read, within the two readings' error (:meth:`_step_size`), the same
-        grip at the spot where this wheel is now, one wheelbase behind it. A patch of
+        grip at the spot where this wheel is now, one wheelbase behind it, and itself
+        showed what this reading shows, a theta of ``floor`` or more (a step against
+        this wheel's reference, or a reading above the band: within the error alone, a
+        healthy front wheel reading 20 % high would pass for a rear wheel drifting out
+        of the band, shift-164 of seed 20261232 0.33 s later). A patch of
         ice or a split of the road passes under the front wheel first and under the
         rear one ``wheelbase / v`` later; a tire fault is on one wheel alone. The spot
         is as wide as the distance covered in a reading window, ``v
@@ -1736,7 +1741,8 @@ class Engine:
         for k in range(len(ho)):
             th_f = hth[k]
             lo = theta if theta < th_f else th_f
-            if abs(ho[k] - spot) <= tol and abs(theta - th_f) < self._step_size(lo):
+            if (th_f >= floor and abs(ho[k] - spot) <= tol
+                    and abs(theta - th_f) < self._step_size(lo)):
                 return True
         return False
 
