@@ -129,9 +129,9 @@ residual. So:
   (``road_readings``; it neither counts, nor breaks the row, nor becomes the
   reference) when the front wheel of its side read, within the two readings' error,
   the same grip, itself a step against the rear wheel's reference or above the band,
-  where the rear wheel is now: the distance covered
-  (the reference speed integrated) less the wheelbase, within the ``v
-  breakaway_window_s`` a reading spans plus ``ROAD_SPOT_M`` (:meth:`_road_ahead`;
+  where the rear wheel is now: the distance covered (the reference speed integrated)
+  less the wheelbase, within the ``v breakaway_window_s`` a reading spans plus
+  ``ROAD_SPOT_M`` (:meth:`_road_ahead`;
   measured: RR of a braking drive over a patch of theta 4.1 on a wet road, 2.75,
   read 3.97 and 3.99 0.2 s after FR read 4.09 and 4.11 there, a false alarm before).
   A front wheel's step is not tested this way: that would wait for its rear wheel;
