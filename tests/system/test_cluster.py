@@ -99,15 +99,21 @@ def start_cluster(base: Path, workers: int) -> Cluster:
          "--scheduler-file", str(sfile)], stdout=log, stderr=subprocess.STDOUT, cwd=base)
     deadline = time.monotonic() + 60
     while not sfile.exists() or not sfile.read_text().strip():
-        assert sched.poll() is None, (base / "scheduler.log").read_text()
-        assert time.monotonic() < deadline, "the dask scheduler wrote no scheduler file"
+        if sched.poll() is not None or time.monotonic() > deadline:
+            sched.kill()
+            raise AssertionError("the dask scheduler wrote no scheduler file:\n"
+                                 + (base / "scheduler.log").read_text())
         time.sleep(0.1)
     address = json.loads(sfile.read_text())["address"]
     cl = Cluster(address, sched, {}, base)
-    for i in range(workers):
-        cl.add_worker(f"w{i + 1}")
-    if workers:
-        cl.wait_for(workers)
+    try:
+        for i in range(workers):
+            cl.add_worker(f"w{i + 1}")
+        if workers:
+            cl.wait_for(workers)
+    except BaseException:
+        cl.stop()  # no scheduler or worker outlives a failed start
+        raise
     return cl
 
 
