@@ -466,6 +466,22 @@ class FaultEvent:
         )
 
 
+def _push_recent(at: list[float], values: list[float], now: float, span: float,
+                 value: float) -> None:
+    """Append ``value`` at ``now`` to the parallel lists ``at``/``values`` (in the order
+    they were pushed), first dropping from their head the entries not within
+    ``[now - span, now]`` (older, or from after ``now``: the time base or the distance
+    restarted)."""
+    k = 0
+    while k < len(at) and not (at[k] <= now and now - at[k] <= span):
+        k += 1
+    if k:
+        del at[:k]
+        del values[:k]
+    at.append(now)
+    values.append(value)
+
+
 class WheelSnapshot:
     """One wheel's view for metrics and displays (read-only)."""
 
@@ -1705,20 +1721,11 @@ class Engine:
 
     def _note_front(self, f: int, theta: float) -> None:
         """Keep front wheel ``f``'s reading ``theta`` with where it was read."""
-        ho = self._front_odo[f]
-        hth = self._front_th[f]
-        here = self._odo_m
-        # those a rear wheel can no longer reach: more than a wheelbase and the widest
-        # spot (a reading window at 40 m/s) behind, or ahead (the distance restarted)
+        # dropping those a rear wheel can no longer reach: more than a wheelbase and
+        # the widest spot (a reading window at 40 m/s) behind, or ahead (the distance
+        # restarted)
         far = 2.0 * self._wheelbase_m + 40.0 * self._window_s + ROAD_SPOT_M
-        k = 0
-        while k < len(ho) and not (here - far <= ho[k] <= here):
-            k += 1
-        if k:
-            del ho[:k]
-            del hth[:k]
-        ho.append(here)
-        hth.append(theta)
+        _push_recent(self._front_odo[f], self._front_th[f], self._odo_m, far, theta)
 
     def _road_ahead(self, i: int, theta: float, floor: float) -> bool:
         """Whether rear wheel ``i``'s reading ``theta`` is the road: the front wheel of
@@ -1751,16 +1758,7 @@ class Engine:
         references of the last ``common_mode_hold_s``."""
         self._grip_ref[i] = theta
         self._grip_ref_t[i] = t
-        ht = self._ref_hist_t[i]
-        hth = self._ref_hist_th[i]
-        k = 0
-        while k < len(ht) and not (ht[k] <= t and t - ht[k] <= self._ref_hold_s):
-            k += 1
-        if k:
-            del ht[:k]
-            del hth[:k]
-        ht.append(t)
-        hth.append(theta)
+        _push_recent(self._ref_hist_t[i], self._ref_hist_th[i], t, self._ref_hold_s, theta)
 
     def _breakaway_test(self, i: int, t: float) -> None:
         """At the confirmation of wheel ``i``'s lone slip (at ``t``): a loss of grip?
