@@ -26,7 +26,7 @@ from tfdaemon.core.engine import Engine
 CONFIG = Path(__file__).resolve().parents[2] / "config" / "tfdaemon.yaml"
 FR, RR = 1, 3
 #: (t, wheel, reading, distance covered [m], reference speed [m/s])
-PATCH = [
+PATCH: list[Reading] = [
     (383.44, FR, 2.868, 7318.66, 23.29), (383.58, RR, 2.757, 7321.90, 23.04),
     (383.66, FR, 2.882, 7323.72, 22.69), (383.80, RR, 2.747, 7326.87, 22.37),
     (383.88, FR, 2.869, 7328.64, 22.05), (384.02, RR, 2.732, 7331.65, 21.76),
@@ -42,10 +42,12 @@ def gains() -> Gains:
     return resolve_gains(load_config(CONFIG))
 
 
-def judge(gains: Gains, readings: list[tuple[float, int, float, float, float]]) -> Engine:
-    """A fresh engine judging the readings in order, each a slip along the torque, at
-    the distance and speed given (what _speed_sample keeps)."""
-    eng = build_engine(load_config(CONFIG), gains=gains)[0]
+Reading = tuple[float, int, float, float, float]
+
+
+def feed(eng: Engine, readings: list[Reading]) -> Engine:
+    """``eng`` judging the readings in order, each a slip along the torque, at the
+    distance and speed given (what _speed_sample keeps)."""
     for t, i, theta, odo, v in readings:
         eng._odo_m = odo
         eng._v_m_s = v
@@ -54,6 +56,30 @@ def judge(gains: Gains, readings: list[tuple[float, int, float, float, float]]) 
         eng._read_along[i] = True
         eng._judge_reading(i, theta, t)
     return eng
+
+
+def judge(gains: Gains, readings: list[Reading]) -> Engine:
+    """A fresh engine judging the readings (:func:`feed`)."""
+    return feed(build_engine(load_config(CONFIG), gains=gains)[0], readings)
+
+
+def snow_stop(rear_before: list[float], front: tuple[float, float],
+              rear: tuple[float, float]) -> list[Reading]:
+    """An ABS stop on snow (theta 4.0) at 15 m/s: a cycle for each of ``rear_before``
+    in which FR and RL read the road and RR reads it; then FR reads ``front``, and RR,
+    one wheelbase (2.7 m, 0.18 s) after each, ``rear``; RL, RR's mate, still reads the
+    road."""
+    rows: list[Reading] = []
+    odo = 1000.0
+    for k, th_r in enumerate(rear_before):
+        t = 10.0 + 0.2 * k
+        rows += [(t, FR, 4.0, odo + 3.0 * k, 15.0), (t + 0.01, 2, 4.0, odo + 3.0 * k, 15.0),
+                 (t + 0.02, RR, th_r, odo + 3.0 * k, 15.0)]
+    t0, o0 = 11.0, odo + 15.0
+    rows += [(t0, FR, front[0], o0, 15.0), (t0 + 0.1, 2, 4.0, o0 + 1.5, 15.0),
+             (t0 + 0.18, RR, rear[0], o0 + 2.7, 15.0), (t0 + 0.2, FR, front[1], o0 + 3.0, 15.0),
+             (t0 + 0.3, 2, 4.02, o0 + 4.5, 15.0), (t0 + 0.38, RR, rear[1], o0 + 5.7, 15.0)]
+    return rows
 
 
 def test_a_patch_the_front_wheel_read_first_is_the_road(gains: Gains) -> None:
@@ -91,12 +117,7 @@ def test_the_daemon_exports_the_road_readings(gains: Gains, tmp_path: Path) -> N
                         bus_factory=lambda: None)
     c = d.metrics.road_counter(RR)
     assert c._value.get() == 0  # from the first scrape
-    eng = d.engine
-    for t, i, theta, odo, v in PATCH:
-        eng._odo_m, eng._v_m_s = odo, v
-        eng.breakaway_theta[i], eng.breakaway_t_s[i] = theta, t
-        eng._read_along[i] = True
-        eng._judge_reading(i, theta, t)
+    eng = feed(d.engine, PATCH)
     assert eng.snapshot(RR).road_readings == 2
     d._publish_wheel(RR)
     d._publish_wheel(RR)  # counted up once, not twice
@@ -106,17 +127,8 @@ def test_the_daemon_exports_the_road_readings(gains: Gains, tmp_path: Path) -> N
 
 def test_a_patch_above_the_band_is_the_road_too(gains: Gains) -> None:
     # snow (theta 4.0), a patch of 5.6 under the right side at 15 m/s: FR reads it
-    # first, RR one wheelbase (2.7 m, 0.18 s) later; RL, RR's mate, reads the road
-    rows: list[tuple[float, int, float, float, float]] = []
-    odo = 1000.0
-    for k in range(4):  # the road before the patch
-        t = 10.0 + 0.2 * k
-        rows += [(t, FR, 4.0, odo + 3.0 * k, 15.0), (t + 0.01, 2, 4.0, odo + 3.0 * k, 15.0),
-                 (t + 0.02, RR, 4.05, odo + 3.0 * k, 15.0)]
-    t0, o0 = 11.0, odo + 15.0
-    rows += [(t0, FR, 5.6, o0, 15.0), (t0 + 0.1, 2, 4.0, o0 + 1.5, 15.0),
-             (t0 + 0.18, RR, 5.65, o0 + 2.7, 15.0), (t0 + 0.2, FR, 5.7, o0 + 3.0, 15.0),
-             (t0 + 0.3, 2, 4.02, o0 + 4.5, 15.0), (t0 + 0.38, RR, 5.6, o0 + 5.7, 15.0)]
+    # first (5.6, 5.7), RR one wheelbase later; RL, RR's mate, reads the road
+    rows = snow_stop([4.05] * 4, (5.6, 5.7), (5.65, 5.6))
     eng = judge(gains, rows)
     assert eng.band_alarms[RR] == 0 and eng.step_alarms[RR] == 0
     assert eng.road_readings[RR] == 2  # each reading counted once (band and step)
@@ -129,15 +141,5 @@ def test_a_front_reading_within_the_error_but_inside_the_band_is_no_road(
 ) -> None:
     # snow (4.0): RR drifts out of the band (5.5, 5.6) where FR read 4.8, 20 % high,
     # within the readings' error of RR's but no reading above the band: RR's own
-    rows: list[tuple[float, int, float, float, float]] = []
-    odo = 1000.0
-    for k in range(4):
-        t = 10.0 + 0.2 * k
-        rows += [(t, FR, 4.0, odo + 3.0 * k, 15.0), (t + 0.01, 2, 4.0, odo + 3.0 * k, 15.0),
-                 (t + 0.02, RR, 4.05 + 0.3 * k, odo + 3.0 * k, 15.0)]
-    t0, o0 = 11.0, odo + 15.0
-    rows += [(t0, FR, 4.8, o0, 15.0), (t0 + 0.1, 2, 4.0, o0 + 1.5, 15.0),
-             (t0 + 0.18, RR, 5.5, o0 + 2.7, 15.0), (t0 + 0.2, FR, 4.8, o0 + 3.0, 15.0),
-             (t0 + 0.3, 2, 4.02, o0 + 4.5, 15.0), (t0 + 0.38, RR, 5.6, o0 + 5.7, 15.0)]
-    eng = judge(gains, rows)
+    eng = judge(gains, snow_stop([4.05 + 0.3 * k for k in range(4)], (4.8, 4.8), (5.5, 5.6)))
     assert eng.band_alarms[RR] == 1 and eng.road_readings[RR] == 0

@@ -46,3 +46,24 @@ def engine_for(cfg: Config, gains: Gains):
         return build_engine(config or cfg, gains=gains if config is None else None)[0]
 
     return make
+
+
+def write_two_vehicles(base: Path, drive, cfg: Config, healthy_suffix: str = ".log"
+                       ) -> list[Path]:
+    """Two vehicles' logs in ``base``: the paper's jump drive (FL raises JUMP_FAULT),
+    ``veh-0042.2026-12-01.log``, and the same trip on four healthy tires,
+    ``veh-0043.2026-12-01`` + ``healthy_suffix``."""
+    import dataclasses
+
+    from tfdaemon.sim import profiles as pr
+    from tfdaemon.sim.drive import write_drive
+    from tfdaemon.sim.plant import simulate
+
+    sc, d = drive("paper-jump")
+    jump = base / "veh-0042.2026-12-01.log"
+    write_drive(d, cfg, jump)
+    th = pr.ThetaSpec(pr.PiecewiseLinear.constant(1.0), None, ())
+    ok = base / f"veh-0043.2026-12-01{healthy_suffix}"
+    write_drive(simulate(dataclasses.replace(sc.case, theta=(th, th, th, th))), cfg, ok)
+    return [jump, ok]
+

@@ -32,8 +32,9 @@ import pytest
 
 from tfdaemon.cli import main
 from tfdaemon.core.types import WHEELS
-from tfdaemon.sim import profiles as pr
 from tfdaemon.sim.drive import write_drive
+
+from .conftest import write_two_vehicles
 
 IN_CI = os.environ.get("CI", "").lower() == "true"
 try:
@@ -126,17 +127,9 @@ def cluster(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Cluster]:
 
 @pytest.fixture(scope="module")
 def logs(tmp_path_factory: pytest.TempPathFactory, drive: Any, cfg: Any) -> list[Path]:
-    """Two vehicles: the paper's jump drive (FL raises JUMP_FAULT) and its healthy twin."""
-    from tfdaemon.sim.plant import simulate
-
-    sc, d = drive("paper-jump")
-    base = tmp_path_factory.mktemp("cluster-logs")
-    jump = base / "veh-0042.2026-12-01.log"
-    write_drive(d, cfg, jump)
-    th = pr.ThetaSpec(pr.PiecewiseLinear.constant(1.0), None, ())
-    ok = base / "veh-0043.2026-12-01.log.gz"
-    write_drive(simulate(dataclasses.replace(sc.case, theta=(th, th, th, th))), cfg, ok)
-    return [jump, ok]
+    """Two vehicles: the paper's jump drive (FL raises JUMP_FAULT) and its healthy twin
+    (gzipped: a URL keeps the suffix)."""
+    return write_two_vehicles(tmp_path_factory.mktemp("cluster-logs"), drive, cfg, ".log.gz")
 
 
 def _strip(x: Any) -> Any:

@@ -9,7 +9,6 @@ summary gives. Read back with pyarrow itself (the ``fleet`` extra).
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import re
 from pathlib import Path
@@ -20,26 +19,15 @@ import pytest
 from tfdaemon.cli import main
 from tfdaemon.core.types import WHEELS
 from tfdaemon.parquet import SUMMARY_COLUMNS, vehicle_id
-from tfdaemon.sim import profiles as pr
-from tfdaemon.sim.drive import write_drive
+
+from .conftest import write_two_vehicles
 
 pq = pytest.importorskip("pyarrow.parquet", reason="the fleet extra (pyarrow) is not installed")
 
 
 @pytest.fixture(scope="module")
 def logs(tmp_path_factory: pytest.TempPathFactory, drive: Any, cfg: Any) -> list[Path]:
-    sc, d = drive("paper-jump")
-    base = tmp_path_factory.mktemp("fleet")
-    jump = base / "veh-0042.2026-12-01.log"
-    write_drive(d, cfg, jump)
-    # the same trip on four healthy tires
-    th = pr.ThetaSpec(pr.PiecewiseLinear.constant(1.0), None, ())
-    healthy = dataclasses.replace(sc.case, theta=(th, th, th, th))
-    from tfdaemon.sim.plant import simulate
-
-    ok = base / "veh-0043.2026-12-01.log"
-    write_drive(simulate(healthy), cfg, ok)
-    return [jump, ok]
+    return write_two_vehicles(tmp_path_factory.mktemp("fleet"), drive, cfg)
 
 
 def _json(capsys: pytest.CaptureFixture[str], logs: list[Path]) -> list[dict[str, Any]]:
