@@ -348,6 +348,55 @@ def test_no_bound_while_slipping() -> None:
     assert x1[-1] == pytest.approx(-0.6, rel=1e-4)
 
 
+def test_a_wheel_at_rest_measures_no_friction() -> None:
+    """A wheel rolling under 0.3 of braking friction locks (omega 0 from the sample at
+    0.7 s) while its brake's pressure rises to three times the torque; the brake holds
+    it with whatever the road gives, so the torque is no measure of the friction:
+    x1_meas keeps its value from the last interval that turned (where the lag had
+    brought it to 0.3, half a per cent off) until the wheel turns again and the
+    wheel equation holds once more."""
+    m = ObserverModel.from_design(SS, dataclasses.replace(_gains(), grip_bound=True))
+    m = dataclasses.replace(m, foh=False)
+    t, omega, tq = rolling_wheel(0.3)
+    omega = omega.copy()
+    lock = t >= 0.7
+    omega[lock & (t < 1.0)] = 0.0
+    ob = WheelObserver(m, 2.5, float(omega[0]))
+    x1 = []
+    for k in range(1, len(t)):
+        torque = 3.0 * tq if lock[k] and t[k] < 1.0 else tq
+        ob.step(0.01, float(omega[k]), torque, False, None, False, False)
+        x1.append(ob.x1_meas)
+    x1a = np.array(x1)
+    held = (t[1:] >= 0.7) & (t[1:] < 1.0 + 0.005)  # and the interval that leaves rest
+    before = x1a[np.flatnonzero(t[1:] < 0.7)[-1]]
+    assert before == pytest.approx(-0.3, rel=5e-3)
+    assert np.all(x1a[held] == before)
+    assert x1a[-1] != before  # measured again once the wheel turns (the ramp back)
+
+
+def test_a_wheel_released_at_rest_measures_the_road_spinning_it_up() -> None:
+    """A wheel locked under its brake (omega 0, the pressure's torque) whose brake is
+    then released at rest (torque 0 at a sample still at rest): the next interval, in
+    which the road spins it up to 2 m/s, is the wheel equation with no brake to hold
+    it, ``mu = -r omega_dot / (alpha - g)`` (``alpha - g = r^2 Fn / J``), and is
+    measured; the intervals at rest
+    under the brake before are not."""
+    m = ObserverModel.from_design(SS, dataclasses.replace(_gains(), grip_bound=True))
+    m = dataclasses.replace(m, foh=False)
+    ob = WheelObserver(m, 2.5, 8.0 / SS.r_m)
+    tq = 900.0
+    ob.step(0.01, 7.9 / SS.r_m, tq, False, None, False, False)
+    held = ob.x1_meas
+    for omega, torque in ((0.0, tq), (0.0, 3.0 * tq), (0.0, 0.0)):
+        ob.step(0.01, omega, torque, False, None, False, False)
+        assert ob.x1_meas == held  # at rest under the brake, and released at rest
+    ob.step(0.01, 2.0 / SS.r_m, 0.0, False, None, False, False)
+    mu = -(SS.r_m * (2.0 / SS.r_m) / 0.01) / (SS.A[2, 0] - SS.A[1, 0])  # alpha - g
+    assert ob.mu_meas == pytest.approx(mu, rel=1e-9)
+    assert ob.x1_meas != held
+
+
 def test_switched_off_is_the_papers_observer() -> None:
     """Off, theta_hat is left alone; x1 is still measured (the engine's breakaway test
     reads it), and exactly as when the bound is on."""
