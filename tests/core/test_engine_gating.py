@@ -20,7 +20,8 @@ import pytest
 
 from tfdaemon.app import Gains, build_engine, resolve_gains
 from tfdaemon.config import load_config
-from tfdaemon.core.engine import Engine
+from tfdaemon.core.engine import NEWTON_MIN_WINDOWS, NEWTON_SLACK_FRAC, NEWTON_SLACK_G, Engine
+from tfdaemon.core.params import GRAVITY_M_S2
 from tfdaemon.core.types import Rule, WheelInputs, WheelState
 
 CONFIG = Path(__file__).resolve().parents[2] / "config" / "tfdaemon.yaml"
@@ -170,26 +171,144 @@ def test_slips_in_turn_are_a_vehicle_event(gains: Gains) -> None:
     assert max(judged_times(sink, 0)) >= 1.6 and judged_times(sink, 1)
 
 
-@pytest.mark.parametrize("torque_nm, dip_m_s", [(500.0, 3.0), (-500.0, -3.0)])
+#: the car brakes (drives) this long before the tests' events, rolling: the torque
+#: check's windows that measure the torque map's scale (engine.NEWTON_MIN_WINDOWS)
+LEAD_S = 3.0
+
+
+def newton_drive(accel_m_s2: float, wheel_slip, t_end_s: float = 2.0, scale: float = 1.0,
+                 lead_s: float = LEAD_S):
+    """Frames at 100 Hz of a car that brakes (``accel_m_s2`` < 0) or drives at a
+    constant acceleration from 20 m/s, each wheel road contact carrying the friction
+    that gives it (``mu = a / g``, the paper's eq. 4 over four equal wheels) with the
+    torque its wheel equation needs (``J omega_dot = -r mu Fn - T``; ``scale`` times
+    it sent, a torque map that far off) at the speed ``wheel_slip(w, t)`` [m/s] below
+    the car's, ``t`` counted from ``lead_s``; yields (inputs, the car's speed)."""
+    veh = load_config(CONFIG).vehicle
+    r, j, fn = veh.wheel_radius_m, veh.wheel_inertia_kg_m2, veh.normal_force_n
+    mu = accel_m_s2 / GRAVITY_M_S2
+    n = round((lead_s + t_end_s) / DT_S)
+    prev: list[float] | None = None
+    for k in range(n):
+        t = round(k * DT_S, 6)
+        v = 25.0 + accel_m_s2 * t
+        om = [(v - wheel_slip(w, round(t - lead_s, 6))) / r for w in range(4)]
+        dots = ([accel_m_s2 / r] * 4 if prev is None
+                else [(a - b) / DT_S for a, b in zip(om, prev, strict=True)])
+        prev = om
+        tq = tuple(scale * (-r * mu * fn - j * d) for d in dots)
+        yield WheelInputs(round(t - lead_s, 6), tuple(om), tq), v
+
+
+def newton_slack_m_s(accel_m_s2: float, span_s: float) -> float:
+    """How far the event's reference may move from the car's speed over ``span_s``
+    (engine.NEWTON_SLACK_G and NEWTON_SLACK_FRAC of the acceleration)."""
+    return (NEWTON_SLACK_G * GRAVITY_M_S2 + NEWTON_SLACK_FRAC * abs(accel_m_s2)) * span_s
+
+
+@pytest.mark.parametrize("accel_m_s2, dip_m_s", [(-2.0, 3.0), (2.0, -3.0)])
 def test_in_a_vehicle_event_the_reference_is_the_wheel_nearest_the_vehicle(
-        gains: Gains, torque_nm: float, dip_m_s: float) -> None:
-    """Both front wheels in an ABS cycle (braking, torque > 0: 3 and 2 m/s slower than
-    the car) or a TCS cycle (driving: faster), the rear wheels rolling at the car's
+        gains: Gains, accel_m_s2: float, dip_m_s: float) -> None:
+    """Both front wheels in an ABS cycle (the car brakes: 3 and 2 m/s slower than
+    it) or a TCS cycle (it drives: faster), the rear wheels rolling at the car's
     speed. The median of the four speeds is the mean of a slipping and a rolling wheel,
     1 m/s off, and would make the rolling rear wheels slip; the event's reference is
     the fastest wheel while the car brakes, the slowest while it drives."""
     eng = engine(gains)
-    v = V_M_S
     dips = (dip_m_s, dip_m_s * 2.0 / 3.0, 0.0, 0.0)
-    for k in range(200):  # 1 s rolling, then 1 s with the front wheels dipped
-        t = round(k * DT_S, 6)
-        om = tuple((v - (d if t >= 1.0 else 0.0)) / R_M for d in dips)
-        eng.on_inputs(WheelInputs(t, om, (torque_nm,) * 4))
+    for inp, _v in newton_drive(accel_m_s2, lambda w, t: dips[w] if t >= 1.0 else 0.0):
+        eng.on_inputs(inp)
     assert eng.common_mode
     slips = eng.slip_measured_m_s
     assert slips[0] == pytest.approx(dip_m_s, abs=1e-9)
     assert slips[1] == pytest.approx(dip_m_s * 2.0 / 3.0, abs=1e-9)
     assert slips[2] == pytest.approx(0.0, abs=1e-9) and slips[3] == pytest.approx(0.0, abs=1e-9)
+
+
+def all_slip(accel_m_s2: float):
+    """An ABS (TCS) stop, the front wheels in their cycles 3 m/s off the car from 0.5
+    s, in which all four then slip at once from 1 s, by 4 m/s more each second (wheel
+    w 1 + 0.1 w times that)."""
+    sign = -1.0 if accel_m_s2 < 0.0 else 1.0
+
+    def slip(w: int, t: float) -> float:
+        front = 3.0 if w < 2 and t >= 0.5 else 0.0
+        return -sign * (front + 4.0 * max(t - 1.0, 0.0) * (1.0 + 0.1 * w))
+    return slip
+
+
+def worst_reference_error(eng: Engine, frames) -> float:
+    """The largest |reference - the car's speed| [m/s] from 1 s on."""
+    worst = 0.0
+    for inp, v in frames:
+        eng.on_inputs(inp)
+        if inp.t_s >= 1.0:
+            worst = max(worst, abs(eng._v_m_s - v))
+    return worst
+
+
+@pytest.mark.parametrize("accel_m_s2, scale", [(-2.0, 1.0), (2.0, 1.0), (-2.0, 2.0)])
+def test_when_every_wheel_slips_the_reference_follows_the_cars_deceleration(
+        gains: Gains, accel_m_s2: float, scale: float) -> None:
+    """:func:`all_slip`, the wheels carrying the same friction throughout: the fastest
+    (slowest) wheel, RL, is 4.8 m/s off the car at 2 s. The reference follows the speed
+    the measured friction gives the car, moving from it at most by the slack the
+    torques leave (engine.NEWTON_SLACK_G, NEWTON_SLACK_FRAC), so it and each wheel's
+    measured slip are within that of the truth; with a torque map twice too large too,
+    the torque check having measured the scale 2 in the 3 s before."""
+    slip = all_slip(accel_m_s2)
+    eng = engine(gains)
+    worst = worst_reference_error(eng, newton_drive(accel_m_s2, slip, scale=scale))
+    assert eng.common_mode
+    direction = "brake" if accel_m_s2 < 0.0 else "drive"
+    slope = eng.torque_fit()[direction]["slope"]
+    assert slope == pytest.approx(scale, rel=0.05)
+    # the slack, and the scale's error (the first window's friction is in the lag);
+    # with the map twice too large, the wheels' own inertia share, which the scale does
+    # not multiply: J 4.4 m/s^2 / (r^2 Fn), 0.014 of friction, 0.07 m/s over the second
+    inertia = 0.0 if scale == 1.0 else 0.1
+    bound = (newton_slack_m_s(accel_m_s2, 1.0) + abs(slope / scale - 1.0) * 2.0 * 1.0
+             + inertia + 0.05)
+    assert worst <= bound < 2.0
+    for w in range(4):
+        assert abs(eng.slip_measured_m_s[w] - slip(w, 1.99)) <= bound
+
+
+def test_torques_whose_scale_is_not_measured_are_no_evidence_of_the_cars_speed(
+        gains: Gains) -> None:
+    """:func:`all_slip` braking, but from the first sample: the torque check has no
+    window that measured the torque map's scale (engine.NEWTON_MIN_WINDOWS), so the
+    torques say nothing of the car's speed and the reference is the fastest wheel,
+    4.75 m/s below the car at the end."""
+    eng = engine(gains)
+    worst = worst_reference_error(eng, newton_drive(-2.0, all_slip(-2.0), lead_s=0.0))
+    assert eng.torque_fit()["brake"]["windows"] < NEWTON_MIN_WINDOWS
+    assert worst > 4.5  # RL's 4.75 m/s (the curve the four speeds suggest moves it)
+
+
+def test_a_wheel_released_from_abs_does_not_lift_the_reference(gains: Gains) -> None:
+    """An ABS stop: both front wheels cycle 3 m/s below the car from 0.5 s; at 1 s RR,
+    released from its own cycle, spins up past the car by 0.5 m/s for three samples
+    (its bristles unwinding). The fastest wheel is then no speed the car can have: the
+    reference moves from the car's speed by the slack of those 30 ms alone, and the
+    rolling RL measures no slip (the excitation threshold is 0.5 m/s)."""
+    eng = engine(gains)
+
+    def slip(w: int, t: float) -> float:
+        if w < 2:
+            return 3.0 if t >= 0.5 else 0.0
+        return -0.5 if w == 3 and 1.0 <= t < 1.03 else 0.0
+
+    worst = 0.0
+    rl = 0.0
+    for inp, v in newton_drive(-2.0, slip, t_end_s=1.2):
+        eng.on_inputs(inp)
+        if inp.t_s >= 0.9:
+            worst = max(worst, eng._v_m_s - v)
+            rl = max(rl, abs(eng.slip_measured_m_s[2]))
+    assert eng.common_mode
+    assert worst <= newton_slack_m_s(-2.0, 0.03) + 0.01 < 0.1
+    assert rl < 0.1
 
 
 def test_without_a_torque_signal_the_event_reference_is_the_median(gains: Gains) -> None:
@@ -206,9 +325,10 @@ def test_without_a_torque_signal_the_event_reference_is_the_median(gains: Gains)
 
 # -- the breakaway test (rules.breakaway_dtheta_min) -------------------------------
 #
-# All four wheels brake the car at DECEL_M_S2 with the torque that, by the wheel
-# equation J omega_dot = -r mu Fn - T, makes each road contact carry the friction
-# `demand` (|mu|); FL then slips away from the others. The observer measures that
+# All four wheels brake the car with the torque that, by the wheel equation J omega_dot
+# = -r mu Fn - T, makes each road contact carry the friction `demand` (|mu|), and the
+# car decelerates at what the four carry (g mean |mu|, the paper's eq. 4); FL then
+# slips away from the others. The observer measures that
 # friction through the lag sigma1 / sigma0 (x1_meas), so the theta FL broke away at is
 # mu_s / demand: an independent value the engine's reading is checked against.
 
@@ -226,14 +346,17 @@ def braking(demand: list[tuple[float, float]], slips: list[tuple[float, float]],
     ``slip_m_s`` turns the wheels faster than the vehicle, against their torque."""
     veh = load_config(CONFIG).vehicle
     r, j, fn = veh.wheel_radius_m, veh.wheel_inertia_kg_m2, veh.normal_force_n
-    omega_dot = -DECEL_M_S2 / r
     steps = [(wheel_demand or {}).get(w, demand) for w in range(4)]
     n = round(t_end_s / DT_S)
+    v = v0_m_s
     for k in range(n):
         t = round(k * DT_S, 6)
         mus = [[m for t0, m in st if t >= t0][-1] for st in steps]
+        decel = GRAVITY_M_S2 * sum(mus) / 4.0  # the friction carried brakes the car
+        if k:
+            v -= decel * DT_S
+        omega_dot = -decel / r
         torques = tuple(r * mu * fn - j * omega_dot for mu in mus)  # J w' = -r (-mu) Fn - T
-        v = v0_m_s - DECEL_M_S2 * t
         slip = sum(slip_m_s * min(max((t - t0) / 0.1, 0.0), 1.0)
                    for t0, t1 in slips if t < t1)
         fr = sum(slip_m_s * min(max((t - t0) / 0.1, 0.0), 1.0) for t0, t1 in slips
@@ -371,12 +494,15 @@ def test_a_lone_slip_is_judged_against_the_wheels_previous_reading(gains: Gains)
 
 def test_a_slip_in_a_vehicle_event_is_read_too(gains: Gains) -> None:
     """FL and FR slip together: no lone slip, no judged sample, and both readings are
-    the theta of the friction carried (the reference of the wheels' next lone slip)."""
+    the theta of the friction carried (the reference of the wheels' next lone slip).
+    FL's slip begins a sample after FR's (the event's reference arrives between their
+    samples), so its reading's window (half to a whole breakaway_window_s back) opens
+    inside the slip's ramp, where the wheel's inertia takes 2 % of the friction."""
     mu_s = load_config(CONFIG).tire.mu_s
     eng = engine_theta0(gains, 1.0)
     assert not judged_times(run_braking(eng, fr_slips=True), 0)
     assert eng.lone_slips["confirmed"] == 0
-    assert eng.breakaway_theta[:2] == pytest.approx([mu_s / 0.3] * 2, rel=0.01)
+    assert eng.breakaway_theta[:2] == pytest.approx([mu_s / 0.3] * 2, rel=0.025)
     assert all(2.0 < t < 2.6 for t in eng.breakaway_t_s[:2])
 
 
@@ -958,16 +1084,17 @@ def test_coverage_counts_the_time_a_wheel_could_be_judged(gains: Gains) -> None:
 @pytest.mark.parametrize("scale", [1.0, 10.0, -1.0])
 def test_the_torque_check_reads_the_mappings_scale_from_the_vehicles_deceleration(
         gains: Gains, scale: float) -> None:
-    """All four wheels brake the car at DECEL_M_S2 (0.204 g) with torques that, through
-    the wheel equation, carry 0.3 of friction each (``braking``), and roll. The mapping
-    is right, ten times too large, or of the wrong sign. The friction a torque implies
-    is then mu = -(scale T + J omega_dot) / (r Fn), computed here from the helper's own
+    """All four wheels roll and brake the car with torques that, through the wheel
+    equation, carry 0.3 of friction each (``braking``: 0.3 g). The mapping is right,
+    ten times too large, or of the wrong sign. The friction a torque implies is then
+    mu = -(scale T + J omega_dot) / (r Fn), computed here from the helper's own
     numbers; the check fits the wheels' mean against the vehicle's acceleration in g,
-    so the braking slope is mu / (-0.204), and a rolling wheel carrying more than 1.5
-    counts as implausible. Rule decisions do not read these counters."""
+    so the braking slope is mu / (-0.3) (1 for the right mapping), and a rolling wheel
+    carrying more than 1.5 counts as implausible. Rule decisions do not read these
+    counters."""
     veh = load_config(CONFIG).vehicle
     r, j, fn = veh.wheel_radius_m, veh.wheel_inertia_kg_m2, veh.normal_force_n
-    omega_dot = -DECEL_M_S2 / r
+    omega_dot = -0.3 * GRAVITY_M_S2 / r
     torque = r * 0.3 * fn - j * omega_dot
     mu = -(scale * torque + j * omega_dot) / (r * fn)
     eng = engine(gains)
@@ -977,7 +1104,9 @@ def test_the_torque_check_reads_the_mappings_scale_from_the_vehicles_deceleratio
     fit = eng.torque_fit()
     assert fit["drive"] == {"windows": 0, "slope": None}
     assert fit["brake"]["windows"] >= 14  # 8 s of 0.5 s windows, after the lag
-    assert fit["brake"]["slope"] == pytest.approx(mu / (-DECEL_M_S2 / 9.8), rel=0.03)
+    assert fit["brake"]["slope"] == pytest.approx(mu / -0.3, rel=0.03)
+    if scale == 1.0:
+        assert fit["brake"]["slope"] == pytest.approx(1.0, rel=0.03)
     assert all(n > 700 for n in eng.torque_rolling)
     if abs(mu) > 1.5:
         assert all(n >= 0.9 * m for n, m in zip(eng.torque_implausible, eng.torque_rolling,

@@ -32,7 +32,14 @@ and TCS cycle the wheels out of phase, so one of them is always near the car's s
 wheels is half a slip off. Against it the rolling rear wheels of an ABS stop "slipped"
 against their torque and their theta_hat ran to the projection bound (0.2 on wet
 roads, theta 2.5): four of the five false alarms of seed 20261221's 103 fault-free
-hours were rule 2 on those wheels. Without a torque signal the median stays. With
+hours were rule 2 on those wheels. But no wheel is the car's speed when all four slip
+at once (in a snow stop with both front wheels locked the fastest wheel was 7 m/s
+below the car), nor while a wheel released from its ABS cycle spins up past the car
+for a few samples (0.16 m/s above it, which made a rolling wheel "slip" 0.5 m/s and
+read half its grip: the one false alarm of 178 fault-free hours). So after an event's
+first sample its reference is held within a slack of the speed the four wheels'
+measured friction gives the car, ``vdot = g mean(mu_meas)`` (eq. 4 summed over the
+wheels; ``_newton_ref``). Without a torque signal the median stays. With
 fewer than three live wheels the observer's own ``vr_hat`` stands in. The paper's
 model is a quarter car (eq. 4, ``m vdot = 4 F``): when the wheels carry different
 friction (brake balance, a driven axle, ABS on every wheel) each observer sees a
@@ -395,6 +402,23 @@ within this fraction of ``excitation_min_slip_m_s`` of each other (``|u_f - u_r|
 and the four wheels' speeds over its factors lie within it too: a curve moves both
 alike and explains every wheel, a slip moves one axle (module doc, "Curves")."""
 
+NEWTON_SLACK_G: Final = 0.1
+"""How far [g] the car's deceleration may lie from the one its wheels' measured
+friction imposes (``vdot = g mean(mu_meas)``, the paper's eq. 4 summed over the four
+wheels) for reasons the torques do not show: grades up to 8 % and drag and rolling
+resistance, 0.01-0.04 g (the reference speed in a vehicle event, _newton_ref)."""
+
+NEWTON_SLACK_FRAC: Final = 0.15
+"""... and the fraction of that deceleration the torque check's scale may be off by on
+the event (the fit is over the whole drive: a brake's torque map varies with its
+temperature and pressure by about this much)."""
+
+NEWTON_MIN_WINDOWS: Final = 4
+"""... and how many of the torque check's windows (TORQUE_WINDOW_S each, in the event's
+direction, braking or driving) must have measured the torque map's scale before the
+torques are evidence of the car's speed: an absolute use of the torques is gated on a
+scale the check has measured (docs/detection.md, "The torque scale")."""
+
 PENDING_MAX_SAMPLES: Final = 1000
 """An unconfirmed lone slip holds at most this many rule-1 samples, then counts as
 confirmed (10 s at 100 Hz; it bounds memory for any sample rate)."""
@@ -581,6 +605,11 @@ class Engine:
         self._odo_m = 0.0
         self._odo_t = -math.inf
         self._v_m_s = 0.0  # the reference speed of the latest sample [m/s]
+        # the reference speed [rad/s at the rear axle centre] and its time, from which
+        # the next one in a vehicle event is predicted (_newton_ref)
+        self._vn_ref = 0.0
+        self._vn_t = -math.inf
+        self._vn_event = False  # whether it was an event's (the median's is no base)
         # the front wheels' recent grip readings (distance, theta), for the rear wheel
         # of their side that reaches the same spot a wheelbase later (_road_ahead)
         self._front_odo: list[list[float]] = [[], []]
@@ -844,6 +873,52 @@ class Engine:
                     events.append(ev)
         self._learn_radius(t)
         return events
+
+    def _newton_ref(self, ref: float, t: float, sign: float) -> float:
+        """The reference speed ``ref`` [rad/s] of a vehicle event at ``t`` (``sign`` 1:
+        the car brakes, -1: it drives), held to the speed the car can have: the one
+        before it, moved by the acceleration the four wheels' measured friction imposes,
+        give or take NEWTON_SLACK_G plus NEWTON_SLACK_FRAC of it. By the paper's eq. 4
+        summed over the wheels, ``m vdot = sum F``, so ``vdot = g mean(mu_meas)`` with
+        each wheel's friction measured through its wheel equation, whatever its load;
+        that is the torque map's, so it is divided by the scale the torque check measured
+        in this direction (``torque_fit``: the slope of the wheels' mean friction
+        against the car's acceleration in g), and without NEWTON_MIN_WINDOWS of its
+        windows the torques are not taken as evidence at all. ``ref`` (the fastest
+        wheel while the car brakes, the slowest while it drives) is the car's speed
+        while one wheel rolls; when every wheel slips at once (a snow stop whose ABS
+        cycles two wheels in phase) it falls with them, up to the car's whole speed
+        below it, and a wheel released from an ABS cycle spins up past the car's speed
+        for a few samples (its bristles unwinding); neither is a speed the car can reach
+        in the time. Unchanged at the event's first sample (the median before it, of
+        slipping and rolling wheels, is no speed of the car's to start from), without
+        all four wheels' friction, across a gap of TORQUE_GAP_S, or when the time base
+        went backwards."""
+        dt = t - self._vn_t
+        if not self._vn_event or not 0.0 <= dt < TORQUE_GAP_S:
+            return ref
+        k = 1 if sign > 0.0 else 0
+        sxx = self.torque_fit_sxx[k]
+        if self.torque_fit_n[k] < NEWTON_MIN_WINDOWS or not sxx > 0.0:
+            return ref
+        scale = self.torque_fit_sxy[k] / sxx
+        if not scale > 0.0:
+            return ref  # a torque of the wrong sign (the torque check reports it)
+        total = 0.0
+        for k in range(4):
+            obs = self.observers[k]
+            if obs is None or self.sensor_bad[k]:
+                return ref
+            total += obs.mu_meas
+        acc = GRAVITY_M_S2 * 0.25 * total / (scale * self.model.r_m)  # [rad/s^2]
+        pred = self._vn_ref + acc * dt
+        slack = (NEWTON_SLACK_G * GRAVITY_M_S2 / self.model.r_m
+                 + NEWTON_SLACK_FRAC * abs(acc)) * dt
+        if ref > pred + slack:
+            return pred + slack
+        if ref < pred - slack:
+            return pred - slack
+        return ref
 
     def _learn_radius(self, t: float) -> None:
         """One step of the rolling-radius mean (module doc, "Rolling radius") once every
@@ -1164,7 +1239,11 @@ class Engine:
             # brakes or drives as it last did: wheels still slow from a brake or fast
             # from a spin are on their way back to its speed.
             if in_event:
-                ref = hi if sign > 0.0 else lo
+                ref = self._newton_ref(hi if sign > 0.0 else lo, t, sign)
+        if t >= self._vn_t or t < self._vn_t - TORQUE_GAP_S:
+            self._vn_ref = ref
+            self._vn_t = t
+            self._vn_event = in_event and n_live >= 3 and sign != 0.0
         r = self.model.r_m
         ot = self._odo_t
         if t > ot:
