@@ -87,10 +87,11 @@ rolls, and y_hat drifts by hundreds of rad/s. The measurements rule that out:
   False) ``x1_meas`` is held, and the next interval takes the torque at its end.
 * **Nor does a wheel at rest.** A locked wheel's brake holds it with whatever torque
   the road's friction needs, up to the pressure's: the torque measured is a bound,
-  not the torque. An interval that ends below ``AT_REST_M_S``, or starts below it
-  under a brake torque that can hold the wheel (``AT_REST_HOLD_MU``), holds
-  ``x1_meas``; one that starts at rest with the brake released (an ABS release after
-  a lock) is the road spinning the wheel up, and is measured.
+  not the torque. An interval with an end below ``AT_REST_M_S`` under a brake torque
+  that can hold the wheel there (``AT_REST_HOLD_MU``) holds ``x1_meas``; one that
+  starts at rest with the brake released (an ABS release after a lock) is the road
+  spinning the wheel up, and a driven wheel pulling away from rest is the drive
+  torque: both are measured.
 * **x1 is bounded by the road.** ``|z| <= mu_s / (theta sigma0)`` is invariant for
   eq. (1) (Canudas de Wit et al., 1995), so ``|x1| <= mu_s / theta`` always, and a
   measured ``x1_meas`` proves ``theta <= mu_s / |x1_meas|``.
@@ -144,13 +145,14 @@ V_MAX_M_S: Final = 150.0
 
 AT_REST_M_S: Final = 0.5
 """A wheel turning slower than this [m/s at its rim] may be at rest (wheel-speed sensors
-read 0 below 1.5-3 km/h, 0.4-0.8 m/s), held by its brake: the brake's torque then is a
-reaction up to the pressure's torque, not the torque the wheel equation needs. So an
-interval that ends below it measures no friction (the wheel may have stopped within
-it), nor one that starts below it under a brake torque of AT_REST_HOLD_MU or more. A
-front wheel locked on snow "carried" 0.37 of friction on its brake pressure where the
-road gave 0.23; a wheel that locked for a sample on a dry road "carried" +1.29, the
-wrong sign."""
+read 0 below 1.5-3 km/h, 0.4-0.8 m/s), and held by its brake if one acts: the brake's
+torque then is a reaction up to the pressure's torque, not the torque the wheel
+equation needs. So an interval with an end below it under a brake torque of
+AT_REST_HOLD_MU or more there measures no friction (the wheel may have stopped within
+it, or started within it). A front wheel locked on snow "carried" 0.37 of friction on
+its brake pressure where the road gave 0.23; a wheel that locked for a sample on a dry
+road "carried" +1.29, the wrong sign. A driven wheel pulling away from rest, or one
+released at rest, is held by nothing: measured."""
 
 AT_REST_HOLD_MU: Final = 0.05
 """... the brake torque, as friction (``T / (r Fn)``), that may hold a wheel at rest:
@@ -520,8 +522,8 @@ class WheelObserver:
         if y0 is None or u0 is None or not fresh:
             return th
         rest = AT_REST_M_S / m.r_m
-        if abs(omega_rad_s) < rest or (
-                abs(y0) < rest and u0 * m.inv_alpha_minus_g >= AT_REST_HOLD_MU):
+        hold = AT_REST_HOLD_MU / m.inv_alpha_minus_g  # that friction as u (T / (r Fn))
+        if (abs(y0) < rest and u0 >= hold) or (abs(omega_rad_s) < rest and u >= hold):
             return th  # (the wheel may be held by its brake; module doc)
         if held:
             u0 = u  # the interval began on a held torque: take the one at its end
