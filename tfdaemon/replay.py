@@ -19,7 +19,13 @@ from pathlib import Path
 from typing import Any
 
 from tfdaemon.canio.codec import Codec
-from tfdaemon.core.engine import TORQUE_MU_MAX, Engine, FaultEvent
+from tfdaemon.core.engine import (
+    TORQUE_FIT_MIN_WINDOWS,
+    TORQUE_MU_MAX,
+    TORQUE_SLOPE_OK,
+    Engine,
+    FaultEvent,
+)
 from tfdaemon.core.types import WHEELS, Rule, WheelState
 from tfdaemon.logio import LogFrame, LogStats, open_log
 from tfdaemon.pipeline import Pipeline
@@ -45,18 +51,9 @@ def event_record(ev: FaultEvent, t0: float) -> dict[str, Any]:
     return rec
 
 
-TORQUE_FIT_MIN_WINDOWS = 10
-"""The torque check judges a fit (driving or braking) from this many windows on (5 s of
-at least 0.1 g)."""
-
 TORQUE_SIGNAL_MIN_MU = 0.05
 """Below this largest implied friction on every wheel the log carries no torque signal
 (``torque: none``, or only the wheels' inertia): nothing to check."""
-
-TORQUE_SLOPE_OK = (0.5, 2.0)
-"""A fit slope inside this range is a plausible torque mapping: drag, grade and the
-share of torque the mapping leaves out move it by tens of per cent; a wrong unit
-(percent for N m, engine for wheel torque, a gear ratio) or sign lies outside."""
 
 
 def torque_findings(check: dict[str, Any]) -> list[str]:

@@ -20,7 +20,12 @@ import pytest
 
 from tfdaemon.app import Gains, build_engine, resolve_gains
 from tfdaemon.config import load_config
-from tfdaemon.core.engine import NEWTON_MIN_WINDOWS, NEWTON_SLACK_FRAC, NEWTON_SLACK_G, Engine
+from tfdaemon.core.engine import (
+    NEWTON_SLACK_G,
+    TORQUE_FIT_MIN_WINDOWS,
+    TORQUE_SLOPE_OK,
+    Engine,
+)
 from tfdaemon.core.params import GRAVITY_M_S2
 from tfdaemon.core.types import Rule, WheelInputs, WheelState
 
@@ -172,8 +177,8 @@ def test_slips_in_turn_are_a_vehicle_event(gains: Gains) -> None:
 
 
 #: the car brakes (drives) this long before the tests' events, rolling: the torque
-#: check's windows that measure the torque map's scale (engine.NEWTON_MIN_WINDOWS)
-LEAD_S = 3.0
+#: check's windows that judge the torque map (engine.TORQUE_FIT_MIN_WINDOWS)
+LEAD_S = 6.0
 
 
 def newton_drive(accel_m_s2: float, wheel_slip, t_end_s: float = 2.0, scale: float = 1.0,
@@ -201,9 +206,12 @@ def newton_drive(accel_m_s2: float, wheel_slip, t_end_s: float = 2.0, scale: flo
 
 
 def newton_slack_m_s(accel_m_s2: float, span_s: float) -> float:
-    """How far the event's reference may move from the car's speed over ``span_s``
-    (engine.NEWTON_SLACK_G and NEWTON_SLACK_FRAC of the acceleration)."""
-    return (NEWTON_SLACK_G * GRAVITY_M_S2 + NEWTON_SLACK_FRAC * abs(accel_m_s2)) * span_s
+    """How far the event's reference may move from the car's speed over ``span_s``: the
+    acceleration the torques imply (the true one here) over the torque check's plausible
+    scales (engine.TORQUE_SLOPE_OK), give or take engine.NEWTON_SLACK_G."""
+    lo, hi = TORQUE_SLOPE_OK
+    a = abs(accel_m_s2)
+    return (max(a / lo - a, a - a / hi) + NEWTON_SLACK_G * GRAVITY_M_S2) * span_s
 
 
 @pytest.mark.parametrize("accel_m_s2, dip_m_s", [(-2.0, 3.0), (2.0, -3.0)])
@@ -247,42 +255,42 @@ def worst_reference_error(eng: Engine, frames) -> float:
     return worst
 
 
-@pytest.mark.parametrize("accel_m_s2, scale", [(-2.0, 1.0), (2.0, 1.0), (-2.0, 2.0)])
+@pytest.mark.parametrize("accel_m_s2", [-2.0, 2.0])
 def test_when_every_wheel_slips_the_reference_follows_the_cars_deceleration(
-        gains: Gains, accel_m_s2: float, scale: float) -> None:
+        gains: Gains, accel_m_s2: float) -> None:
     """:func:`all_slip`, the wheels carrying the same friction throughout: the fastest
-    (slowest) wheel, RL, is 4.8 m/s off the car at 2 s. The reference follows the speed
-    the measured friction gives the car, moving from it at most by the slack the
-    torques leave (engine.NEWTON_SLACK_G, NEWTON_SLACK_FRAC), so it and each wheel's
-    measured slip are within that of the truth; with a torque map twice too large too,
-    the torque check having measured the scale 2 in the 3 s before."""
+    (slowest) wheel, RL, is 4.75 m/s off the car at 2 s. The reference moves at most
+    at the rate the measured friction allows the car (within the torque check's
+    plausible scales, engine.TORQUE_SLOPE_OK, and engine.NEWTON_SLACK_G), so it and
+    each wheel's measured slip are within that of the truth: 3 m/s after the second."""
     slip = all_slip(accel_m_s2)
     eng = engine(gains)
-    worst = worst_reference_error(eng, newton_drive(accel_m_s2, slip, scale=scale))
+    worst = worst_reference_error(eng, newton_drive(accel_m_s2, slip))
     assert eng.common_mode
     direction = "brake" if accel_m_s2 < 0.0 else "drive"
-    slope = eng.torque_fit()[direction]["slope"]
-    assert slope == pytest.approx(scale, rel=0.05)
-    # the slack, and the scale's error (the first window's friction is in the lag);
-    # with the map twice too large, the wheels' own inertia share, which the scale does
-    # not multiply: J 4.4 m/s^2 / (r^2 Fn), 0.014 of friction, 0.07 m/s over the second
-    inertia = 0.0 if scale == 1.0 else 0.1
-    bound = (newton_slack_m_s(accel_m_s2, 1.0) + abs(slope / scale - 1.0) * 2.0 * 1.0
-             + inertia + 0.05)
-    assert worst <= bound < 2.0
+    fit = eng.torque_fit()[direction]
+    assert fit["windows"] >= TORQUE_FIT_MIN_WINDOWS and fit["slope"] == pytest.approx(1.0, rel=0.05)
+    bound = newton_slack_m_s(accel_m_s2, 1.0) + 0.05
+    assert worst <= bound < 4.0  # the fastest (slowest) wheel's 4.75 m/s
     for w in range(4):
         assert abs(eng.slip_measured_m_s[w] - slip(w, 1.99)) <= bound
 
 
-def test_torques_whose_scale_is_not_measured_are_no_evidence_of_the_cars_speed(
-        gains: Gains) -> None:
-    """:func:`all_slip` braking, but from the first sample: the torque check has no
-    window that measured the torque map's scale (engine.NEWTON_MIN_WINDOWS), so the
-    torques say nothing of the car's speed and the reference is the fastest wheel,
+@pytest.mark.parametrize("lead_s, scale", [(0.0, 1.0), (LEAD_S, 3.0)])
+def test_torques_the_torque_check_has_not_accepted_are_no_evidence_of_the_cars_speed(
+        gains: Gains, lead_s: float, scale: float) -> None:
+    """:func:`all_slip` braking, from the first sample (the torque check has judged no
+    map yet, engine.TORQUE_FIT_MIN_WINDOWS), or after the lead with torques three
+    times too large (a slope the check rejects, outside engine.TORQUE_SLOPE_OK): the
+    torques say nothing of the car's speed, and the reference is the fastest wheel,
     4.75 m/s below the car at the end."""
     eng = engine(gains)
-    worst = worst_reference_error(eng, newton_drive(-2.0, all_slip(-2.0), lead_s=0.0))
-    assert eng.torque_fit()["brake"]["windows"] < NEWTON_MIN_WINDOWS
+    worst = worst_reference_error(
+        eng, newton_drive(-2.0, all_slip(-2.0), lead_s=lead_s, scale=scale))
+    fit = eng.torque_fit()["brake"]
+    lo, hi = TORQUE_SLOPE_OK
+    assert (fit["windows"] < TORQUE_FIT_MIN_WINDOWS
+            or not lo <= (fit["slope"] or 0.0) <= hi)
     assert worst > 4.5  # RL's 4.75 m/s (the curve the four speeds suggest moves it)
 
 
@@ -307,7 +315,7 @@ def test_a_wheel_released_from_abs_does_not_lift_the_reference(gains: Gains) -> 
             worst = max(worst, eng._v_m_s - v)
             rl = max(rl, abs(eng.slip_measured_m_s[2]))
     assert eng.common_mode
-    assert worst <= newton_slack_m_s(-2.0, 0.03) + 0.01 < 0.1
+    assert worst <= newton_slack_m_s(-2.0, 0.03) + 0.01 < 0.15
     assert rl < 0.1
 
 

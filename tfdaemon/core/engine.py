@@ -402,22 +402,21 @@ within this fraction of ``excitation_min_slip_m_s`` of each other (``|u_f - u_r|
 and the four wheels' speeds over its factors lie within it too: a curve moves both
 alike and explains every wheel, a slip moves one axle (module doc, "Curves")."""
 
+TORQUE_FIT_MIN_WINDOWS: Final = 10
+"""The torque check judges a fit (driving or braking) from this many windows on (5 s of
+at least 0.1 g)."""
+
+TORQUE_SLOPE_OK: Final = (0.5, 2.0)
+"""A fit slope inside this range is a plausible torque mapping: drag, grade and the
+share of torque the mapping leaves out move it by tens of per cent; a wrong unit
+(percent for N m, engine for wheel torque, a gear ratio) or sign lies outside."""
+
 NEWTON_SLACK_G: Final = 0.1
-"""How far [g] the car's deceleration may lie from the one its wheels' measured
-friction imposes (``vdot = g mean(mu_meas)``, the paper's eq. 4 summed over the four
-wheels) for reasons the torques do not show: grades up to 8 % and drag and rolling
-resistance, 0.01-0.04 g (the reference speed in a vehicle event, _newton_ref)."""
-
-NEWTON_SLACK_FRAC: Final = 0.15
-"""... and the fraction of that deceleration the torque check's scale may be off by on
-the event (the fit is over the whole drive: a brake's torque map varies with its
-temperature and pressure by about this much)."""
-
-NEWTON_MIN_WINDOWS: Final = 4
-"""... and how many of the torque check's windows (TORQUE_WINDOW_S each, in the event's
-direction, braking or driving) must have measured the torque map's scale before the
-torques are evidence of the car's speed: an absolute use of the torques is gated on a
-scale the check has measured (docs/detection.md, "The torque scale")."""
+"""How far [g] the car's acceleration may lie beyond what its wheels' measured friction
+imposes, within the torque check's plausible scale (``vdot = g mean(mu_meas) / k``, k
+in TORQUE_SLOPE_OK; the paper's eq. 4 summed over the four wheels), for reasons the
+torques do not show: grades up to 8 %, drag and rolling resistance (0.01-0.04 g). The
+reference speed in a vehicle event, _newton_ref."""
 
 PENDING_MAX_SAMPLES: Final = 1000
 """An unconfirmed lone slip holds at most this many rule-1 samples, then counts as
@@ -876,48 +875,55 @@ class Engine:
 
     def _newton_ref(self, ref: float, t: float, sign: float) -> float:
         """The reference speed ``ref`` [rad/s] of a vehicle event at ``t`` (``sign`` 1:
-        the car brakes, -1: it drives), held to the speed the car can have: the one
-        before it, moved by the acceleration the four wheels' measured friction imposes,
-        give or take NEWTON_SLACK_G plus NEWTON_SLACK_FRAC of it. By the paper's eq. 4
-        summed over the wheels, ``m vdot = sum F``, so ``vdot = g mean(mu_meas)`` with
-        each wheel's friction measured through its wheel equation, whatever its load;
-        that is the torque map's, so it is divided by the scale the torque check measured
-        in this direction (``torque_fit``: the slope of the wheels' mean friction
-        against the car's acceleration in g), and without NEWTON_MIN_WINDOWS of its
-        windows the torques are not taken as evidence at all. ``ref`` (the fastest
-        wheel while the car brakes, the slowest while it drives) is the car's speed
-        while one wheel rolls; when every wheel slips at once (a snow stop whose ABS
-        cycles two wheels in phase) it falls with them, up to the car's whole speed
-        below it, and a wheel released from an ABS cycle spins up past the car's speed
-        for a few samples (its bristles unwinding); neither is a speed the car can reach
-        in the time. Unchanged at the event's first sample (the median before it, of
-        slipping and rolling wheels, is no speed of the car's to start from), without
-        all four wheels' friction, across a gap of TORQUE_GAP_S, or when the time base
-        went backwards."""
+        the car brakes, -1: it drives), held to the speeds the car can have: the one
+        before it, moved at a rate the four wheels' measured friction allows. By the
+        paper's eq. 4 summed over the wheels, ``m vdot = sum F``, so ``vdot = g
+        mean(mu_meas)`` with each wheel's friction measured through its wheel equation,
+        whatever its load; that is on the torque map, which the torque check accepts
+        when the wheels' mean friction is k times the car's acceleration, k in
+        TORQUE_SLOPE_OK: so vdot lies within ``g mean(mu_meas) / k`` for those k, give
+        or take NEWTON_SLACK_G. Until the check has judged the map in the event's
+        direction (TORQUE_FIT_MIN_WINDOWS windows, a slope in TORQUE_SLOPE_OK) the
+        torques are no evidence and ``ref`` stands.
+
+        ``ref`` (the fastest wheel while the car brakes, the slowest while it drives) is
+        the car's speed while one wheel rolls; when every wheel slips at once (a snow
+        stop whose ABS cycles two wheels in phase) it falls with them, up to the car's
+        whole speed below it, and a wheel released from an ABS cycle spins up past the
+        car's speed for a few samples (its bristles unwinding); neither is a speed the
+        car can reach in the time. Unchanged at the event's first sample (the median
+        before it, of slipping and rolling wheels, is no speed of the car's to start
+        from), without all four wheels' friction, across a gap of TORQUE_GAP_S, or when
+        the time base went backwards."""
         dt = t - self._vn_t
         if not self._vn_event or not 0.0 <= dt < TORQUE_GAP_S:
             return ref
         k = 1 if sign > 0.0 else 0
         sxx = self.torque_fit_sxx[k]
-        if self.torque_fit_n[k] < NEWTON_MIN_WINDOWS or not sxx > 0.0:
+        if self.torque_fit_n[k] < TORQUE_FIT_MIN_WINDOWS or not sxx > 0.0:
             return ref
-        scale = self.torque_fit_sxy[k] / sxx
-        if not scale > 0.0:
-            return ref  # a torque of the wrong sign (the torque check reports it)
+        lo, hi = TORQUE_SLOPE_OK
+        if not lo <= self.torque_fit_sxy[k] / sxx <= hi:
+            return ref  # a map the torque check rejects (it says so)
         total = 0.0
-        for k in range(4):
-            obs = self.observers[k]
-            if obs is None or self.sensor_bad[k]:
+        for w in range(4):
+            obs = self.observers[w]
+            if obs is None or self.sensor_bad[w]:
                 return ref
             total += obs.mu_meas
-        acc = GRAVITY_M_S2 * 0.25 * total / (scale * self.model.r_m)  # [rad/s^2]
-        pred = self._vn_ref + acc * dt
-        slack = (NEWTON_SLACK_G * GRAVITY_M_S2 / self.model.r_m
-                 + NEWTON_SLACK_FRAC * abs(acc)) * dt
-        if ref > pred + slack:
-            return pred + slack
-        if ref < pred - slack:
-            return pred - slack
+        acc = GRAVITY_M_S2 * 0.25 * total / self.model.r_m  # [rad/s^2], on the map
+        slack = NEWTON_SLACK_G * GRAVITY_M_S2 / self.model.r_m
+        a_lo = acc / lo
+        a_hi = acc / hi
+        if a_lo > a_hi:
+            a_lo, a_hi = a_hi, a_lo
+        base = self._vn_ref
+        top = base + (a_hi + slack) * dt
+        if ref > top:
+            return top
+        bottom = base + (a_lo - slack) * dt
+        if ref < bottom:
+            return bottom
         return ref
 
     def _learn_radius(self, t: float) -> None:
