@@ -37,9 +37,10 @@ at once (in a snow stop with both front wheels locked the fastest wheel was 7 m/
 below the car), nor while a wheel released from its ABS cycle spins up past the car
 for a few samples (0.16 m/s above it, which made a rolling wheel "slip" 0.5 m/s and
 read half its grip: the one false alarm of 178 fault-free hours). So after an event's
-first sample its reference is held within a slack of the speed the four wheels'
-measured friction gives the car, ``vdot = g mean(mu_meas)`` (eq. 4 summed over the
-wheels; ``_newton_ref``). Without a torque signal the median stays. With
+first sample its reference moves only at a rate the four wheels' measured friction
+allows the car, ``vdot = g mean(mu_meas) / k`` (eq. 4 summed over the wheels) for any
+torque-map scale k the torque check accepts, give or take 0.1 g (``_newton_ref``).
+Without a torque signal the median stays. With
 fewer than three live wheels the observer's own ``vr_hat`` stands in. The paper's
 model is a quarter car (eq. 4, ``m vdot = 4 F``): when the wheels carry different
 friction (brake balance, a driven axle, ABS on every wheel) each observer sees a
