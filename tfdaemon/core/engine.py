@@ -346,7 +346,7 @@ from .kinematics import (
     side_ratio_rear,
     speed_factors,
 )
-from .observer import ObserverModel, WheelObserver
+from .observer import AT_REST_HOLD_MU, ObserverModel, WheelObserver
 from .params import GRAVITY_M_S2, RuleParams, ThetaBand
 from .rules import WheelRules
 from .types import WHEELS, Rule, WheelInputs, WheelState, is_number
@@ -375,10 +375,12 @@ SENSOR_RATIO_MAX: Final = 0.5
 no torque that explains it, is implausible (module doc, "Wheel-speed sensors"): beyond
 what a passenger car's full lock gives (-32 % / +30 %)."""
 
-SENSOR_SLIP_MU_MIN: Final = 0.05
+SENSOR_SLIP_MU_MIN: Final = AT_REST_HOLD_MU
 """... unless its torque pushes it that way with at least this much friction's worth
 (``|T|`` against ``r Fn``): a wheel locks or spins only under a torque beyond the
-friction it rolls on, about 0.05 on polished ice; a brake's drag does not lock it."""
+friction it rolls on, about 0.05 on polished ice; a brake's drag does not lock it.
+The observer's bound of the brake torque that can hold a wheel at rest (0.05), one
+physical bound for both."""
 
 TORQUE_GAP_S: Final = 1.0
 """Torque sample intervals up to this long [s] give the torque's sample period; longer
